@@ -1,0 +1,46 @@
+#pragma once
+
+#include <numbers>
+#include <vector>
+
+#include "fcmi/beam_recursion.hpp"
+#include "fcmi/grid.hpp"
+#include "fcmi/params.hpp"
+
+namespace fcmi {
+
+inline constexpr double kFullCircle = 2.0 * std::numbers::pi;
+
+// The definition itself: for each beam, a true ray from the exact pose, walked back with the
+// delta recursion in double precision. O(ray length) per beam. It is the test oracle and the
+// exact per-pose query of the public API.
+class PoseEvaluator {
+ public:
+  PoseEvaluator(const OccupancyGrid& grid, const MiParams& params);
+
+  // MI density of one beam (d1, before multiplying by the beam width).
+  [[nodiscard]] double BeamDensity(GridPoint start, double theta) const;
+
+  // Sum over beams theta_j = 2 pi j / beams with theta_j in [heading - fov/2, heading + fov/2),
+  // each weighted by 2 pi / beams. beams <= 0 uses params.beams. Poses outside the map give 0
+  // (space outside the map is occupied).
+  [[nodiscard]] double Evaluate(GridPoint start, double heading = 0.0, double fov = kFullCircle,
+                                int beams = 0) const;
+  [[nodiscard]] double EvaluateWorld(WorldPoint pose, double heading = 0.0,
+                                     double fov = kFullCircle) const;
+  // At the centre of cell (x, y), 360 degrees.
+  [[nodiscard]] double EvaluateCell(int x, int y, int beams = 0) const;
+
+  [[nodiscard]] const MiParams& params() const { return params_; }
+  [[nodiscard]] const GridGeometry& geometry() const { return geometry_; }
+
+ private:
+  GridGeometry geometry_;
+  MiParams params_;
+  std::vector<CellRate<double>> rates_;
+};
+
+// Whether beam angle theta (radians) lies in [heading - fov/2, heading + fov/2) modulo 2 pi.
+[[nodiscard]] bool InFieldOfView(double theta, double heading, double fov);
+
+}  // namespace fcmi

@@ -1,0 +1,53 @@
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+namespace fcmi {
+
+// The family of parallel rays that covers the grid at one beam angle, the same for the full,
+// incremental and field-of-view passes.
+//
+// Rays run along the "major" axis (x when |cos| >= |sin|, else y) and are spaced
+// 1 / rays_per_cell cells apart along the "minor" axis. Rays of one phase are integer minor
+// shifts of each other, so they share one geometry: a list of steps, one per major index in
+// walk order (far end first), each holding up to three constant-rate pieces. Ray k's pieces
+// lie in minor row k + piece.row. In every major column each ray of a phase samples exactly
+// one cell and each cell is sampled by exactly one ray of the phase, at the ray point nearest
+// the cell's centre.
+struct LayoutPiece {
+  std::int32_t row = 0;  // minor index for ray 0
+  float width = 0.0F;    // length of the ray inside the piece, in cells
+};
+
+struct LayoutStep {
+  std::int32_t major = 0;
+  std::int32_t sample_row = 0;     // minor index, for ray 0, of the cell that gets the sample
+  std::int32_t min_row = 0;        // smallest and largest piece row, for ray 0
+  std::int32_t max_row = 0;
+  std::uint8_t piece_count = 0;    // 1..3
+  std::uint8_t sample_after = 0;   // the sample is the state after pieces[0..sample_after]
+  LayoutPiece pieces[3];
+};
+
+struct PhaseLayout {
+  std::vector<LayoutStep> steps;  // walk order: from the far end towards the sensor
+  std::int32_t ray_begin = 0;     // rays k in [ray_begin, ray_end) touch the grid
+  std::int32_t ray_end = 0;
+};
+
+struct AngleLayout {
+  double theta = 0.0;
+  bool x_major = true;
+  int major_size = 0;  // cells along the major axis
+  int minor_size = 0;
+  std::vector<PhaseLayout> phases;
+};
+
+[[nodiscard]] bool IsXMajor(double theta);
+
+// Throws std::invalid_argument for a bad size or rays_per_cell outside 1..8.
+[[nodiscard]] AngleLayout BuildAngleLayout(int width, int height, double theta,
+                                           int rays_per_cell);
+
+}  // namespace fcmi

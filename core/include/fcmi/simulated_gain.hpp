@@ -1,0 +1,23 @@
+#pragma once
+
+#include <cstdint>
+
+#include "fcmi/grid.hpp"
+#include "fcmi/params.hpp"
+
+namespace fcmi {
+
+struct SimulationOptions {
+  int samples = 200;       // simulated worlds per pose
+  int beams = 720;         // beams of the simulated scan (dense, so that far cells are seen)
+  std::uint64_t seed = 1;  // fixed seed: the estimate is reproducible
+};
+
+// Monte Carlo information gain of a 360 degree scan from `start` (the paper's Fig. 5): draw a
+// world with each cell occupied with its probability, cast the scan until each beam hits an
+// occupied cell or leaves the map, and add up the binary entropies (nats) of the cells the scan
+// observed. Averaged over samples. Per-cell semantics.
+[[nodiscard]] double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& params,
+                                              GridPoint start, const SimulationOptions& options);
+
+}  // namespace fcmi

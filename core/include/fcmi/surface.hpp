@@ -1,0 +1,47 @@
+#pragma once
+
+#include <functional>
+#include <vector>
+
+#include "fcmi/grid.hpp"
+#include "fcmi/params.hpp"
+
+namespace fcmi {
+
+class ThreadPool;
+
+enum class Precision { kFloat32, kFloat64 };
+
+struct SurfaceOptions {
+  // Worker threads when no pool is given; <= 0 means one per core.
+  int threads = 0;
+  // Parallel rays per cell width along the minor axis. Each cell is sampled exactly this
+  // many times per angle; 2 averages out most of the angular aliasing of thin beams.
+  int rays_per_cell = 2;
+  // Optional shared pool; when set, `threads` is ignored.
+  ThreadPool* pool = nullptr;
+  // Called from the calling thread with the fraction of work done, in [0, 1].
+  std::function<void(double)> progress;
+};
+
+// The MI of a 360 degree scan from the centre of every cell, row-major like the grid.
+template <typename T>
+struct Surface {
+  GridGeometry geometry;
+  std::vector<T> mi;
+
+  [[nodiscard]] T at(int x, int y) const { return mi[geometry.Index(x, y)]; }
+};
+
+// The fast FCMI pass (parallel-ray layout, SIMD, threads). Deterministic for a fixed input,
+// whatever the thread count. Throws std::invalid_argument for invalid parameters.
+[[nodiscard]] Surface<float> ComputeSurface(const OccupancyGrid& grid, const MiParams& params,
+                                            const SurfaceOptions& options = {});
+[[nodiscard]] Surface<double> ComputeSurfaceF64(const OccupancyGrid& grid,
+                                                const MiParams& params,
+                                                const SurfaceOptions& options = {});
+
+// Name of the SIMD instruction set the fast pass dispatches to on this CPU.
+[[nodiscard]] const char* ActiveSimdTarget();
+
+}  // namespace fcmi

@@ -1,0 +1,65 @@
+#include "fcmi/oracle.hpp"
+
+#include <cmath>
+
+#include "fcmi/cell_rates.hpp"
+#include "fcmi/ray_trace.hpp"
+
+namespace fcmi {
+
+namespace {
+struct Piece {
+  std::size_t cell;
+  double length;
+};
+}  // namespace
+
+PoseEvaluator::PoseEvaluator(const OccupancyGrid& grid, const MiParams& params)
+    : geometry_(grid.geometry()), params_(params), rates_(ComputeCellRates<double>(grid, params)) {}
+
+double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
+  thread_local std::vector<Piece> pieces;
+  pieces.clear();
+  TraceRay(geometry_, start, theta,
+           [&](std::size_t cell, double length) { pieces.push_back({cell, length}); });
+  auto state = BeamState<double>::Blocked(params_.ln_lambda);
+  for (auto it = pieces.rbegin(); it != pieces.rend(); ++it) {
+    Advance(state, rates_[it->cell], it->length);
+  }
+  return pieces.empty() ? 0.0 : std::max(0.0, state.d1);
+}
+
+bool InFieldOfView(double theta, double heading, double fov) {
+  if (fov >= kFullCircle) return true;
+  double offset = std::fmod(theta - (heading - fov / 2.0), kFullCircle);
+  if (offset < 0) offset += kFullCircle;
+  return offset < fov;
+}
+
+double PoseEvaluator::Evaluate(GridPoint start, double heading, double fov, int beams) const {
+  const int n = beams > 0 ? beams : params_.beams;
+  const double dtheta = kFullCircle / n;
+  double sum = 0.0;
+  for (int j = 0; j < n; ++j) {
+    const double theta = dtheta * j;
+    if (InFieldOfView(theta, heading, fov)) sum += BeamDensity(start, theta);
+  }
+  return sum * dtheta;
+}
+
+double PoseEvaluator::EvaluateWorld(WorldPoint pose, double heading, double fov) const {
+  // Headings are world angles; beams are laid out in the grid frame.
+  const double c = std::cos(geometry_.origin.yaw);
+  const double s = std::sin(geometry_.origin.yaw);
+  const double dx = pose.x - geometry_.origin.x;
+  const double dy = pose.y - geometry_.origin.y;
+  const GridPoint start{(c * dx + s * dy) / geometry_.resolution,
+                        (-s * dx + c * dy) / geometry_.resolution};
+  return Evaluate(start, heading - geometry_.origin.yaw, fov);
+}
+
+double PoseEvaluator::EvaluateCell(int x, int y, int beams) const {
+  return Evaluate({x + 0.5, y + 0.5}, 0.0, kFullCircle, beams);
+}
+
+}  // namespace fcmi

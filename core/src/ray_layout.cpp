@@ -1,0 +1,138 @@
+#include "fcmi/ray_layout.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+namespace fcmi {
+
+namespace {
+
+// Pieces of one major column before the sample splits one of them, in walk order.
+struct Segment {
+  double from;  // major coordinate where the walk enters the piece
+  double to;
+  std::int32_t row;
+};
+
+struct PhaseGeometry {
+  double offset;    // minor coordinate of ray 0 at major coordinate 0
+  double slope;     // d minor / d major, in [-1, 1]
+  double length;    // ray length per unit of major, sqrt(1 + slope^2)
+  bool walk_down;   // the walk visits major indices from high to low
+
+  [[nodiscard]] double Minor(double major) const { return offset + major * slope; }
+  [[nodiscard]] std::int32_t RowAt(double major) const {
+    return static_cast<std::int32_t>(std::floor(Minor(major)));
+  }
+};
+
+int ColumnSegments(const PhaseGeometry& g, int major, Segment out[2]) {
+  const double far = g.walk_down ? major + 1.0 : major;
+  const double near = g.walk_down ? major : major + 1.0;
+  const double lo = std::min(g.Minor(far), g.Minor(near));
+  const double hi = std::max(g.Minor(far), g.Minor(near));
+  const double crossing_minor = std::floor(lo) + 1.0;
+  if (g.slope == 0.0 || crossing_minor >= hi) {
+    out[0] = {far, near, g.RowAt(0.5 * (far + near))};
+    return 1;
+  }
+  const double crossing = (crossing_minor - g.offset) / g.slope;
+  out[0] = {far, crossing, g.RowAt(0.5 * (far + crossing))};
+  out[1] = {crossing, near, g.RowAt(0.5 * (crossing + near))};
+  return 2;
+}
+
+// The point of the ray nearest the centre of the cell it samples, kept inside that cell.
+double SamplePoint(const PhaseGeometry& g, int major, std::int32_t row, const Segment* segments,
+                   int count) {
+  const double centre_line = major + 0.5;
+  const double e = g.Minor(centre_line) - (row + 0.5);
+  double foot = centre_line - e * g.slope / (1.0 + g.slope * g.slope);
+  for (int i = 0; i < count; ++i) {
+    if (segments[i].row != row) continue;
+    const double lo = std::min(segments[i].from, segments[i].to);
+    const double hi = std::max(segments[i].from, segments[i].to);
+    foot = std::clamp(foot, lo, hi);
+  }
+  return foot;
+}
+
+LayoutStep BuildStep(const PhaseGeometry& g, int major) {
+  Segment segments[2];
+  const int count = ColumnSegments(g, major, segments);
+  LayoutStep step;
+  step.major = major;
+  step.sample_row = g.RowAt(major + 0.5);
+  const double sample = SamplePoint(g, major, step.sample_row, segments, count);
+  constexpr double kMinWidth = 1e-9;
+  for (int i = 0; i < count; ++i) {
+    const Segment& seg = segments[i];
+    const double to_sample = std::abs(sample - seg.from);
+    const double whole = std::abs(seg.to - seg.from);
+    const bool holds_sample = seg.row == step.sample_row && to_sample <= whole;
+    if (holds_sample && to_sample > kMinWidth && whole - to_sample > kMinWidth) {
+      step.pieces[step.piece_count++] = {seg.row, static_cast<float>(to_sample * g.length)};
+      step.sample_after = step.piece_count - 1;
+      step.pieces[step.piece_count++] = {seg.row,
+                                         static_cast<float>((whole - to_sample) * g.length)};
+      continue;
+    }
+    step.pieces[step.piece_count++] = {seg.row, static_cast<float>(whole * g.length)};
+    if (holds_sample) {
+      // The sample sits on an end of this piece.
+      step.sample_after = to_sample <= kMinWidth ? step.piece_count - 2 : step.piece_count - 1;
+    }
+  }
+  step.min_row = step.max_row = step.pieces[0].row;
+  for (int i = 1; i < step.piece_count; ++i) {
+    step.min_row = std::min(step.min_row, step.pieces[i].row);
+    step.max_row = std::max(step.max_row, step.pieces[i].row);
+  }
+  return step;
+}
+
+PhaseLayout BuildPhase(const PhaseGeometry& g, int major_size, int minor_size) {
+  PhaseLayout phase;
+  phase.steps.reserve(static_cast<std::size_t>(major_size));
+  std::int32_t begin = 0;
+  std::int32_t end = 0;
+  for (int i = 0; i < major_size; ++i) {
+    const int major = g.walk_down ? major_size - 1 - i : i;
+    phase.steps.push_back(BuildStep(g, major));
+    const LayoutStep& step = phase.steps.back();
+    begin = i == 0 ? -step.max_row : std::min(begin, -step.max_row);
+    end = i == 0 ? minor_size - step.min_row : std::max(end, minor_size - step.min_row);
+  }
+  phase.ray_begin = begin;
+  phase.ray_end = end;
+  return phase;
+}
+
+}  // namespace
+
+bool IsXMajor(double theta) { return std::abs(std::cos(theta)) >= std::abs(std::sin(theta)); }
+
+AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell) {
+  if (width <= 0 || height <= 0) throw std::invalid_argument("layout needs a non-empty grid");
+  if (rays_per_cell < 1 || rays_per_cell > 8) {
+    throw std::invalid_argument("rays_per_cell must be in 1..8");
+  }
+  AngleLayout layout;
+  layout.theta = theta;
+  layout.x_major = IsXMajor(theta);
+  layout.major_size = layout.x_major ? width : height;
+  layout.minor_size = layout.x_major ? height : width;
+  const double along = layout.x_major ? std::cos(theta) : std::sin(theta);
+  const double across = layout.x_major ? std::sin(theta) : std::cos(theta);
+  const double slope = std::clamp(across / along, -1.0, 1.0);
+  for (int p = 0; p < rays_per_cell; ++p) {
+    // Beams point along +direction, so the walk starts at the far end of that direction.
+    const PhaseGeometry g{(p + 0.5) / rays_per_cell, slope, std::sqrt(1.0 + slope * slope),
+                          along > 0.0};
+    layout.phases.push_back(BuildPhase(g, layout.major_size, layout.minor_size));
+  }
+  return layout;
+}
+
+}  // namespace fcmi

@@ -1,0 +1,62 @@
+#include "fcmi/simulated_gain.hpp"
+
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "fcmi/oracle.hpp"
+#include "fcmi/ray_trace.hpp"
+
+namespace fcmi {
+
+namespace {
+
+double BinaryEntropy(double p) {
+  if (p <= 0.0 || p >= 1.0) return 0.0;
+  return -p * std::log(p) - (1.0 - p) * std::log1p(-p);
+}
+
+}  // namespace
+
+double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& params,
+                                GridPoint start, const SimulationOptions& options) {
+  const GridGeometry& geometry = grid.geometry();
+  const std::size_t cells = geometry.CellCount();
+  std::vector<double> probability(cells);
+  std::vector<double> entropy(cells);
+  for (std::size_t i = 0; i < cells; ++i) {
+    const float v = grid.cells()[i];
+    probability[i] = OccupancyGrid::IsUnknown(v) ? params.p_unknown : v;
+    entropy[i] = BinaryEntropy(probability[i]);
+  }
+  std::mt19937_64 rng(options.seed);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  // Cells are drawn lazily: a world only needs the cells some beam reaches.
+  std::vector<int> drawn_in(cells, -1);
+  std::vector<char> occupied(cells, 0);
+  std::vector<int> seen_in(cells, -1);
+  double total = 0.0;
+  for (int sample = 0; sample < options.samples; ++sample) {
+    double gain = 0.0;
+    for (int j = 0; j < options.beams; ++j) {
+      const double theta = kFullCircle * j / options.beams;
+      bool stopped = false;
+      TraceRay(geometry, start, theta, [&](std::size_t cell, double) {
+        if (stopped) return;
+        if (drawn_in[cell] != sample) {
+          drawn_in[cell] = sample;
+          occupied[cell] = uniform(rng) < probability[cell] ? 1 : 0;
+        }
+        if (seen_in[cell] != sample) {
+          seen_in[cell] = sample;
+          gain += entropy[cell];
+        }
+        stopped = occupied[cell] != 0;
+      });
+    }
+    total += gain;
+  }
+  return total / options.samples;
+}
+
+}  // namespace fcmi

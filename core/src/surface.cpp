@@ -1,0 +1,149 @@
+#include "fcmi/surface.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+
+#include "fcmi/cell_rates.hpp"
+#include "fcmi/oracle.hpp"
+#include "fcmi/ray_layout.hpp"
+#include "fcmi/thread_pool.hpp"
+#include "surface_kernel.hpp"
+
+namespace fcmi {
+
+namespace {
+
+using detail::kLinePad;
+using detail::kRayChunk;
+
+// Rates and the running sum of one axis class (x-major or y-major angles), line by line.
+template <typename T>
+class AxisClassBuffers {
+ public:
+  AxisClassBuffers(const OccupancyGrid& grid, const MiParams& params, bool x_major)
+      : x_major_(x_major),
+        major_size_(x_major ? grid.width() : grid.height()),
+        minor_size_(x_major ? grid.height() : grid.width()),
+        stride_(minor_size_ + 2 * kLinePad) {
+    const std::size_t size = static_cast<std::size_t>(major_size_) * stride_;
+    const CellRate<T> blocked = MakeCellRate<T>(std::exp(params.ln_lambda), params.ln_lambda);
+    lambda_.assign(size, blocked.lambda);
+    g_.assign(size, blocked.g);
+    inv_lambda_.assign(size, blocked.inv_lambda);
+    out_.assign(size, T(0));
+    const double resolution = grid.geometry().resolution;
+    for (int y = 0; y < grid.height(); ++y) {
+      for (int x = 0; x < grid.width(); ++x) {
+        const CellRate<T> rate =
+            MakeCellRate<T>(CellLambda(grid.at(x, y), params, resolution), params.ln_lambda);
+        const std::size_t at = Offset(x, y);
+        lambda_[at] = rate.lambda;
+        g_[at] = rate.g;
+        inv_lambda_[at] = rate.inv_lambda;
+      }
+    }
+  }
+
+  [[nodiscard]] detail::RateLines<T> Rates() const {
+    return {lambda_.data() + kLinePad, g_.data() + kLinePad, inv_lambda_.data() + kLinePad,
+            stride_};
+  }
+  [[nodiscard]] T* Out() { return out_.data() + kLinePad; }
+
+  void AddInto(std::vector<T>& surface, int width, int height) const {
+    for (int y = 0; y < height; ++y) {
+      for (int x = 0; x < width; ++x) {
+        surface[static_cast<std::size_t>(y) * width + x] += out_[Offset(x, y)];
+      }
+    }
+  }
+
+ private:
+  [[nodiscard]] std::size_t Offset(int x, int y) const {
+    const int major = x_major_ ? x : y;
+    const int minor = x_major_ ? y : x;
+    return static_cast<std::size_t>(major) * stride_ + kLinePad + minor;
+  }
+
+  bool x_major_;
+  int major_size_;
+  int minor_size_;
+  std::ptrdiff_t stride_;
+  std::vector<T> lambda_;
+  std::vector<T> g_;
+  std::vector<T> inv_lambda_;
+  std::vector<T> out_;
+};
+
+template <typename T>
+void SweepPhase(const PhaseLayout& phase, AxisClassBuffers<T>& buffers, int minor_size,
+                T weight, T blocked_b1, ThreadPool& pool) {
+  const int rays = phase.ray_end - phase.ray_begin;
+  const int chunks = (rays + kRayChunk - 1) / kRayChunk;
+  pool.ParallelFor(static_cast<std::size_t>(chunks), [&](std::size_t chunk) {
+    detail::SweepTask<T> task;
+    task.phase = &phase;
+    task.rates = buffers.Rates();
+    task.out = buffers.Out();
+    task.weight = weight;
+    task.minor_size = minor_size;
+    task.ray_first = phase.ray_begin + static_cast<int>(chunk) * kRayChunk;
+    task.ray_last = task.ray_first + kRayChunk;
+    task.blocked_b1 = blocked_b1;
+    detail::SweepRays(task);
+  });
+}
+
+template <typename T>
+Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
+                              const SurfaceOptions& options) {
+  Validate(params);
+  if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
+    throw std::invalid_argument("rays_per_cell must be in 1..8");
+  }
+  std::optional<ThreadPool> own_pool;
+  ThreadPool* pool = options.pool;
+  if (pool == nullptr) pool = &own_pool.emplace(options.threads);
+
+  const int width = grid.width();
+  const int height = grid.height();
+  Surface<T> surface{grid.geometry(), std::vector<T>(grid.geometry().CellCount(), T(0))};
+  const double dtheta = kFullCircle / params.beams;
+  const T weight = static_cast<T>(dtheta / options.rays_per_cell);
+  const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
+  int done = 0;
+  for (const bool x_major : {true, false}) {
+    AxisClassBuffers<T> buffers(grid, params, x_major);
+    for (int j = 0; j < params.beams; ++j) {
+      const double theta = dtheta * j;
+      if (IsXMajor(theta) != x_major) continue;
+      const AngleLayout layout = BuildAngleLayout(width, height, theta, options.rays_per_cell);
+      for (const PhaseLayout& phase : layout.phases) {
+        SweepPhase(phase, buffers, layout.minor_size, weight, blocked_b1, *pool);
+      }
+      if (options.progress) options.progress(static_cast<double>(++done) / params.beams);
+    }
+    buffers.AddInto(surface.mi, width, height);
+  }
+  for (T& value : surface.mi) value = std::max(value, T(0));
+  return surface;
+}
+
+}  // namespace
+
+Surface<float> ComputeSurface(const OccupancyGrid& grid, const MiParams& params,
+                              const SurfaceOptions& options) {
+  return ComputeSurfaceImpl<float>(grid, params, options);
+}
+
+Surface<double> ComputeSurfaceF64(const OccupancyGrid& grid, const MiParams& params,
+                                  const SurfaceOptions& options) {
+  return ComputeSurfaceImpl<double>(grid, params, options);
+}
+
+const char* ActiveSimdTarget() { return detail::SweepTargetName(); }
+
+}  // namespace fcmi

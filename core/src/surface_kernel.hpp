@@ -1,0 +1,40 @@
+#pragma once
+
+#include <cstddef>
+
+#include "fcmi/ray_layout.hpp"
+
+namespace fcmi::detail {
+
+// Per-cell rates of one axis class, stored major-line by major-line with `pad` blocked cells
+// before and after each line, so whole vectors of rays can read past the grid's edge.
+template <typename T>
+struct RateLines {
+  const T* lambda = nullptr;  // each points at (major 0, minor 0)
+  const T* g = nullptr;
+  const T* inv_lambda = nullptr;
+  std::ptrdiff_t stride = 0;  // elements between consecutive major lines
+};
+
+template <typename T>
+struct SweepTask {
+  const PhaseLayout* phase = nullptr;
+  RateLines<T> rates;
+  T* out = nullptr;  // same layout as the rates; each sample adds weight * d1
+  T weight = 0;
+  int minor_size = 0;
+  int ray_first = 0;  // rays [ray_first, ray_last), a multiple of kRayChunk long
+  int ray_last = 0;
+  T blocked_b1 = 0;   // b1 = d1 = 1 / Lambda of the blocked state
+};
+
+// Rays per work item: a multiple of every SIMD width.
+inline constexpr int kRayChunk = 64;
+// Blocked cells on each side of a major line: one vector plus one cell.
+inline constexpr int kLinePad = 32;
+
+void SweepRays(const SweepTask<float>& task);
+void SweepRays(const SweepTask<double>& task);
+const char* SweepTargetName();
+
+}  // namespace fcmi::detail

@@ -1,0 +1,10 @@
+fcmi_add_test(core_tests
+  grid_test.cpp
+  recursion_test.cpp
+  line_recursion_test.cpp
+  oracle_test.cpp
+  layout_test.cpp
+  surface_test.cpp
+  accuracy_test.cpp
+  simulated_gain_test.cpp
+  LIBS fcmi_core fcmi_io)
