@@ -20,6 +20,7 @@ struct PhaseGeometry {
   double slope;     // d minor / d major, in [-1, 1]
   double length;    // ray length per unit of major, sqrt(1 + slope^2)
   bool walk_down;   // the walk visits major indices from high to low
+  SampleRule rule;
 
   [[nodiscard]] double Minor(double major) const { return offset + major * slope; }
   [[nodiscard]] std::int32_t RowAt(double major) const {
@@ -47,6 +48,12 @@ int ColumnSegments(const PhaseGeometry& g, int major, Segment out[2]) {
 double SamplePoint(const PhaseGeometry& g, int major, std::int32_t row, const Segment* segments,
                    int count) {
   const double centre_line = major + 0.5;
+  if (g.rule == SampleRule::kCentreLine) return centre_line;
+  if (g.rule == SampleRule::kCentreLineSnapped) {
+    // In a column the ray leaves through a side, sample at that crossing instead of splitting
+    // the cell's piece: one exp fewer, the point moves along the ray by under half a cell.
+    return count == 1 ? centre_line : segments[0].to;
+  }
   const double e = g.Minor(centre_line) - (row + 0.5);
   double foot = centre_line - e * g.slope / (1.0 + g.slope * g.slope);
   for (int i = 0; i < count; ++i) {
@@ -84,6 +91,9 @@ LayoutStep BuildStep(const PhaseGeometry& g, int major) {
       step.sample_after = to_sample <= kMinWidth ? step.piece_count - 2 : step.piece_count - 1;
     }
   }
+  step.repeats_first = step.piece_count == 2 && step.sample_after == 0 &&
+                       step.pieces[0].row == step.pieces[1].row &&
+                       step.pieces[0].width == step.pieces[1].width;
   step.min_row = step.max_row = step.pieces[0].row;
   for (int i = 1; i < step.piece_count; ++i) {
     step.min_row = std::min(step.min_row, step.pieces[i].row);
@@ -113,7 +123,8 @@ PhaseLayout BuildPhase(const PhaseGeometry& g, int major_size, int minor_size) {
 
 bool IsXMajor(double theta) { return std::abs(std::cos(theta)) >= std::abs(std::sin(theta)); }
 
-AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell) {
+AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell,
+                             SampleRule rule) {
   if (width <= 0 || height <= 0) throw std::invalid_argument("layout needs a non-empty grid");
   if (rays_per_cell < 1 || rays_per_cell > 8) {
     throw std::invalid_argument("rays_per_cell must be in 1..8");
@@ -129,7 +140,7 @@ AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_c
   for (int p = 0; p < rays_per_cell; ++p) {
     // Beams point along +direction, so the walk starts at the far end of that direction.
     const PhaseGeometry g{(p + 0.5) / rays_per_cell, slope, std::sqrt(1.0 + slope * slope),
-                          along > 0.0};
+                          along > 0.0, rule};
     layout.phases.push_back(BuildPhase(g, layout.major_size, layout.minor_size));
   }
   return layout;

@@ -1,6 +1,10 @@
 #include "fcmi/surface.hpp"
 
+#include <sys/mman.h>
+
 #include <algorithm>
+#include <cstdlib>
+#include <new>
 #include <cmath>
 #include <memory>
 #include <optional>
@@ -20,6 +24,32 @@ using detail::kLinePad;
 using detail::kRayChunk;
 
 // Rates and the running sum of one axis class (x-major or y-major angles), line by line.
+// A zero-initialised array backed by transparent huge pages where the kernel allows: the
+// sweep reads one short run per major line, so 4 KiB pages would cost a TLB miss per run.
+template <typename T>
+class LargeBuffer {
+ public:
+  explicit LargeBuffer(std::size_t size, T fill) : size_(size) {
+    constexpr std::size_t kHugePage = std::size_t{2} << 20;
+    const std::size_t bytes = (size * sizeof(T) + kHugePage - 1) / kHugePage * kHugePage;
+    data_.reset(static_cast<T*>(std::aligned_alloc(kHugePage, bytes)));
+    if (!data_) throw std::bad_alloc();
+    madvise(data_.get(), bytes, MADV_HUGEPAGE);
+    std::fill(data_.get(), data_.get() + size, fill);
+  }
+  [[nodiscard]] T* data() { return data_.get(); }
+  [[nodiscard]] const T* data() const { return data_.get(); }
+  T& operator[](std::size_t i) { return data_.get()[i]; }
+  const T& operator[](std::size_t i) const { return data_.get()[i]; }
+
+ private:
+  struct Free {
+    void operator()(T* p) const { std::free(p); }
+  };
+  std::size_t size_;
+  std::unique_ptr<T, Free> data_;
+};
+
 template <typename T>
 class AxisClassBuffers {
  public:
@@ -27,13 +57,11 @@ class AxisClassBuffers {
       : x_major_(x_major),
         major_size_(x_major ? grid.width() : grid.height()),
         minor_size_(x_major ? grid.height() : grid.width()),
-        stride_(minor_size_ + 2 * kLinePad) {
-    const std::size_t size = static_cast<std::size_t>(major_size_) * stride_;
-    const CellRate<T> blocked = MakeCellRate<T>(std::exp(params.ln_lambda), params.ln_lambda);
-    lambda_.assign(size, blocked.lambda);
-    g_.assign(size, blocked.g);
-    inv_lambda_.assign(size, blocked.inv_lambda);
-    out_.assign(size, T(0));
+        stride_(minor_size_ + 2 * kLinePad),
+        lambda_(Size(), Blocked(params).lambda),
+        g_(Size(), Blocked(params).g),
+        inv_lambda_(Size(), Blocked(params).inv_lambda),
+        out_(Size(), T(0)) {
     const double resolution = grid.geometry().resolution;
     for (int y = 0; y < grid.height(); ++y) {
       for (int x = 0; x < grid.width(); ++x) {
@@ -62,6 +90,12 @@ class AxisClassBuffers {
   }
 
  private:
+  [[nodiscard]] std::size_t Size() const {
+    return static_cast<std::size_t>(major_size_) * static_cast<std::size_t>(stride_);
+  }
+  static CellRate<T> Blocked(const MiParams& params) {
+    return MakeCellRate<T>(std::exp(params.ln_lambda), params.ln_lambda);
+  }
   [[nodiscard]] std::size_t Offset(int x, int y) const {
     const int major = x_major_ ? x : y;
     const int minor = x_major_ ? y : x;
@@ -72,10 +106,10 @@ class AxisClassBuffers {
   int major_size_;
   int minor_size_;
   std::ptrdiff_t stride_;
-  std::vector<T> lambda_;
-  std::vector<T> g_;
-  std::vector<T> inv_lambda_;
-  std::vector<T> out_;
+  LargeBuffer<T> lambda_;
+  LargeBuffer<T> g_;
+  LargeBuffer<T> inv_lambda_;
+  LargeBuffer<T> out_;
 };
 
 template <typename T>
@@ -120,7 +154,7 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
     for (int j = 0; j < params.beams; ++j) {
       const double theta = dtheta * j;
       if (IsXMajor(theta) != x_major) continue;
-      const AngleLayout layout = BuildAngleLayout(width, height, theta, options.rays_per_cell);
+      const AngleLayout layout = BuildAngleLayout(width, height, theta, options.rays_per_cell, options.sample_rule);
       for (const PhaseLayout& phase : layout.phases) {
         SweepPhase(phase, buffers, layout.minor_size, weight, blocked_b1, *pool);
       }

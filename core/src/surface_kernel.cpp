@@ -6,6 +6,8 @@
 
 #include "hwy/highway.h"
 #include "hwy/contrib/math/math-inl.h"
+#include <algorithm>
+
 #include "surface_kernel.hpp"
 
 HWY_BEFORE_NAMESPACE();
@@ -36,10 +38,16 @@ HWY_INLINE hn::Vec<D> Gamma3SeriesSum(D d, hn::Vec<D> s) {
   return sum;
 }
 
-// Crosses one piece of width w for all lanes (formulas of fcmi::Advance).
+// What crossing one piece of width w does to a state (formulas of fcmi::Advance), split
+// from the application so that two equal pieces share one exp.
 template <class D>
-HWY_INLINE void AdvanceLanes(D d, Lanes4<D>& st, hn::Vec<D> lambda, hn::Vec<D> g,
-                             hn::Vec<D> inv_lambda, hn::Vec<D> w) {
+struct PieceCoefficients {
+  hn::Vec<D> w, s, q, g1, c_d0, c_b1, c_d1;
+};
+
+template <class D>
+HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> g,
+                                             hn::Vec<D> inv_lambda, hn::Vec<D> w) {
   using T = hn::TFromD<D>;
   const auto one = hn::Set(d, T(1));
   const auto two = hn::Set(d, T(2));
@@ -60,14 +68,116 @@ HWY_INLINE void AdvanceLanes(D d, Lanes4<D>& st, hn::Vec<D> lambda, hn::Vec<D> g
   const auto g1 = hn::IfThenElse(small, g1s, g1c);
   const auto g2 = hn::IfThenElse(small, g2s, g2c);
   const auto g3 = hn::IfThenElse(small, g3s, g3c);
+  return {w, s, q, g1, hn::MulAdd(g1, g, g2), hn::Mul(g2, inv_lambda),
+          hn::Mul(hn::MulAdd(g2, g, g3), inv_lambda)};
+}
 
-  const auto t = hn::MulAdd(s, st.b0, st.d0);
-  const auto b0 = hn::MulAdd(q, st.b0, g1);
-  const auto b1 = hn::MulAdd(q, hn::MulAdd(w, st.b0, st.b1), hn::Mul(g2, inv_lambda));
-  const auto d0 = hn::MulAdd(q, t, hn::MulAdd(g1, g, g2));
-  const auto d1_tail = hn::MulAdd(s, st.b1, hn::MulAdd(w, t, st.d1));
-  const auto d1 = hn::MulAdd(q, d1_tail, hn::Mul(hn::MulAdd(g2, g, g3), inv_lambda));
+template <class D>
+HWY_INLINE void Apply(const PieceCoefficients<D>& c, Lanes4<D>& st) {
+  const auto t = hn::MulAdd(c.s, st.b0, st.d0);
+  const auto b0 = hn::MulAdd(c.q, st.b0, c.g1);
+  const auto b1 = hn::MulAdd(c.q, hn::MulAdd(c.w, st.b0, st.b1), c.c_b1);
+  const auto d0 = hn::MulAdd(c.q, t, c.c_d0);
+  const auto d1 = hn::MulAdd(c.q, hn::MulAdd(c.s, st.b1, hn::MulAdd(c.w, t, st.d1)), c.c_d1);
   st = {b0, b1, d0, d1};
+}
+
+template <typename T>
+struct StateScratch {
+  T b0[kRayChunk];
+  T b1[kRayChunk];
+  T d0[kRayChunk];
+  T d1[kRayChunk];
+};
+
+template <class D>
+HWY_INLINE Lanes4<D> LoadState(D d, const StateScratch<hn::TFromD<D>>& st, int i) {
+  return {hn::Load(d, st.b0 + i), hn::Load(d, st.b1 + i), hn::Load(d, st.d0 + i),
+          hn::Load(d, st.d1 + i)};
+}
+
+template <class D>
+HWY_INLINE void StoreState(D d, const Lanes4<D>& v, StateScratch<hn::TFromD<D>>& st, int i) {
+  hn::Store(v.b0, d, st.b0 + i);
+  hn::Store(v.b1, d, st.b1 + i);
+  hn::Store(v.d0, d, st.d0 + i);
+  hn::Store(v.d1, d, st.d1 + i);
+}
+
+// Pieces where every lane is fully opaque or perfectly clear have cheap exact updates, and
+// real maps are mostly made of them.
+enum class PieceKind { kOpaque, kClear, kMixed };
+
+template <class D>
+HWY_INLINE PieceKind Classify(D d, hn::Vec<D> lambda, hn::Vec<D> w) {
+  using T = hn::TFromD<D>;
+  // e^-s is exactly 0 beyond this s in T.
+  const T opaque_s = sizeof(T) == 4 ? T(104) : T(746);
+  if (hn::AllTrue(d, hn::Gt(hn::Mul(lambda, w), hn::Set(d, opaque_s)))) return PieceKind::kOpaque;
+  // Below this rate every term but the translation is under 1e-18.
+  if (hn::AllTrue(d, hn::Le(lambda, hn::Set(d, T(1e-20))))) return PieceKind::kClear;
+  return PieceKind::kMixed;
+}
+
+// Crosses `times` equal pieces of one cell per lane, calling after_first between them.
+template <class D, class AfterFirst>
+HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv_lambda,
+                            hn::Vec<D> w, int times, Lanes4<D>& st, AfterFirst after_first) {
+  using T = hn::TFromD<D>;
+  switch (Classify(d, lambda, w)) {
+    case PieceKind::kOpaque: {
+      // q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2.
+      st = {hn::Set(d, T(1)), inv_lambda, hn::Add(g, hn::Set(d, T(1))),
+            hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
+      after_first();
+      return;
+    }
+    case PieceKind::kClear:
+      for (int i = 0; i < times; ++i) {
+        st.b1 = hn::MulAdd(w, st.b0, st.b1);
+        st.d1 = hn::MulAdd(w, st.d0, st.d1);
+        if (i == 0) after_first();
+      }
+      return;
+    case PieceKind::kMixed: {
+      const auto c = Coefficients(d, lambda, g, inv_lambda, w);
+      for (int i = 0; i < times; ++i) {
+        Apply(c, st);
+        if (i == 0) after_first();
+      }
+      return;
+    }
+  }
+}
+
+// One major column for one vector of rays.
+template <class D>
+HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFromD<D>>& r,
+                            std::ptrdiff_t line, hn::Vec<D> weight, hn::TFromD<D>* out_line,
+                            Lanes4<D>& st) {
+  using T = hn::TFromD<D>;
+  auto sample = [&] {
+    T* out = out_line + step.sample_row;
+    hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out);
+  };
+  auto cross = [&](int p, int times, auto after_first) {
+    const std::ptrdiff_t at = line + step.pieces[p].row;
+    CrossPieces(d, hn::LoadU(d, r.lambda + at), hn::LoadU(d, r.g + at),
+                hn::LoadU(d, r.inv_lambda + at), hn::Set(d, static_cast<T>(step.pieces[p].width)),
+                times, st, after_first);
+  };
+  if (step.repeats_first) {
+    // Two equal halves of one cell: one set of coefficients, the sample between them.
+    cross(0, 2, sample);
+    return;
+  }
+  for (int p = 0; p < step.piece_count; ++p) {
+    if (p == step.sample_after) {
+      cross(p, 1, sample);
+    } else {
+      cross(p, 1, [] {});
+    }
+  }
 }
 
 template <typename T>
@@ -77,23 +187,27 @@ void SweepImpl(const SweepTask<T>& task) {
   const int lanes = static_cast<int>(hn::Lanes(d));
   const RateLines<T>& r = task.rates;
   const auto weight = hn::Set(d, task.weight);
-  for (int k = task.ray_first; k < task.ray_last; k += lanes) {
-    Lanes4<D> st{hn::Set(d, T(1)), hn::Set(d, task.blocked_b1), hn::Zero(d),
-                           hn::Set(d, task.blocked_b1)};
-    for (const LayoutStep& step : task.phase->steps) {
-      // Skip columns where every lane is outside the grid (they stay blocked).
-      if (k + lanes <= -step.max_row || k >= task.minor_size - step.min_row) continue;
-      const std::ptrdiff_t line = static_cast<std::ptrdiff_t>(step.major) * r.stride + k;
-      for (int p = 0; p < step.piece_count; ++p) {
-        const LayoutPiece& piece = step.pieces[p];
-        const std::ptrdiff_t at = line + piece.row;
-        AdvanceLanes(d, st, hn::LoadU(d, r.lambda + at), hn::LoadU(d, r.g + at),
-                     hn::LoadU(d, r.inv_lambda + at), hn::Set(d, static_cast<T>(piece.width)));
-        if (p == step.sample_after) {
-          T* out = task.out + line + step.sample_row;
-          hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out);
-        }
-      }
+  HWY_ALIGN StateScratch<T> scratch;
+  for (int i = 0; i < kRayChunk; ++i) {
+    scratch.b0[i] = 1;
+    scratch.b1[i] = scratch.d1[i] = task.blocked_b1;
+    scratch.d0[i] = 0;
+  }
+  const int first = task.ray_first;
+  // Sweep front: every ray of the chunk crosses one column before any crosses the next, so
+  // each column's rates are read as one contiguous run.
+  for (const LayoutStep& step : task.phase->steps) {
+    // Rays whose pieces are all outside the grid here stay blocked and are skipped.
+    const int lo = std::max(first, -step.max_row);
+    const int hi = std::min(first + kRayChunk, task.minor_size - step.min_row);
+    if (lo >= hi) continue;
+    const int begin = ((lo - first) / lanes) * lanes;
+    const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
+    for (int i = begin; first + i < hi; i += lanes) {
+      const std::ptrdiff_t line = major_offset + first + i;
+      Lanes4<D> st = LoadState(d, scratch, i);
+      CrossColumn(d, step, r, line, weight, task.out + line, st);
+      StoreState(d, st, scratch, i);
     }
   }
 }

@@ -29,7 +29,7 @@ struct SweepTask {
 };
 
 // Rays per work item: a multiple of every SIMD width.
-inline constexpr int kRayChunk = 64;
+inline constexpr int kRayChunk = 128;
 // Blocked cells on each side of a major line: one vector plus one cell.
 inline constexpr int kLinePad = 32;
 

@@ -27,6 +27,7 @@ struct LayoutStep {
   std::int32_t max_row = 0;
   std::uint8_t piece_count = 0;    // 1..3
   std::uint8_t sample_after = 0;   // the sample is the state after pieces[0..sample_after]
+  bool repeats_first = false;      // two equal pieces of one cell with the sample between
   LayoutPiece pieces[3];
 };
 
@@ -44,10 +45,18 @@ struct AngleLayout {
   std::vector<PhaseLayout> phases;
 };
 
+// Where on its crossing a ray samples a cell.
+enum class SampleRule {
+  kNearestToCentre,  // the ray point nearest the cell centre, kept inside the cell
+  kCentreLine,       // where the ray crosses the cell's centre line across the major axis
+  kCentreLineSnapped,  // as kCentreLine, but at the side crossing in columns that have one
+};
+
 [[nodiscard]] bool IsXMajor(double theta);
 
 // Throws std::invalid_argument for a bad size or rays_per_cell outside 1..8.
 [[nodiscard]] AngleLayout BuildAngleLayout(int width, int height, double theta,
-                                           int rays_per_cell);
+                                           int rays_per_cell,
+                                           SampleRule rule = SampleRule::kCentreLine);
 
 }  // namespace fcmi

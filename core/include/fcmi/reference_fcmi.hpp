@@ -7,10 +7,10 @@
 namespace fcmi {
 
 // A plain, scalar, double-precision transcription of the paper's Algorithm 1 (alpha/beta
-// moments, log(lambda) per crossing, one ray per cell width, each cell's value taken where
-// the ray leaves it towards the sensor). Kept as the speed baseline and as a readable
-// reference; the fast engine is ComputeSurface.
+// moments, log(lambda) and powers per crossing) over the same ray layout as the fast engine.
+// It is the speed baseline, and the fast engine must reproduce it to rounding.
 [[nodiscard]] Surface<double> ComputeSurfaceReference(const OccupancyGrid& grid,
-                                                      const MiParams& params);
+                                                      const MiParams& params,
+                                                      int rays_per_cell = 2);
 
 }  // namespace fcmi

@@ -5,6 +5,7 @@
 
 #include "fcmi/grid.hpp"
 #include "fcmi/params.hpp"
+#include "fcmi/ray_layout.hpp"
 
 namespace fcmi {
 
@@ -18,6 +19,8 @@ struct SurfaceOptions {
   // Parallel rays per cell width along the minor axis. Each cell is sampled exactly this
   // many times per angle; 2 averages out most of the angular aliasing of thin beams.
   int rays_per_cell = 2;
+  // Where each ray samples the cells it crosses.
+  SampleRule sample_rule = SampleRule::kCentreLine;
   // Optional shared pool; when set, `threads` is ignored.
   ThreadPool* pool = nullptr;
   // Called from the calling thread with the fraction of work done, in [0, 1].

@@ -1,0 +1,38 @@
+#pragma once
+
+#include <filesystem>
+#include <span>
+#include <string>
+#include <vector>
+
+#include "fcmi/io/error.hpp"
+
+namespace fcmi::io {
+
+// A 2-D NumPy array in C order, converted to double.
+struct NpyArray {
+  std::string dtype;  // as written in the header, e.g. "<f4"
+  int height = 0;     // shape[0]
+  int width = 0;      // shape[1]
+  std::vector<double> values;  // row-major: values[y * width + x] is element [y][x]
+
+  [[nodiscard]] double at(int y, int x) const {
+    return values[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) +
+                  static_cast<std::size_t>(x)];
+  }
+};
+
+// Reads a .npy file (format versions 1, 2 and 3) holding a 2-D little-endian array of
+// float32/float64 ('<f4', '<f8') or integers ('|u1', '|i1', '<u2', '<i2', '<u4', '<i4',
+// '<u8', '<i8', '|b1'). Throws IoError for anything else or any inconsistency.
+[[nodiscard]] NpyArray ReadNpy(const std::filesystem::path& path);
+
+// Writes a 2-D array in C order, shape (height, width), as '<f4' or '<f8'. The file is
+// written next to its destination and renamed, so a failed write leaves no partial file.
+// Throws IoError.
+void WriteNpy(const std::filesystem::path& path, std::span<const float> data, int height,
+              int width);
+void WriteNpy(const std::filesystem::path& path, std::span<const double> data, int height,
+              int width);
+
+}  // namespace fcmi::io

@@ -1,0 +1,148 @@
+#include <stb/stb_image.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <system_error>
+#include <vector>
+
+#include "fcmi/io/map_io.hpp"
+#include "pnm.hpp"
+
+namespace fcmi::io {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+struct StbiFree {
+  void operator()(std::uint16_t* pixels) const { stbi_image_free(pixels); }
+};
+
+struct DecodedImage {
+  int width = 0;
+  int height = 0;
+  int channels = 0;  // 1 grey, 2 grey + alpha, 3 RGB, 4 RGBA
+  std::unique_ptr<std::uint16_t[], StbiFree> pixels;
+};
+
+[[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
+  throw MapError(path.string() + ": " + problem);
+}
+
+void CheckPnmLength(const fs::path& image, const detail::PnmHeader& header) {
+  std::error_code error;
+  const std::uintmax_t size = fs::file_size(image, error);
+  const std::uint64_t needed = header.data_offset + header.DataBytes();
+  if (!error && size < needed) {
+    Fail(image, "cannot decode map image: " + std::to_string(header.width) + " x " +
+                    std::to_string(header.height) + " PNM data is truncated (" +
+                    std::to_string(size) + " of " + std::to_string(needed) + " bytes)");
+  }
+}
+
+void SwapBytes(DecodedImage& image) {
+  const std::size_t count = static_cast<std::size_t>(image.width) *
+                            static_cast<std::size_t>(image.height) *
+                            static_cast<std::size_t>(image.channels);
+  for (std::size_t i = 0; i < count; ++i) {
+    const std::uint16_t v = image.pixels[i];
+    image.pixels[i] = static_cast<std::uint16_t>((v >> 8) | (v << 8));
+  }
+}
+
+// Always 16 bits per channel: stb_image widens 8-bit images by repeating the byte, so the
+// high byte is the 8-bit value either way, as map_server reads 16-bit images.
+DecodedImage Decode(const fs::path& image) {
+  std::error_code error;
+  if (!fs::is_regular_file(image, error)) {
+    Fail(image, "map image not found (check the 'image' key of the YAML file)");
+  }
+  const std::optional<detail::PnmHeader> pnm = detail::ReadPnmHeader(image);
+  if (pnm) {
+    CheckPnmLength(image, *pnm);
+  }
+  DecodedImage decoded;
+  decoded.pixels.reset(stbi_load_16(image.c_str(), &decoded.width, &decoded.height,
+                                    &decoded.channels, 0));
+  if (!decoded.pixels) {
+    Fail(image, std::string("cannot decode map image: ") + stbi_failure_reason());
+  }
+  if (pnm && pnm->sixteen_bit && detail::StbSwapsPnm16()) {
+    SwapBytes(decoded);
+  }
+  return decoded;
+}
+
+float Classify(double p, const MapYaml& meta) {
+  if (p > meta.occupied_thresh) {
+    return 1.0F;
+  }
+  if (p < meta.free_thresh) {
+    return 0.0F;
+  }
+  if (meta.mode == MapMode::kTrinary) {
+    return OccupancyGrid::kUnknown;
+  }
+  // map_server's scale mode maps [free_thresh, occupied_thresh] linearly onto [0, 1].
+  const double span = meta.occupied_thresh - meta.free_thresh;
+  const double value = span > 0.0 ? (p - meta.free_thresh) / span : p;
+  return static_cast<float>(std::clamp(value, 0.0, 1.0));
+}
+
+float PixelToOccupancy(const std::uint16_t* pixel, int channels, const MapYaml& meta) {
+  const bool has_alpha = channels == 2 || channels == 4;
+  if (has_alpha && (pixel[channels - 1] >> 8) == 0) {
+    return OccupancyGrid::kUnknown;
+  }
+  const int colours = channels >= 3 ? 3 : 1;
+  int sum = 0;
+  for (int c = 0; c < colours; ++c) {
+    sum += pixel[c] >> 8;
+  }
+  const double average = static_cast<double>(sum) / colours;
+  if (meta.mode == MapMode::kRaw) {
+    const long percent = std::lround(average);
+    return percent > 100 ? OccupancyGrid::kUnknown : static_cast<float>(percent) / 100.0F;
+  }
+  const double p = meta.negate ? average / 255.0 : (255.0 - average) / 255.0;
+  return Classify(p, meta);
+}
+
+// The image's top row is the grid's last row: grid row 0 lies at the origin, at the bottom.
+std::vector<float> ToCells(const DecodedImage& image, const MapYaml& meta) {
+  const auto width = static_cast<std::size_t>(image.width);
+  const auto height = static_cast<std::size_t>(image.height);
+  const auto channels = static_cast<std::size_t>(image.channels);
+  std::vector<float> cells(width * height);
+  for (std::size_t row = 0; row < height; ++row) {
+    const std::size_t y = height - 1 - row;
+    for (std::size_t x = 0; x < width; ++x) {
+      const std::uint16_t* pixel = image.pixels.get() + (row * width + x) * channels;
+      cells[y * width + x] = PixelToOccupancy(pixel, image.channels, meta);
+    }
+  }
+  return cells;
+}
+
+}  // namespace
+
+OccupancyGrid LoadMapImage(const MapYaml& meta) {
+  const DecodedImage image = Decode(meta.image);
+  GridGeometry geometry;
+  geometry.width = image.width;
+  geometry.height = image.height;
+  geometry.resolution = meta.resolution;
+  geometry.origin = meta.origin;
+  try {
+    return {geometry, ToCells(image, meta)};
+  } catch (const std::invalid_argument& e) {
+    Fail(meta.image, e.what());
+  }
+}
+
+}  // namespace fcmi::io

@@ -1,0 +1,112 @@
+#include "fcmi/io/map_io.hpp"
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <system_error>
+
+#include "fcmi/io/npy.hpp"
+
+namespace fcmi::io {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+[[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
+  throw MapError(path.string() + ": " + problem);
+}
+
+std::string LowerExtension(const fs::path& path) {
+  std::string extension = path.extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return extension;
+}
+
+std::string Describe(double value) {
+  std::ostringstream out;
+  out << value;
+  return out.str();
+}
+
+// NaN marks unknown cells; anything else must already be a probability.
+std::vector<float> ToCells(const fs::path& path, const NpyArray& array) {
+  std::vector<float> cells(array.values.size());
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    const double value = array.values[i];
+    if (std::isnan(value)) {
+      cells[i] = OccupancyGrid::kUnknown;
+    } else if (value >= 0.0 && value <= 1.0) {
+      cells[i] = static_cast<float>(value);
+    } else {
+      const auto width = static_cast<std::size_t>(array.width);
+      Fail(path, "element [" + std::to_string(i / width) + "][" + std::to_string(i % width) +
+                     "] = " + Describe(value) +
+                     " is not an occupancy probability in [0, 1] (use NaN for unknown cells)");
+    }
+  }
+  return cells;
+}
+
+}  // namespace
+
+OccupancyGrid LoadMapYaml(const fs::path& yaml_path, const MapLoadOptions& options) {
+  MapYaml meta = ReadMapYaml(yaml_path);
+  if (options.resolution_override) {
+    meta.resolution = *options.resolution_override;
+  }
+  if (options.origin_override) {
+    meta.origin = *options.origin_override;
+  }
+  return LoadMapImage(meta);
+}
+
+OccupancyGrid LoadNpyGrid(const fs::path& path, double resolution, Origin origin) {
+  NpyArray array;
+  try {
+    array = ReadNpy(path);
+  } catch (const MapError&) {
+    throw;
+  } catch (const IoError& e) {
+    throw MapError(e.what());
+  }
+  if (array.dtype != "<f4" && array.dtype != "<f8") {
+    Fail(path, "dtype '" + array.dtype +
+                   "' is not supported for an occupancy grid; use float32 ('<f4') or float64 "
+                   "('<f8') probabilities");
+  }
+  GridGeometry geometry;
+  geometry.width = array.width;
+  geometry.height = array.height;
+  geometry.resolution = resolution;
+  geometry.origin = origin;
+  try {
+    ValidateGeometry(geometry);
+    return {geometry, ToCells(path, array)};
+  } catch (const std::invalid_argument& e) {
+    Fail(path, e.what());
+  }
+}
+
+OccupancyGrid LoadMap(const fs::path& path, const MapLoadOptions& options) {
+  std::error_code error;
+  if (!fs::exists(path, error)) {
+    Fail(path, "file not found");
+  }
+  const std::string extension = LowerExtension(path);
+  if (extension == ".yaml" || extension == ".yml") {
+    return LoadMapYaml(path, options);
+  }
+  if (extension == ".npy") {
+    return LoadNpyGrid(path, options.resolution_override.value_or(1.0),
+                       options.origin_override.value_or(Origin{}));
+  }
+  Fail(path, "unrecognised map format '" + extension +
+                 "'; expected a map_server .yaml/.yml file or a .npy array");
+}
+
+}  // namespace fcmi::io

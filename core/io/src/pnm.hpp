@@ -1,0 +1,32 @@
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <optional>
+
+namespace fcmi::io::detail {
+
+// What a binary PGM/PPM (P5/P6) header says. stb_image 2.27 neither notices truncated PNM
+// data nor reads 16-bit PNM samples big-endian as the format requires, so the loader checks
+// the first and corrects the second.
+struct PnmHeader {
+  int width = 0;
+  int height = 0;
+  int channels = 0;  // 1 for P5, 3 for P6
+  bool sixteen_bit = false;
+  std::uint64_t data_offset = 0;
+
+  [[nodiscard]] std::uint64_t DataBytes() const {
+    return static_cast<std::uint64_t>(width) * static_cast<std::uint64_t>(height) *
+           static_cast<std::uint64_t>(channels) * (sixteen_bit ? 2U : 1U);
+  }
+};
+
+// nullopt when the file is not a P5/P6 file or its header does not parse (stb then reports
+// the problem itself).
+[[nodiscard]] std::optional<PnmHeader> ReadPnmHeader(const std::filesystem::path& path);
+
+// Whether this build of stb_image returns 16-bit PNM samples with their bytes swapped.
+[[nodiscard]] bool StbSwapsPnm16();
+
+}  // namespace fcmi::io::detail
