@@ -8,7 +8,6 @@ protobuf_generate(TARGET fcmi_proto_probe LANGUAGE grpc
   GENERATE_EXTENSIONS .grpc.pb.h .grpc.pb.cc
   PLUGIN "protoc-gen-grpc=$<TARGET_FILE:gRPC::grpc_cpp_plugin>"
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}/probe
-  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR}
-  APPEND_PATH)
+  PROTOC_OUT_DIR ${CMAKE_CURRENT_BINARY_DIR})
 target_include_directories(fcmi_proto_probe PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(fcmi_proto_probe PUBLIC protobuf::libprotobuf gRPC::grpc++)

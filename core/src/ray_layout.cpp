@@ -21,6 +21,7 @@ struct PhaseGeometry {
   double length;    // ray length per unit of major, sqrt(1 + slope^2)
   bool walk_down;   // the walk visits major indices from high to low
   SampleRule rule;
+  int phases;
 
   [[nodiscard]] double Minor(double major) const { return offset + major * slope; }
   [[nodiscard]] std::int32_t RowAt(double major) const {
@@ -65,12 +66,22 @@ double SamplePoint(const PhaseGeometry& g, int major, std::int32_t row, const Se
   return foot;
 }
 
+// The phases' samples of a cell sit 1 / phases apart across the cell's centre line, two of
+// them on either side of its centre. Tent weights interpolate them to the centre (they add up
+// to 1 over the phases), which removes the first-order error of starting off-centre.
+float SampleWeight(const PhaseGeometry& g, int major, std::int32_t row) {
+  if (g.phases == 1) return 1.0F;
+  const double offset = g.Minor(major + 0.5) - (row + 0.5);
+  return static_cast<float>(std::max(0.0, 1.0 - g.phases * std::abs(offset)));
+}
+
 LayoutStep BuildStep(const PhaseGeometry& g, int major) {
   Segment segments[2];
   const int count = ColumnSegments(g, major, segments);
   LayoutStep step;
   step.major = major;
   step.sample_row = g.RowAt(major + 0.5);
+  step.sample_weight = SampleWeight(g, major, step.sample_row);
   const double sample = SamplePoint(g, major, step.sample_row, segments, count);
   constexpr double kMinWidth = 1e-9;
   for (int i = 0; i < count; ++i) {
@@ -140,7 +151,7 @@ AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_c
   for (int p = 0; p < rays_per_cell; ++p) {
     // Beams point along +direction, so the walk starts at the far end of that direction.
     const PhaseGeometry g{(p + 0.5) / rays_per_cell, slope, std::sqrt(1.0 + slope * slope),
-                          along > 0.0, rule};
+                          along > 0.0, rule, rays_per_cell};
     layout.phases.push_back(BuildPhase(g, layout.major_size, layout.minor_size));
   }
   return layout;

@@ -29,7 +29,7 @@ void WalkRay(const PhaseLayout& phase, const AngleLayout& layout, int ray,
       }
       const int sample_row = ray + step.sample_row;
       if (p == step.sample_after && sample_row >= 0 && sample_row < layout.minor_size) {
-        mi[index(step.major, sample_row)] += moments.Information() * weight;
+        mi[index(step.major, sample_row)] += moments.Information() * weight * step.sample_weight;
       }
     }
   }
@@ -47,7 +47,7 @@ Surface<double> ComputeSurfaceReference(const OccupancyGrid& grid, const MiParam
   }
   Surface<double> surface{geometry, std::vector<double>(geometry.CellCount(), 0.0)};
   const double dtheta = kFullCircle / params.beams;
-  const double weight = dtheta / rays_per_cell;
+  const double weight = dtheta;
   for (int j = 0; j < params.beams; ++j) {
     const AngleLayout layout =
         BuildAngleLayout(grid.width(), grid.height(), dtheta * j, rays_per_cell);

@@ -146,7 +146,7 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
   const int height = grid.height();
   Surface<T> surface{grid.geometry(), std::vector<T>(grid.geometry().CellCount(), T(0))};
   const double dtheta = kFullCircle / params.beams;
-  const T weight = static_cast<T>(dtheta / options.rays_per_cell);
+  const T weight = static_cast<T>(dtheta);
   const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
   int done = 0;
   for (const bool x_major : {true, false}) {

@@ -14,9 +14,11 @@ HWY_BEFORE_NAMESPACE();
 namespace fcmi::detail::HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
+// The beam state per lane. b0 = E[R^0] is identically 1 (the blocked state has it, and
+// every piece maps 1 to q + (1 - q)), so it is not stored.
 template <class D>
-struct Lanes4 {
-  hn::Vec<D> b0, b1, d0, d1;
+struct Lanes3 {
+  hn::Vec<D> b1, d0, d1;
 };
 
 // gamma(3, s) series as in beam_recursion.hpp, Horner form, times 1 / (2 q s^3).
@@ -42,7 +44,7 @@ HWY_INLINE hn::Vec<D> Gamma3SeriesSum(D d, hn::Vec<D> s) {
 // from the application so that two equal pieces share one exp.
 template <class D>
 struct PieceCoefficients {
-  hn::Vec<D> w, s, q, g1, c_d0, c_b1, c_d1;
+  hn::Vec<D> w, s, q, c_d0, c_b1, c_d1;
 };
 
 template <class D>
@@ -68,37 +70,33 @@ HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> 
   const auto g1 = hn::IfThenElse(small, g1s, g1c);
   const auto g2 = hn::IfThenElse(small, g2s, g2c);
   const auto g3 = hn::IfThenElse(small, g3s, g3c);
-  return {w, s, q, g1, hn::MulAdd(g1, g, g2), hn::Mul(g2, inv_lambda),
+  return {w, s, q, hn::MulAdd(g1, g, g2), hn::Mul(g2, inv_lambda),
           hn::Mul(hn::MulAdd(g2, g, g3), inv_lambda)};
 }
 
 template <class D>
-HWY_INLINE void Apply(const PieceCoefficients<D>& c, Lanes4<D>& st) {
-  const auto t = hn::MulAdd(c.s, st.b0, st.d0);
-  const auto b0 = hn::MulAdd(c.q, st.b0, c.g1);
-  const auto b1 = hn::MulAdd(c.q, hn::MulAdd(c.w, st.b0, st.b1), c.c_b1);
+HWY_INLINE void Apply(const PieceCoefficients<D>& c, Lanes3<D>& st) {
+  const auto t = hn::Add(c.s, st.d0);
+  const auto b1 = hn::MulAdd(c.q, hn::Add(c.w, st.b1), c.c_b1);
   const auto d0 = hn::MulAdd(c.q, t, c.c_d0);
   const auto d1 = hn::MulAdd(c.q, hn::MulAdd(c.s, st.b1, hn::MulAdd(c.w, t, st.d1)), c.c_d1);
-  st = {b0, b1, d0, d1};
+  st = {b1, d0, d1};
 }
 
 template <typename T>
 struct StateScratch {
-  T b0[kRayChunk];
   T b1[kRayChunk];
   T d0[kRayChunk];
   T d1[kRayChunk];
 };
 
 template <class D>
-HWY_INLINE Lanes4<D> LoadState(D d, const StateScratch<hn::TFromD<D>>& st, int i) {
-  return {hn::Load(d, st.b0 + i), hn::Load(d, st.b1 + i), hn::Load(d, st.d0 + i),
-          hn::Load(d, st.d1 + i)};
+HWY_INLINE Lanes3<D> LoadState(D d, const StateScratch<hn::TFromD<D>>& st, int i) {
+  return {hn::Load(d, st.b1 + i), hn::Load(d, st.d0 + i), hn::Load(d, st.d1 + i)};
 }
 
 template <class D>
-HWY_INLINE void StoreState(D d, const Lanes4<D>& v, StateScratch<hn::TFromD<D>>& st, int i) {
-  hn::Store(v.b0, d, st.b0 + i);
+HWY_INLINE void StoreState(D d, const Lanes3<D>& v, StateScratch<hn::TFromD<D>>& st, int i) {
   hn::Store(v.b1, d, st.b1 + i);
   hn::Store(v.d0, d, st.d0 + i);
   hn::Store(v.d1, d, st.d1 + i);
@@ -122,19 +120,19 @@ HWY_INLINE PieceKind Classify(D d, hn::Vec<D> lambda, hn::Vec<D> w) {
 // Crosses `times` equal pieces of one cell per lane, calling after_first between them.
 template <class D, class AfterFirst>
 HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv_lambda,
-                            hn::Vec<D> w, int times, Lanes4<D>& st, AfterFirst after_first) {
+                            hn::Vec<D> w, int times, Lanes3<D>& st, AfterFirst after_first) {
   using T = hn::TFromD<D>;
   switch (Classify(d, lambda, w)) {
     case PieceKind::kOpaque: {
       // q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2.
-      st = {hn::Set(d, T(1)), inv_lambda, hn::Add(g, hn::Set(d, T(1))),
+      st = {inv_lambda, hn::Add(g, hn::Set(d, T(1))),
             hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
       after_first();
       return;
     }
     case PieceKind::kClear:
       for (int i = 0; i < times; ++i) {
-        st.b1 = hn::MulAdd(w, st.b0, st.b1);
+        st.b1 = hn::Add(w, st.b1);
         st.d1 = hn::MulAdd(w, st.d0, st.d1);
         if (i == 0) after_first();
       }
@@ -154,7 +152,7 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
 template <class D>
 HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFromD<D>>& r,
                             std::ptrdiff_t line, hn::Vec<D> weight, hn::TFromD<D>* out_line,
-                            Lanes4<D>& st) {
+                            Lanes3<D>& st) {
   using T = hn::TFromD<D>;
   auto sample = [&] {
     T* out = out_line + step.sample_row;
@@ -186,10 +184,8 @@ void SweepImpl(const SweepTask<T>& task) {
   const D d;
   const int lanes = static_cast<int>(hn::Lanes(d));
   const RateLines<T>& r = task.rates;
-  const auto weight = hn::Set(d, task.weight);
   HWY_ALIGN StateScratch<T> scratch;
   for (int i = 0; i < kRayChunk; ++i) {
-    scratch.b0[i] = 1;
     scratch.b1[i] = scratch.d1[i] = task.blocked_b1;
     scratch.d0[i] = 0;
   }
@@ -203,9 +199,10 @@ void SweepImpl(const SweepTask<T>& task) {
     if (lo >= hi) continue;
     const int begin = ((lo - first) / lanes) * lanes;
     const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
+    const auto weight = hn::Set(d, task.weight * static_cast<T>(step.sample_weight));
     for (int i = begin; first + i < hi; i += lanes) {
       const std::ptrdiff_t line = major_offset + first + i;
-      Lanes4<D> st = LoadState(d, scratch, i);
+      Lanes3<D> st = LoadState(d, scratch, i);
       CrossColumn(d, step, r, line, weight, task.out + line, st);
       StoreState(d, st, scratch, i);
     }

@@ -20,8 +20,8 @@ template <typename T>
 struct SweepTask {
   const PhaseLayout* phase = nullptr;
   RateLines<T> rates;
-  T* out = nullptr;  // same layout as the rates; each sample adds weight * d1
-  T weight = 0;
+  T* out = nullptr;  // same layout as the rates; each sample adds weight * sample_weight * d1
+  T weight = 0;     // the beam's angular width
   int minor_size = 0;
   int ray_first = 0;  // rays [ray_first, ray_last), a multiple of kRayChunk long
   int ray_last = 0;

@@ -1,9 +1,14 @@
 #pragma once
 
 #include <filesystem>
+#include <string>
 #include <string_view>
 
 namespace fcmi::io::detail {
+
+// "path: problem" as one printable line; control characters, which a corrupt file can put
+// into the problem text, become '?'.
+[[nodiscard]] std::string Message(const std::filesystem::path& path, std::string_view problem);
 
 // Writes `bytes` to a temporary file beside `path` and renames it into place, so readers
 // never see a half-written file. Throws IoError.

@@ -28,15 +28,24 @@ using detail::TextWidth;
 
 // Entries 0, 15, 30, ..., 255 of matplotlib's 256-entry viridis table.
 constexpr std::array<std::array<float, 3>, 18> kViridis = {{
-    {0.267004F, 0.004874F, 0.329415F}, {0.281924F, 0.089666F, 0.412415F},
-    {0.280255F, 0.165693F, 0.476498F}, {0.263663F, 0.237631F, 0.518762F},
-    {0.237441F, 0.305202F, 0.541921F}, {0.208623F, 0.367752F, 0.552675F},
-    {0.182256F, 0.426184F, 0.557120F}, {0.159194F, 0.482237F, 0.558073F},
-    {0.137770F, 0.537492F, 0.554906F}, {0.121148F, 0.592739F, 0.544641F},
-    {0.128087F, 0.647749F, 0.523491F}, {0.180653F, 0.701402F, 0.488189F},
-    {0.274149F, 0.751988F, 0.436601F}, {0.395174F, 0.797475F, 0.367757F},
-    {0.535621F, 0.835785F, 0.281908F}, {0.688944F, 0.865448F, 0.182725F},
-    {0.845561F, 0.887322F, 0.099702F}, {0.993248F, 0.906157F, 0.143936F},
+    {0.267004F, 0.004874F, 0.329415F},
+    {0.281924F, 0.089666F, 0.412415F},
+    {0.280255F, 0.165693F, 0.476498F},
+    {0.263663F, 0.237631F, 0.518762F},
+    {0.237441F, 0.305202F, 0.541921F},
+    {0.208623F, 0.367752F, 0.552675F},
+    {0.182256F, 0.426184F, 0.557120F},
+    {0.159194F, 0.482237F, 0.558073F},
+    {0.137770F, 0.537492F, 0.554906F},
+    {0.121148F, 0.592739F, 0.544641F},
+    {0.128087F, 0.647749F, 0.523491F},
+    {0.180653F, 0.701402F, 0.488189F},
+    {0.274149F, 0.751988F, 0.436601F},
+    {0.395174F, 0.797475F, 0.367757F},
+    {0.535621F, 0.835785F, 0.281908F},
+    {0.688944F, 0.865448F, 0.182725F},
+    {0.845561F, 0.887322F, 0.099702F},
+    {0.993248F, 0.906157F, 0.143936F},
 }};
 
 constexpr Rgb kWhite{255, 255, 255};
@@ -45,7 +54,7 @@ constexpr Rgb kGrey{128, 128, 128};
 constexpr Rgb kMarkColour{255, 48, 48};  // red does not occur in viridis
 constexpr int kMaxSide = 32768;          // pixels; keeps PNG encoders and viewers happy
 constexpr int kMinBarHeight = 120;
-constexpr int kLabelChars = 9;  // widest tick label, e.g. "-1.234E+05"
+constexpr int kLabelChars = 10;  // widest tick label, e.g. "-1.234E+05"
 
 std::uint8_t ToByte(double unit) {
   return static_cast<std::uint8_t>(std::lround(std::clamp(unit, 0.0, 1.0) * 255.0));
@@ -142,7 +151,7 @@ void DrawMark(RgbImage& image, const HeatmapLayout& layout, int grid_height, con
   const int ts = layout.text_scale;
   const double cx = layout.CellLeft(v.cell_x) + 0.5 * layout.scale;
   const double cy = layout.CellTop(v.cell_y, grid_height) + 0.5 * layout.scale;
-  const double radius = std::max(6.0 * ts, 0.6 * layout.scale);
+  const double radius = std::max(4.0 * ts, 0.6 * layout.scale);
   DrawRing(image, cx, cy, radius, ts + 0.5, kBlack);
   DrawRing(image, cx, cy, radius, 0.5 * ts + 0.25, kMarkColour);
   const int arm = 2 * ts;
@@ -168,10 +177,9 @@ void CheckSizes(const Surface<float>& surface, const OccupancyGrid& grid) {
   const GridGeometry& g = surface.geometry;
   if (g.width != grid.width() || g.height != grid.height() ||
       surface.mi.size() != grid.cells().size()) {
-    throw std::invalid_argument("heatmap: the surface is " + std::to_string(g.width) + " x " +
-                                std::to_string(g.height) + " but the grid is " +
-                                std::to_string(grid.width()) + " x " +
-                                std::to_string(grid.height()));
+    throw std::invalid_argument(
+        "heatmap: the surface is " + std::to_string(g.width) + " x " + std::to_string(g.height) +
+        " but the grid is " + std::to_string(grid.width()) + " x " + std::to_string(grid.height()));
   }
 }
 
@@ -189,8 +197,7 @@ Rgb Viridis(double t) {
 HeatmapLayout ComputeHeatmapLayout(const GridGeometry& geometry, const HeatmapOptions& options) {
   ValidateGeometry(geometry);
   if (options.scale < 0) {
-    throw std::invalid_argument("heatmap scale must be >= 0, got " +
-                                std::to_string(options.scale));
+    throw std::invalid_argument("heatmap scale must be >= 0, got " + std::to_string(options.scale));
   }
   HeatmapLayout layout;
   layout.scale = options.scale > 0 ? options.scale : AutoScale(geometry, options.min_map_width);
@@ -213,12 +220,13 @@ HeatmapLayout ComputeHeatmapLayout(const GridGeometry& geometry, const HeatmapOp
     layout.bar_y = layout.map_y;
     layout.bar_width = 8 * ts;
     layout.bar_height = std::max(layout.map_height, kMinBarHeight);
-    right = layout.bar_x + layout.bar_width + 3 * ts + TextWidth("0", ts) * kLabelChars + margin;
+    right = layout.bar_x + layout.bar_width + 3 * ts +
+            TextWidth(std::string(kLabelChars, '0'), ts) + margin;
   }
   const int title_right = 2 * margin + TextWidth(options.title + " max 0000000.0", ts);
   layout.width = std::max(right, title_right);
-  layout.height = layout.map_y + std::max(layout.map_height, layout.bar_height) + margin +
-                  TextHeight(ts) / 2;
+  layout.height =
+      layout.map_y + std::max(layout.map_height, layout.bar_height) + margin + TextHeight(ts) / 2;
   return layout;
 }
 
@@ -231,8 +239,8 @@ RgbImage RenderHeatmap(const Surface<float>& surface, const OccupancyGrid& grid,
   const int margin = layout.map_x;
   DrawText(image, margin, margin, TitleText(options, range.hi), layout.text_scale, kBlack);
   DrawMap(image, layout, surface, grid, range, options.occupied_threshold);
-  StrokeRect(image, layout.map_x - 1, layout.map_y - 1, layout.map_width + 2,
-             layout.map_height + 2, kBlack);
+  StrokeRect(image, layout.map_x - 1, layout.map_y - 1, layout.map_width + 2, layout.map_height + 2,
+             kBlack);
   if (options.colorbar) {
     DrawColorbar(image, layout, range);
   }
@@ -246,20 +254,18 @@ void WritePng(const std::filesystem::path& path, const RgbImage& image) {
   png.width = static_cast<png_uint_32>(image.width);
   png.height = static_cast<png_uint_32>(image.height);
   png.format = PNG_FORMAT_RGB;
-  // The first call only measures; the second encodes into the buffer.
+  // Called first without a buffer to measure, then to encode.
+  const auto encode = [&](void* buffer, png_alloc_size_t& size) {
+    if (png_image_write_to_memory(&png, buffer, &size, 0, image.pixels.data(), 0, nullptr) == 0) {
+      const std::string message = png.message;
+      png_image_free(&png);
+      throw IoError(detail::Message(path, "cannot encode PNG: " + message));
+    }
+  };
   png_alloc_size_t size = 0;
-  if (png_image_write_to_memory(&png, nullptr, &size, 0, image.pixels.data(), 0, nullptr) == 0) {
-    const std::string message = png.message;
-    png_image_free(&png);
-    throw IoError(path.string() + ": cannot encode PNG: " + message);
-  }
+  encode(nullptr, size);
   std::string bytes(size, '\0');
-  if (png_image_write_to_memory(&png, bytes.data(), &size, 0, image.pixels.data(), 0, nullptr) ==
-      0) {
-    const std::string message = png.message;
-    png_image_free(&png);
-    throw IoError(path.string() + ": cannot encode PNG: " + message);
-  }
+  encode(bytes.data(), size);
   bytes.resize(size);
   detail::WriteFileAtomically(path, bytes);
 }

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "fcmi/io/map_io.hpp"
+#include "files.hpp"
 #include "pnm.hpp"
 
 namespace fcmi::io {
@@ -31,7 +32,7 @@ struct DecodedImage {
 };
 
 [[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
-  throw MapError(path.string() + ": " + problem);
+  throw MapError(detail::Message(path, problem));
 }
 
 void CheckPnmLength(const fs::path& image, const detail::PnmHeader& header) {
@@ -67,10 +68,11 @@ DecodedImage Decode(const fs::path& image) {
     CheckPnmLength(image, *pnm);
   }
   DecodedImage decoded;
-  decoded.pixels.reset(stbi_load_16(image.c_str(), &decoded.width, &decoded.height,
-                                    &decoded.channels, 0));
+  decoded.pixels.reset(
+      stbi_load_16(image.c_str(), &decoded.width, &decoded.height, &decoded.channels, 0));
   if (!decoded.pixels) {
-    Fail(image, std::string("cannot decode map image: ") + stbi_failure_reason());
+    const char* reason = stbi_failure_reason();
+    Fail(image, std::string("cannot decode map image: ") + (reason != nullptr ? reason : "?"));
   }
   if (pnm && pnm->sixteen_bit && detail::StbSwapsPnm16()) {
     SwapBytes(decoded);

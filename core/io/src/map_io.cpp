@@ -9,6 +9,7 @@
 #include <system_error>
 
 #include "fcmi/io/npy.hpp"
+#include "files.hpp"
 
 namespace fcmi::io {
 
@@ -17,7 +18,7 @@ namespace fs = std::filesystem;
 namespace {
 
 [[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
-  throw MapError(path.string() + ": " + problem);
+  throw MapError(detail::Message(path, problem));
 }
 
 std::string LowerExtension(const fs::path& path) {

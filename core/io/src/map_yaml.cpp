@@ -7,6 +7,7 @@
 #include <system_error>
 
 #include "fcmi/io/map_io.hpp"
+#include "files.hpp"
 
 namespace fcmi::io {
 
@@ -15,7 +16,7 @@ namespace fs = std::filesystem;
 namespace {
 
 [[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
-  throw MapError(path.string() + ": " + problem);
+  throw MapError(detail::Message(path, problem));
 }
 
 std::string Lower(std::string text) {

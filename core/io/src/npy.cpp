@@ -27,7 +27,7 @@ constexpr std::uint32_t kMaxHeaderLength = 1U << 20;
 constexpr std::uint64_t kMaxElements = std::uint64_t{1} << 40;
 
 [[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
-  throw IoError(path.string() + ": " + problem);
+  throw IoError(detail::Message(path, problem));
 }
 
 struct NpyHeader {
@@ -200,11 +200,16 @@ struct Dtype {
 };
 
 constexpr std::array kDtypes = {
-    Dtype{"<f4", 4, &DecodeLittle<float>},        Dtype{"<f8", 8, &DecodeLittle<double>},
-    Dtype{"|u1", 1, &DecodeLittle<std::uint8_t>}, Dtype{"|i1", 1, &DecodeLittle<std::int8_t>},
-    Dtype{"<u2", 2, &DecodeLittle<std::uint16_t>}, Dtype{"<i2", 2, &DecodeLittle<std::int16_t>},
-    Dtype{"<u4", 4, &DecodeLittle<std::uint32_t>}, Dtype{"<i4", 4, &DecodeLittle<std::int32_t>},
-    Dtype{"<u8", 8, &DecodeLittle<std::uint64_t>}, Dtype{"<i8", 8, &DecodeLittle<std::int64_t>},
+    Dtype{"<f4", 4, &DecodeLittle<float>},
+    Dtype{"<f8", 8, &DecodeLittle<double>},
+    Dtype{"|u1", 1, &DecodeLittle<std::uint8_t>},
+    Dtype{"|i1", 1, &DecodeLittle<std::int8_t>},
+    Dtype{"<u2", 2, &DecodeLittle<std::uint16_t>},
+    Dtype{"<i2", 2, &DecodeLittle<std::int16_t>},
+    Dtype{"<u4", 4, &DecodeLittle<std::uint32_t>},
+    Dtype{"<i4", 4, &DecodeLittle<std::int32_t>},
+    Dtype{"<u8", 8, &DecodeLittle<std::uint64_t>},
+    Dtype{"<i8", 8, &DecodeLittle<std::int64_t>},
     Dtype{"|b1", 1, &DecodeBool},
 };
 
@@ -287,8 +292,8 @@ std::vector<double> DecodeData(std::ifstream& in, const fs::path& path, const Dt
                                std::uint64_t count, std::uint64_t available) {
   const std::uint64_t needed = count * dtype.size;
   if (available < needed) {
-    Fail(path, "truncated .npy file: expected " + std::to_string(needed) +
-                   " data bytes, found " + std::to_string(available));
+    Fail(path, "truncated .npy file: expected " + std::to_string(needed) + " data bytes, found " +
+                   std::to_string(available));
   }
   if (available > needed) {
     Fail(path, "corrupt .npy file: " + std::to_string(available - needed) +
@@ -363,8 +368,8 @@ NpyArray ReadNpy(const fs::path& path) {
   array.dtype = header.descr;
   array.height = static_cast<int>(header.shape[0]);
   array.width = static_cast<int>(header.shape[1]);
-  array.values = DecodeData(in, path, dtype, header.shape[0] * header.shape[1],
-                            file_size - data_offset);
+  array.values =
+      DecodeData(in, path, dtype, header.shape[0] * header.shape[1], file_size - data_offset);
   return array;
 }
 

@@ -30,7 +30,7 @@ class HeaderScanner {
   }
 
   // The data starts after exactly one whitespace byte following maxval.
-  std::optional<std::size_t> DataOffset() const {
+  [[nodiscard]] std::optional<std::size_t> DataOffset() const {
     if (pos_ < text_.size() && std::isspace(static_cast<unsigned char>(text_[pos_])) != 0) {
       return pos_ + 1;
     }
@@ -90,13 +90,13 @@ std::optional<PnmHeader> ReadPnmHeader(const std::filesystem::path& path) {
 bool StbSwapsPnm16() {
   static const bool swaps = [] {
     // One 16-bit sample, 0x0102 in the big-endian order the format prescribes.
-    constexpr unsigned char kProbe[] = {'P', '5', '\n', '1', ' ', '1', '\n', '6',
-                                        '5', '5', '3', '5', '\n', 0x01, 0x02};
+    constexpr unsigned char kProbe[] = {'P', '5', '\n', '1', ' ',  '1',  '\n', '6',
+                                        '5', '5', '3',  '5', '\n', 0x01, 0x02};
     int width = 0;
     int height = 0;
     int channels = 0;
-    const std::unique_ptr<std::uint16_t[], StbiFree> pixels(stbi_load_16_from_memory(
-        kProbe, sizeof(kProbe), &width, &height, &channels, 1));
+    const std::unique_ptr<std::uint16_t[], StbiFree> pixels(
+        stbi_load_16_from_memory(kProbe, sizeof(kProbe), &width, &height, &channels, 1));
     return pixels != nullptr && pixels[0] == 0x0201;
   }();
   return swaps;

@@ -46,8 +46,7 @@ void StrokeRect(RgbImage& image, int x, int y, int width, int height, Rgb colour
   FillRect(image, x + width - 1, y, 1, height, colour);
 }
 
-void DrawRing(RgbImage& image, double cx, double cy, double radius, double half_width,
-              Rgb colour) {
+void DrawRing(RgbImage& image, double cx, double cy, double radius, double half_width, Rgb colour) {
   const double outer = radius + half_width;
   const int x0 = static_cast<int>(std::floor(cx - outer));
   const int y0 = static_cast<int>(std::floor(cy - outer));
@@ -86,8 +85,8 @@ void DrawText(RgbImage& image, int x, int y, std::string_view text, int scale, R
   }
 }
 
-void DrawOutlinedText(RgbImage& image, int x, int y, std::string_view text, int scale,
-                      Rgb colour, Rgb outline) {
+void DrawOutlinedText(RgbImage& image, int x, int y, std::string_view text, int scale, Rgb colour,
+                      Rgb outline) {
   for (int dy = -1; dy <= 1; ++dy) {
     for (int dx = -1; dx <= 1; ++dx) {
       DrawText(image, x + dx * scale, y + dy * scale, text, scale, outline);

@@ -28,7 +28,8 @@ struct HeatmapOptions {
   // min_map_width pixels wide.
   int scale = 0;
   int min_map_width = 600;
-  // The title line reads "<title> max <largest MI>".
+  // The title line reads "<title> max <M>", M being the top of the colour scale: the largest
+  // MI over cells not drawn as occupied.
   std::string title = "MI";
   bool colorbar = true;
   // Cells at least this likely to be occupied are drawn black.

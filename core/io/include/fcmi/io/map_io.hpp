@@ -46,8 +46,8 @@ struct MapLoadOptions {
 
 // A 2-D '<f4' or '<f8' .npy array of occupancy probabilities, element [y][x] for cell (x, y)
 // (no flip). NaN means unknown; other values must lie in [0, 1]. Throws MapError.
-[[nodiscard]] OccupancyGrid LoadNpyGrid(const std::filesystem::path& path,
-                                        double resolution = 1.0, Origin origin = {});
+[[nodiscard]] OccupancyGrid LoadNpyGrid(const std::filesystem::path& path, double resolution = 1.0,
+                                        Origin origin = {});
 
 // Chooses the loader by extension: .yaml/.yml or .npy. Throws MapError.
 [[nodiscard]] OccupancyGrid LoadMap(const std::filesystem::path& path,

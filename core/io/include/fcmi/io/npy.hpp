@@ -11,9 +11,9 @@ namespace fcmi::io {
 
 // A 2-D NumPy array in C order, converted to double.
 struct NpyArray {
-  std::string dtype;  // as written in the header, e.g. "<f4"
-  int height = 0;     // shape[0]
-  int width = 0;      // shape[1]
+  std::string dtype;           // as written in the header, e.g. "<f4"
+  int height = 0;              // shape[0]
+  int width = 0;               // shape[1]
   std::vector<double> values;  // row-major: values[y * width + x] is element [y][x]
 
   [[nodiscard]] double at(int y, int x) const {

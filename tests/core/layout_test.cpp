@@ -1,0 +1,102 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <vector>
+
+#include "fcmi/ray_layout.hpp"
+
+namespace fcmi {
+namespace {
+
+struct Case {
+  int width;
+  int height;
+  int rays_per_cell;
+};
+
+// Every cell is sampled exactly once per phase at every angle, and the pieces of each column
+// add up to the ray's length across it.
+void CheckLayout(const Case& c, double theta, SampleRule rule) {
+  const AngleLayout layout = BuildAngleLayout(c.width, c.height, theta, c.rays_per_cell, rule);
+  ASSERT_EQ(static_cast<int>(layout.phases.size()), c.rays_per_cell);
+  const double along = layout.x_major ? std::cos(theta) : std::sin(theta);
+  const double chord = 1.0 / std::abs(along);
+  for (const PhaseLayout& phase : layout.phases) {
+    std::vector<int> samples(static_cast<std::size_t>(c.width) * c.height, 0);
+    ASSERT_EQ(static_cast<int>(phase.steps.size()), layout.major_size);
+    for (const LayoutStep& step : phase.steps) {
+      double total = 0.0;
+      bool sample_row_crossed = false;
+      for (int p = 0; p < step.piece_count; ++p) {
+        total += step.pieces[p].width;
+        sample_row_crossed |= step.pieces[p].row == step.sample_row;
+        EXPECT_GE(step.pieces[p].row, step.min_row);
+        EXPECT_LE(step.pieces[p].row, step.max_row);
+      }
+      EXPECT_NEAR(total, chord, 1e-5) << "theta " << theta;
+      EXPECT_TRUE(sample_row_crossed);
+      EXPECT_LT(step.sample_after, step.piece_count);
+      // The sample lies on the sampled cell's part of the ray: at the end of the piece before
+      // it or inside the piece after it.
+      const bool after_in_cell = step.pieces[step.sample_after].row == step.sample_row;
+      const bool next_in_cell = step.sample_after + 1 < step.piece_count &&
+                                step.pieces[step.sample_after + 1].row == step.sample_row;
+      EXPECT_TRUE(after_in_cell || next_in_cell);
+      EXPECT_LE(step.max_row - step.min_row, 1);
+      for (int k = phase.ray_begin; k < phase.ray_end; ++k) {
+        const int minor = k + step.sample_row;
+        if (minor < 0 || minor >= layout.minor_size) continue;
+        const int x = layout.x_major ? step.major : minor;
+        const int y = layout.x_major ? minor : step.major;
+        ++samples[static_cast<std::size_t>(y) * c.width + x];
+      }
+    }
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+      ASSERT_EQ(samples[i], 1) << "cell " << i << " theta " << theta;
+    }
+  }
+}
+
+TEST(RayLayout, EveryCellSampledExactlyOncePerPhase) {
+  const Case cases[] = {{1, 1, 1}, {7, 3, 2}, {3, 11, 2}, {40, 25, 1}, {33, 47, 3}, {64, 64, 4}};
+  for (const Case& c : cases) {
+    for (int j = 0; j < 64; ++j) {
+      const double theta = 2.0 * std::numbers::pi * j / 64;
+      CheckLayout(c, theta, SampleRule::kCentreLine);
+      CheckLayout(c, theta, SampleRule::kNearestToCentre);
+    }
+    CheckLayout(c, 0.3217, SampleRule::kCentreLine);
+  }
+}
+
+TEST(RayLayout, CentreLineSamplesSplitUnbrokenColumnsInHalves) {
+  const AngleLayout layout = BuildAngleLayout(50, 50, 0.1, 2);
+  int halves = 0;
+  for (const LayoutStep& step : layout.phases[0].steps) {
+    if (step.piece_count == 2 && step.pieces[0].row == step.pieces[1].row) {
+      EXPECT_TRUE(step.repeats_first);
+      EXPECT_FLOAT_EQ(step.pieces[0].width, step.pieces[1].width);
+      ++halves;
+    }
+  }
+  EXPECT_GT(halves, 30);  // slope 0.1: most columns have no side crossing
+}
+
+TEST(RayLayout, WalkStartsAtTheFarEnd) {
+  // A beam pointing along +x sees the cells at larger x, so the walk starts at the last column.
+  EXPECT_EQ(BuildAngleLayout(10, 5, 0.0, 1).phases[0].steps.front().major, 9);
+  EXPECT_EQ(BuildAngleLayout(10, 5, std::numbers::pi, 1).phases[0].steps.front().major, 0);
+  const AngleLayout up = BuildAngleLayout(10, 5, std::numbers::pi / 2, 1);
+  EXPECT_FALSE(up.x_major);
+  EXPECT_EQ(up.phases[0].steps.front().major, 4);
+}
+
+TEST(RayLayout, RejectsBadArguments) {
+  EXPECT_THROW((void)BuildAngleLayout(0, 5, 0.0, 1), std::invalid_argument);
+  EXPECT_THROW((void)BuildAngleLayout(5, 5, 0.0, 0), std::invalid_argument);
+  EXPECT_THROW((void)BuildAngleLayout(5, 5, 0.0, 9), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace fcmi

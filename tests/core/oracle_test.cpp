@@ -1,0 +1,109 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+
+#include "fcmi/oracle.hpp"
+#include "fcmi/ray_trace.hpp"
+#include "test_maps.hpp"
+
+namespace fcmi {
+namespace {
+
+TEST(TraceRay, LengthsAddUpToTheDistanceToTheEdge) {
+  const GridGeometry g{20, 10, 1.0, {}};
+  for (int j = 0; j < 40; ++j) {
+    const double theta = 2.0 * std::numbers::pi * j / 40 + 0.01;
+    const GridPoint start{7.5, 4.5};
+    double total = 0.0;
+    int cells = 0;
+    TraceRay(g, start, theta, [&](std::size_t, double length) {
+      EXPECT_GE(length, 0.0);
+      EXPECT_LE(length, std::sqrt(2.0) + 1e-12);
+      total += length;
+      ++cells;
+    });
+    // Distance from start to the boundary of [0, 20] x [0, 10] along theta.
+    const double dx = std::cos(theta);
+    const double dy = std::sin(theta);
+    const double tx = dx > 0 ? (20 - start.x) / dx : (dx < 0 ? -start.x / dx : 1e300);
+    const double ty = dy > 0 ? (10 - start.y) / dy : (dy < 0 ? -start.y / dy : 1e300);
+    EXPECT_NEAR(total, std::min(tx, ty), 1e-9);
+    EXPECT_GT(cells, 0);
+  }
+}
+
+TEST(PoseEvaluator, KnownMapHoldsNoInformation) {
+  std::vector<float> cells(30 * 20, 0.0F);
+  for (int x = 0; x < 30; ++x) cells[5 * 30 + x] = 1.0F;
+  const OccupancyGrid grid({30, 20, 1.0, {}}, cells);
+  const PoseEvaluator oracle(grid, MiParams{});
+  EXPECT_LT(oracle.EvaluateCell(10, 10), 1e-20);
+  EXPECT_LT(oracle.EvaluateCell(3, 2), 1e-20);
+}
+
+TEST(PoseEvaluator, MirrorSymmetricMapGivesMirrorSymmetricMi) {
+  const OccupancyGrid base = testing::RandomMap(31, 17, 4);
+  std::vector<float> mirrored(base.cells().begin(), base.cells().end());
+  for (int y = 0; y < 17; ++y) {
+    for (int x = 0; x < 31; ++x) mirrored[y * 31 + x] = base.at(30 - x, y);
+  }
+  const OccupancyGrid flip({31, 17, 1.0, {}}, mirrored);
+  const MiParams params{.beams = 64};
+  const PoseEvaluator a(base, params);
+  const PoseEvaluator b(flip, params);
+  // Beams at 2 pi j / 64 are symmetric about the y axis, so x -> 30 - x maps the scan onto
+  // itself.
+  for (const auto& [x, y] : {std::pair{3, 4}, {15, 8}, {29, 16}}) {
+    EXPECT_NEAR(a.EvaluateCell(x, y), b.EvaluateCell(30 - x, y), 1e-9 * a.EvaluateCell(x, y));
+  }
+}
+
+TEST(PoseEvaluator, FieldsOfViewPartitionTheCircle) {
+  const OccupancyGrid grid = testing::RandomMap(40, 40, 9);
+  const PoseEvaluator oracle(grid, MiParams{.beams = 120});
+  const GridPoint p{20.3, 17.8};
+  const double full = oracle.Evaluate(p);
+  double parts = 0.0;
+  for (int i = 0; i < 4; ++i) {
+    parts += oracle.Evaluate(p, std::numbers::pi / 4 + i * std::numbers::pi / 2,
+                             std::numbers::pi / 2);
+  }
+  EXPECT_NEAR(parts, full, 1e-9 * full);
+  EXPECT_LT(oracle.Evaluate(p, 0.0, std::numbers::pi / 2), full);
+}
+
+TEST(PoseEvaluator, WorldPosesUseTheOrigin) {
+  OccupancyGrid local = testing::RandomMap(25, 25, 2);
+  std::vector<float> cells(local.cells().begin(), local.cells().end());
+  const OccupancyGrid moved({25, 25, 0.1, {5.0, -3.0, std::numbers::pi / 2}}, cells);
+  const PoseEvaluator a(local, MiParams{.beams = 50});
+  const PoseEvaluator b(moved, MiParams{.beams = 50});
+  // Grid point (10.5, 4.5) of the rotated map is at world (5 - 0.45, -3 + 1.05).
+  const double quarter = std::numbers::pi / 2;
+  const double direct = a.Evaluate({10.5, 4.5}, 0.3, quarter);
+  EXPECT_NEAR(b.EvaluateWorld({5.0 - 0.45, -3.0 + 1.05}, 0.3 + quarter, quarter), direct,
+              1e-9 * direct);
+  EXPECT_EQ(b.EvaluateWorld({100.0, 100.0}), 0.0);
+}
+
+TEST(PoseEvaluator, WallsHideUncertainSpace) {
+  // Uncertain space to the right; a closed box of walls around (5, 20) hides it.
+  std::vector<float> cells(41 * 41, 0.0F);
+  for (int y = 0; y < 41; ++y) {
+    for (int x = 25; x < 41; ++x) cells[y * 41 + x] = 0.5F;
+  }
+  const OccupancyGrid open({41, 41, 1.0, {}}, cells);
+  for (int i = 2; i <= 8; ++i) {
+    for (const int j : {2, 8}) {
+      cells[(18 + j - 2) * 41 + (3 + i - 2)] = 1.0F;  // top and bottom walls
+      cells[(18 + i - 2) * 41 + (3 + j - 2)] = 1.0F;  // left and right walls
+    }
+  }
+  const OccupancyGrid boxed({41, 41, 1.0, {}}, cells);
+  EXPECT_GT(PoseEvaluator(open, MiParams{}).EvaluateCell(5, 20), 1.0);
+  EXPECT_LT(PoseEvaluator(boxed, MiParams{}).EvaluateCell(5, 20), 1e-20);
+}
+
+}  // namespace
+}  // namespace fcmi

@@ -1,0 +1,78 @@
+// The paper's Fig. 5 check: Monte Carlo information gain against the FCMI surface.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cstdio>
+#include <numeric>
+#include <random>
+
+#include "fcmi/simulated_gain.hpp"
+#include "fcmi/surface.hpp"
+#include "fcmi/thread_pool.hpp"
+#include "test_maps.hpp"
+
+namespace fcmi {
+namespace {
+
+std::vector<double> Ranks(const std::vector<double>& v) {
+  std::vector<std::size_t> order(v.size());
+  std::iota(order.begin(), order.end(), std::size_t{0});
+  std::sort(order.begin(), order.end(), [&](std::size_t a, std::size_t b) { return v[a] < v[b]; });
+  std::vector<double> ranks(v.size());
+  for (std::size_t i = 0; i < order.size();) {
+    std::size_t j = i;
+    while (j + 1 < order.size() && v[order[j + 1]] == v[order[i]]) ++j;
+    for (std::size_t k = i; k <= j; ++k) ranks[order[k]] = 0.5 * (i + j);
+    i = j + 1;
+  }
+  return ranks;
+}
+
+double Spearman(const std::vector<double>& a, const std::vector<double>& b) {
+  const std::vector<double> ra = Ranks(a);
+  const std::vector<double> rb = Ranks(b);
+  const double mean = 0.5 * (a.size() - 1);
+  double sab = 0, saa = 0, sbb = 0;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    sab += (ra[i] - mean) * (rb[i] - mean);
+    saa += (ra[i] - mean) * (ra[i] - mean);
+    sbb += (rb[i] - mean) * (rb[i] - mean);
+  }
+  return sab / std::sqrt(saa * sbb);
+}
+
+TEST(SimulatedGain, RanksViewpointsLikeFcmi) {
+  const OccupancyGrid grid = testing::ShippedMap("classroom_incomplete_small");
+  const MiParams params;
+  const Surface<float> surface = ComputeSurface(grid, params);
+  // Cells a robot could stand in: not occupied.
+  std::vector<std::pair<int, int>> cells;
+  std::mt19937_64 rng(99);
+  while (cells.size() < 80) {
+    const int x = static_cast<int>(rng() % grid.width());
+    const int y = static_cast<int>(rng() % grid.height());
+    const float p = grid.at(x, y);
+    if (!OccupancyGrid::IsUnknown(p) && p < 0.5F) cells.emplace_back(x, y);
+  }
+  std::vector<double> fcmi(cells.size());
+  std::vector<double> simulated(cells.size());
+  std::vector<double> simulated_again(cells.size());
+  ThreadPool pool;
+  pool.ParallelFor(cells.size(), [&](std::size_t i) {
+    const GridPoint centre{cells[i].first + 0.5, cells[i].second + 0.5};
+    fcmi[i] = surface.at(cells[i].first, cells[i].second);
+    simulated[i] = SimulatedInformationGain(grid, params, centre, {.samples = 150, .seed = 7 + i});
+    simulated_again[i] =
+        SimulatedInformationGain(grid, params, centre, {.samples = 150, .seed = 1000 + i});
+  });
+  const double rho = Spearman(fcmi, simulated);
+  // Two independent Monte Carlo runs bound how well anything can agree with one of them.
+  const double noise_ceiling = Spearman(simulated, simulated_again);
+  std::printf("[fig5] spearman(FCMI, simulated) = %.3f, between two simulations = %.3f\n", rho,
+              noise_ceiling);
+  EXPECT_GE(rho, 0.8);
+  EXPECT_GE(rho, noise_ceiling - 0.15);
+}
+
+}  // namespace
+}  // namespace fcmi

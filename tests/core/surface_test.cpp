@@ -1,0 +1,155 @@
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+
+#include "fcmi/reference_fcmi.hpp"
+#include "fcmi/surface.hpp"
+#include "fcmi/thread_pool.hpp"
+#include "test_maps.hpp"
+
+namespace fcmi {
+namespace {
+
+template <typename A, typename B>
+double MaxErrorOverMax(const std::vector<A>& fast, const std::vector<B>& ref) {
+  const double peak = *std::max_element(ref.begin(), ref.end());
+  double worst = 0.0;
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    worst = std::max(worst, std::abs(static_cast<double>(fast[i]) - ref[i]) / peak);
+  }
+  return worst;
+}
+
+// Largest relative error over cells above `floor` times the maximum.
+template <typename A, typename B>
+double MaxRelativeError(const std::vector<A>& fast, const std::vector<B>& ref, double floor) {
+  const double peak = *std::max_element(ref.begin(), ref.end());
+  double worst = 0.0;
+  for (std::size_t i = 0; i < ref.size(); ++i) {
+    if (ref[i] <= floor * peak) continue;
+    worst = std::max(worst, std::abs(static_cast<double>(fast[i]) - ref[i]) / ref[i]);
+  }
+  return worst;
+}
+
+TEST(Surface, SimdPassReproducesTheScalarReference) {
+  const OccupancyGrid maps[] = {testing::RandomMap(61, 43, 1), testing::RandomRooms(70, 52, 2),
+                                testing::ShippedMap("classroom_incomplete_small")};
+  for (const OccupancyGrid& grid : maps) {
+    for (const int rays : {1, 2, 3}) {
+      const MiParams params{.beams = 37};
+      SurfaceOptions options;
+      options.rays_per_cell = rays;
+      const Surface<double> fast = ComputeSurfaceF64(grid, params, options);
+      const Surface<double> ref = ComputeSurfaceReference(grid, params, rays);
+      EXPECT_LT(MaxErrorOverMax(fast.mi, ref.mi), 1e-9) << grid.width() << " rays " << rays;
+      EXPECT_LT(MaxRelativeError(fast.mi, ref.mi, 0.01), 1e-9);
+    }
+  }
+}
+
+TEST(Surface, ReferenceAgreementFailsForAnotherLayout) {
+  // The comparison above can fail: a different ray density gives a different surface.
+  const OccupancyGrid grid = testing::RandomMap(40, 40, 3);
+  const MiParams params{.beams = 24};
+  const Surface<double> fast = ComputeSurfaceF64(grid, params, {.rays_per_cell = 2});
+  const Surface<double> other = ComputeSurfaceReference(grid, params, 1);
+  EXPECT_GT(MaxErrorOverMax(fast.mi, other.mi), 1e-4);
+}
+
+TEST(Surface, FloatAgreesWithDoubleOnShippedMaps) {
+  for (const char* name : {"classroom_incomplete", "cubicles", "classroom_incomplete_small",
+                           "bucket", "tb3_sandbox", "depot"}) {
+    const OccupancyGrid grid = testing::ShippedMap(name);
+    const MiParams params;
+    const Surface<float> f32 = ComputeSurface(grid, params);
+    const Surface<double> f64 = ComputeSurfaceF64(grid, params);
+    const double peak = *std::max_element(f64.mi.begin(), f64.mi.end());
+    if (peak < 1e-6) {
+      // depot is fully known once its thresholds are applied: nothing to learn anywhere.
+      EXPECT_LT(*std::max_element(f32.mi.begin(), f32.mi.end()), 1e-6) << name;
+      continue;
+    }
+    EXPECT_LT(MaxRelativeError(f32.mi, f64.mi, 0.01), 1e-4) << name;
+  }
+}
+
+TEST(Surface, IdenticalForAnyThreadCountAndRun) {
+  const OccupancyGrid grid = testing::RandomRooms(150, 110, 5);
+  const MiParams params{.beams = 48};
+  const Surface<float> one = ComputeSurface(grid, params, {.threads = 1});
+  for (const int threads : {2, 3, 5}) {
+    const Surface<float> many = ComputeSurface(grid, params, {.threads = threads});
+    EXPECT_EQ(one.mi, many.mi) << threads << " threads";
+  }
+  ThreadPool pool(4);
+  SurfaceOptions shared;
+  shared.pool = &pool;
+  EXPECT_EQ(ComputeSurface(grid, params, shared).mi, one.mi);
+  EXPECT_EQ(ComputeSurface(grid, params, shared).mi, one.mi);
+  const Surface<double> d1 = ComputeSurfaceF64(grid, params, {.threads = 1});
+  const Surface<double> d3 = ComputeSurfaceF64(grid, params, {.threads = 3});
+  EXPECT_EQ(d1.mi, d3.mi);
+}
+
+TEST(Surface, FiniteAndNonNegativeForExtremeProbabilities) {
+  const float values[] = {0.0F, 1.0F, 1e-7F, 1.0F - 1e-7F, 0.5F, OccupancyGrid::kUnknown,
+                          1e-30F, 0.999F};
+  std::vector<float> cells(97 * 61);
+  for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = values[(i * 7 + i / 97) % 8];
+  const OccupancyGrid grid({97, 61, 0.05, {}}, cells);
+  for (const double ln_lambda : {1.0, 100 * std::log(2.0), std::log(9e100), 700.0}) {
+    for (const Semantics semantics : {Semantics::kPerCell, Semantics::kPerMetre}) {
+      const MiParams params{.beams = 40, .ln_lambda = ln_lambda, .semantics = semantics};
+      const Surface<float> f32 = ComputeSurface(grid, params);
+      const Surface<double> f64 = ComputeSurfaceF64(grid, params);
+      for (std::size_t i = 0; i < cells.size(); ++i) {
+        ASSERT_TRUE(std::isfinite(f32.mi[i]) && f32.mi[i] >= 0.0F) << ln_lambda << " cell " << i;
+        ASSERT_TRUE(std::isfinite(f64.mi[i]) && f64.mi[i] >= 0.0) << ln_lambda << " cell " << i;
+      }
+      if (ln_lambda < 300) {
+        EXPECT_LT(MaxRelativeError(f32.mi, f64.mi, 0.01), 1e-4) << ln_lambda;
+      }
+    }
+  }
+}
+
+TEST(Surface, DegenerateShapes) {
+  for (const auto& [w, h] : {std::pair{1, 1}, {1, 40}, {40, 1}, {2, 2}, {3, 70}}) {
+    const OccupancyGrid grid = testing::RandomMap(w, h, 8);
+    const MiParams params{.beams = 30};
+    const Surface<double> fast = ComputeSurfaceF64(grid, params);
+    const Surface<double> ref = ComputeSurfaceReference(grid, params, 2);
+    EXPECT_LT(MaxErrorOverMax(fast.mi, ref.mi), 1e-9) << w << "x" << h;
+  }
+}
+
+TEST(Surface, ReportsProgressUpToOne) {
+  const OccupancyGrid grid = testing::RandomMap(30, 30, 1);
+  std::vector<double> seen;
+  SurfaceOptions options;
+  options.progress = [&](double f) { seen.push_back(f); };
+  (void)ComputeSurface(grid, MiParams{.beams = 20}, options);
+  ASSERT_EQ(seen.size(), 20U);
+  EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
+  EXPECT_DOUBLE_EQ(seen.back(), 1.0);
+}
+
+TEST(Surface, RejectsBadOptions) {
+  const OccupancyGrid grid = testing::RandomMap(10, 10, 1);
+  EXPECT_THROW((void)ComputeSurface(grid, MiParams{}, {.rays_per_cell = 0}),
+               std::invalid_argument);
+  EXPECT_THROW((void)ComputeSurface(grid, MiParams{.beams = 0}), std::invalid_argument);
+  EXPECT_THROW((void)ComputeSurface(grid, MiParams{.p_unknown = -0.1}), std::invalid_argument);
+}
+
+TEST(Surface, UnknownPriorIsAParameter) {
+  const OccupancyGrid grid = testing::ShippedMap("tb3_sandbox");
+  const Surface<float> low = ComputeSurface(grid, MiParams{.beams = 32, .p_unknown = 0.2});
+  const Surface<float> high = ComputeSurface(grid, MiParams{.beams = 32, .p_unknown = 0.8});
+  EXPECT_NE(low.mi, high.mi);
+}
+
+}  // namespace
+}  // namespace fcmi
