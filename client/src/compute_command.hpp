@@ -1,0 +1,44 @@
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <string>
+
+#include "fcmi/params.hpp"
+
+namespace fcmi::cli {
+
+struct ComputeArgs {
+  std::string input;
+  MiParams params;
+  std::string semantics = "cell";
+  int threads = 0;
+  std::string precision = "f32";
+  int rays_per_cell = 2;
+  double resolution = 1.0;
+  std::string out;
+  std::string png;
+  int top = 5;
+  double min_separation_cells = 10.0;  // the default, in cells of the loaded map
+  double min_separation_m = 0.0;
+  bool json = false;
+};
+
+// `fcmi compute INPUT [options]`: the MI surface of a map file, offline.
+class ComputeCommand {
+ public:
+  explicit ComputeCommand(CLI::App& parent);
+
+  [[nodiscard]] bool selected() const { return app_->parsed(); }
+  // Throws on bad input; the caller turns exceptions into an exit status.
+  [[nodiscard]] int Run() const;
+
+ private:
+  void AddOptions();
+
+  CLI::App* app_;
+  ComputeArgs args_;
+  CLI::Option* resolution_option_ = nullptr;
+  CLI::Option* separation_option_ = nullptr;
+};
+
+}  // namespace fcmi::cli

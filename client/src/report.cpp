@@ -1,0 +1,147 @@
+#include "report.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdarg>
+#include <cstdio>
+#include <limits>
+
+#include "json_writer.hpp"
+
+namespace fcmi::cli {
+
+namespace {
+
+// printf into a std::string; the summary is a handful of lines.
+[[gnu::format(printf, 2, 3)]] void Append(std::string& out, const char* format, ...) {
+  std::array<char, 512> buffer{};
+  va_list args;
+  va_start(args, format);
+  std::vsnprintf(buffer.data(), buffer.size(), format, args);
+  va_end(args);
+  out += buffer.data();
+}
+
+void AppendTopTable(std::string& out, const ComputeReport& report) {
+  Append(out, "\ntop %zu viewpoints (at least %g m apart)\n", report.top.size(),
+         report.min_separation_m);
+  Append(out, "%4s  %12s  %12s  %12s\n", "rank", "x (m)", "y (m)", "MI");
+  for (std::size_t i = 0; i < report.top.size(); ++i) {
+    const Viewpoint& v = report.top[i];
+    Append(out, "%4zu  %12.3f  %12.3f  %12.4g\n", i + 1, v.world.x, v.world.y, v.mi);
+  }
+}
+
+void WriteTopJson(JsonWriter& json, const ComputeReport& report) {
+  json.BeginArray("top");
+  for (std::size_t i = 0; i < report.top.size(); ++i) {
+    const Viewpoint& v = report.top[i];
+    json.BeginObject();
+    json.Integer("rank", static_cast<long long>(i) + 1);
+    json.Integer("cell_x", v.cell_x);
+    json.Integer("cell_y", v.cell_y);
+    json.Number("x", v.world.x);
+    json.Number("y", v.world.y);
+    json.Number("mi", v.mi);
+    json.EndObject();
+  }
+  json.EndArray();
+}
+
+void PathOrNull(JsonWriter& json, std::string_view key, const std::string& path) {
+  if (path.empty()) {
+    json.Null(key);
+  } else {
+    json.String(key, path);
+  }
+}
+
+}  // namespace
+
+template <typename T>
+SurfaceStats ComputeStats(const std::vector<T>& values) {
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = -lo;
+  double sum = 0.0;
+  std::size_t count = 0;
+  for (const T value : values) {
+    const auto v = static_cast<double>(value);
+    if (std::isfinite(v)) {
+      lo = std::min(lo, v);
+      hi = std::max(hi, v);
+      sum += v;
+      ++count;
+    }
+  }
+  if (count == 0) {
+    return {};
+  }
+  return {lo, hi, sum / static_cast<double>(count)};
+}
+
+template SurfaceStats ComputeStats(const std::vector<float>&);
+template SurfaceStats ComputeStats(const std::vector<double>&);
+
+const char* SemanticsName(Semantics semantics) {
+  return semantics == Semantics::kPerMetre ? "metre" : "cell";
+}
+
+std::string FormatSummary(const ComputeReport& report) {
+  const GridGeometry& g = report.geometry;
+  std::string out;
+  Append(out, "map       %s: %d x %d cells, %g m/cell\n", report.input.c_str(), g.width, g.height,
+         g.resolution);
+  Append(out, "params    %d beams, ln lambda %g, unknown prior %g, %s semantics\n",
+         report.params.beams, report.params.ln_lambda, report.params.p_unknown,
+         SemanticsName(report.params.semantics));
+  Append(out, "compute   %.3f s, %s, %d threads, %d rays/cell, SIMD %s\n", report.seconds,
+         report.precision.c_str(), report.threads, report.rays_per_cell, report.simd.c_str());
+  Append(out, "MI        max %.6g, mean %.6g, min %.6g\n", report.stats.max, report.stats.mean,
+         report.stats.min);
+  if (!report.surface_path.empty()) {
+    Append(out, "wrote     %s\n", report.surface_path.c_str());
+  }
+  if (!report.heatmap_path.empty()) {
+    Append(out, "wrote     %s\n", report.heatmap_path.c_str());
+  }
+  if (!report.top.empty()) {
+    AppendTopTable(out, report);
+  }
+  return out;
+}
+
+std::string FormatJson(const ComputeReport& report) {
+  const GridGeometry& g = report.geometry;
+  JsonWriter json;
+  json.BeginObject();
+  json.String("input", report.input);
+  json.Integer("width", g.width);
+  json.Integer("height", g.height);
+  json.Number("resolution", g.resolution);
+  json.BeginArray("origin");
+  json.Number("", g.origin.x);
+  json.Number("", g.origin.y);
+  json.Number("", g.origin.yaw);
+  json.EndArray();
+  json.Integer("beams", report.params.beams);
+  json.Number("ln_lambda", report.params.ln_lambda);
+  json.Number("unknown_prior", report.params.p_unknown);
+  json.String("semantics", SemanticsName(report.params.semantics));
+  json.String("precision", report.precision);
+  json.Integer("threads", report.threads);
+  json.Integer("rays_per_cell", report.rays_per_cell);
+  json.String("simd", report.simd);
+  json.Number("seconds", report.seconds);
+  json.Number("max_mi", report.stats.max);
+  json.Number("mean_mi", report.stats.mean);
+  json.Number("min_mi", report.stats.min);
+  json.Number("min_separation_m", report.min_separation_m);
+  WriteTopJson(json, report);
+  PathOrNull(json, "surface", report.surface_path);
+  PathOrNull(json, "heatmap", report.heatmap_path);
+  json.EndObject();
+  return json.str() + "\n";
+}
+
+}  // namespace fcmi::cli

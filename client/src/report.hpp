@@ -1,0 +1,42 @@
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "fcmi/grid.hpp"
+#include "fcmi/params.hpp"
+#include "fcmi/viewpoints.hpp"
+
+namespace fcmi::cli {
+
+struct SurfaceStats {
+  double min = 0.0;
+  double max = 0.0;
+  double mean = 0.0;
+};
+
+// Everything `fcmi compute` reports about one run.
+struct ComputeReport {
+  std::string input;
+  GridGeometry geometry;
+  MiParams params;
+  std::string precision;
+  int threads = 0;
+  int rays_per_cell = 0;
+  std::string simd;
+  double seconds = 0.0;
+  SurfaceStats stats;
+  double min_separation_m = 0.0;
+  std::vector<Viewpoint> top;
+  std::string surface_path;  // empty when not written
+  std::string heatmap_path;
+};
+
+template <typename T>
+[[nodiscard]] SurfaceStats ComputeStats(const std::vector<T>& values);
+
+[[nodiscard]] const char* SemanticsName(Semantics semantics);
+[[nodiscard]] std::string FormatSummary(const ComputeReport& report);
+[[nodiscard]] std::string FormatJson(const ComputeReport& report);
+
+}  // namespace fcmi::cli

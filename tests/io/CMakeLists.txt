@@ -1,0 +1,18 @@
+# Map files, .npy arrays and heatmaps (io_tests), and the fcmi command line (cli_tests).
+fcmi_add_test(io_tests
+  heatmap_test.cpp
+  map_errors_test.cpp
+  map_image_test.cpp
+  npy_test.cpp
+  shipped_maps_test.cpp
+  test_util.cpp
+  LIBS fcmi_io fcmi_core ${STB_LIBRARY} PNG::PNG)
+target_include_directories(io_tests PRIVATE ${STB_INCLUDE_DIR})
+
+# Runs the real binary; it links only the shared test utilities, not the libraries it exercises.
+fcmi_add_test(cli_tests
+  cli_test.cpp
+  test_util.cpp
+  LIBS ${STB_LIBRARY} PNG::PNG)
+target_include_directories(cli_tests PRIVATE ${STB_INCLUDE_DIR})
+add_dependencies(cli_tests fcmi)
