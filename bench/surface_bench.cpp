@@ -2,6 +2,7 @@
 // cell-beam evaluator, as ratios within one run (absolute times drift on shared machines).
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <fstream>
 #include <map>
@@ -215,6 +216,18 @@ class RatioReporter : public benchmark::ConsoleReporter {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // --simd=NAME limits the engine to one instruction set (SSE4, AVX2, AVX3, ...).
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    if (arg.rfind("--simd=", 0) != 0) continue;
+    if (!fcmi::LimitSimdTarget(arg.substr(7))) {
+      std::fprintf(stderr, "fcmi-bench: this CPU has no SIMD target %s\n", arg.c_str() + 7);
+      return 1;
+    }
+    std::copy(argv + i + 1, argv + argc, argv + i);
+    --argc;
+    break;
+  }
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
   std::printf("SIMD target: %s, threads available: %d\n", fcmi::ActiveSimdTarget(),

@@ -180,4 +180,6 @@ Surface<double> ComputeSurfaceF64(const OccupancyGrid& grid, const MiParams& par
 
 const char* ActiveSimdTarget() { return detail::SweepTargetName(); }
 
+bool LimitSimdTarget(std::string_view name) { return detail::LimitSweepTarget(name); }
+
 }  // namespace fcmi

@@ -7,6 +7,8 @@
 #include "hwy/highway.h"
 #include "hwy/contrib/math/math-inl.h"
 #include <algorithm>
+#include <cstdint>
+#include <string_view>
 
 #include "surface_kernel.hpp"
 
@@ -226,6 +228,17 @@ HWY_EXPORT(TargetName);
 void SweepRays(const SweepTask<float>& task) { HWY_DYNAMIC_DISPATCH(SweepF32)(task); }
 void SweepRays(const SweepTask<double>& task) { HWY_DYNAMIC_DISPATCH(SweepF64)(task); }
 const char* SweepTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+bool LimitSweepTarget(std::string_view name) {
+  // Targets are bits; wider instruction sets have lower bit values.
+  const std::int64_t supported = hwy::SupportedTargets();
+  for (std::int64_t bit = 1; bit != 0 && bit <= supported; bit <<= 1) {
+    if ((supported & bit) == 0 || name != hwy::TargetName(bit)) continue;
+    hwy::DisableTargets(static_cast<std::int64_t>(bit - 1));
+    return true;
+  }
+  return false;
+}
 
 }  // namespace fcmi::detail
 #endif

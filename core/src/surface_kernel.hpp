@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstddef>
+#include <string_view>
 
 #include "fcmi/ray_layout.hpp"
 
@@ -36,5 +37,6 @@ inline constexpr int kLinePad = 32;
 void SweepRays(const SweepTask<float>& task);
 void SweepRays(const SweepTask<double>& task);
 const char* SweepTargetName();
+bool LimitSweepTarget(std::string_view name);
 
 }  // namespace fcmi::detail

@@ -153,3 +153,28 @@ TEST(Surface, UnknownPriorIsAParameter) {
 
 }  // namespace
 }  // namespace fcmi
+
+namespace fcmi {
+namespace {
+
+TEST(Surface, EveryInstructionSetAgrees) {
+  const std::string widest = ActiveSimdTarget();
+  const OccupancyGrid grid = testing::RandomRooms(90, 70, 6);
+  const MiParams params{.beams = 30};
+  const Surface<double> f64 = ComputeSurfaceF64(grid, params);
+  int tried = 0;
+  for (const char* target : {"EMU128", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"}) {
+    if (!LimitSimdTarget(target)) continue;
+    ++tried;
+    EXPECT_STREQ(ActiveSimdTarget(), target);
+    const Surface<float> f32 = ComputeSurface(grid, params);
+    EXPECT_LT(MaxRelativeError(f32.mi, f64.mi, 0.01), 1e-4) << target;
+  }
+  ASSERT_TRUE(LimitSimdTarget(widest));
+  EXPECT_EQ(ActiveSimdTarget(), widest);
+  EXPECT_GE(tried, 2);
+  EXPECT_FALSE(LimitSimdTarget("NOT-A-TARGET"));
+}
+
+}  // namespace
+}  // namespace fcmi

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <functional>
+#include <string_view>
 #include <vector>
 
 #include "fcmi/grid.hpp"
@@ -46,5 +47,8 @@ struct Surface {
 
 // Name of the SIMD instruction set the fast pass dispatches to on this CPU.
 [[nodiscard]] const char* ActiveSimdTarget();
+// Restricts the dispatch to the named target (as ActiveSimdTarget spells it, e.g. "AVX2") or
+// narrower ones, to measure what each instruction set gives. False if the CPU lacks it.
+bool LimitSimdTarget(std::string_view name);
 
 }  // namespace fcmi
