@@ -230,10 +230,11 @@ void SweepRays(const SweepTask<double>& task) { HWY_DYNAMIC_DISPATCH(SweepF64)(t
 const char* SweepTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
 
 bool LimitSweepTarget(std::string_view name) {
-  // Targets are bits; wider instruction sets have lower bit values.
-  const std::int64_t supported = hwy::SupportedTargets();
-  for (std::int64_t bit = 1; bit != 0 && bit <= supported; bit <<= 1) {
-    if ((supported & bit) == 0 || name != hwy::TargetName(bit)) continue;
+  // Targets are bits; wider instruction sets have lower bit values. Start from all of them.
+  hwy::DisableTargets(0);
+  const std::int64_t usable = hwy::SupportedTargets() & HWY_TARGETS;
+  for (std::int64_t bit = 1; bit != 0 && bit <= usable; bit <<= 1) {
+    if ((usable & bit) == 0 || name != hwy::TargetName(bit)) continue;
     hwy::DisableTargets(static_cast<std::int64_t>(bit - 1));
     return true;
   }
