@@ -104,22 +104,13 @@ void BM_ShippedMap(benchmark::State& state, const std::string& name) {
   SetCellBeamCounters(state, grid, 1);
 }
 
-std::size_t ResidentPeakBytes() {
+// A size field ("VmRSS:", "VmHWM:") of /proc/self/status, in bytes.
+std::size_t StatusBytes(const std::string& field) {
   std::ifstream status("/proc/self/status");
   std::string key;
   while (status >> key) {
     std::size_t kib = 0;
-    if (key == "VmHWM:" && status >> kib) return kib * 1024;
-  }
-  return 0;
-}
-
-std::size_t ResidentBytes() {
-  std::ifstream status("/proc/self/status");
-  std::string key;
-  while (status >> key) {
-    std::size_t kib = 0;
-    if (key == "VmRSS:" && status >> kib) return kib * 1024;
+    if (key == field && status >> kib) return kib * 1024;
   }
   return 0;
 }
@@ -131,9 +122,9 @@ void BM_MemoryPerCell(benchmark::State& state) {
   double per_cell = 0.0;
   for (auto _ : state) {
     std::ofstream("/proc/self/clear_refs") << "5";  // reset the peak to the current size
-    const std::size_t before = ResidentBytes();
+    const std::size_t before = StatusBytes("VmRSS:");
     const Surface<float> surface = ComputeSurface(grid, MiParams{.beams = 8});
-    per_cell = static_cast<double>(ResidentPeakBytes() - before) /
+    per_cell = static_cast<double>(StatusBytes("VmHWM:") - before) /
                static_cast<double>(grid.geometry().CellCount());
     benchmark::DoNotOptimize(surface.mi.data());
   }

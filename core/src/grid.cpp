@@ -95,20 +95,20 @@ void OccupancyGrid::Set(int x, int y, float value) {
   cells_[geometry_.Index(x, y)] = value;
 }
 
-GridPoint OccupancyGrid::WorldToGrid(WorldPoint p) const {
-  const double c = std::cos(geometry_.origin.yaw);
-  const double s = std::sin(geometry_.origin.yaw);
-  const double dx = p.x - geometry_.origin.x;
-  const double dy = p.y - geometry_.origin.y;
-  return {(c * dx + s * dy) / geometry_.resolution, (-s * dx + c * dy) / geometry_.resolution};
+GridPoint WorldToGrid(const GridGeometry& geometry, WorldPoint p) {
+  const double c = std::cos(geometry.origin.yaw);
+  const double s = std::sin(geometry.origin.yaw);
+  const double dx = p.x - geometry.origin.x;
+  const double dy = p.y - geometry.origin.y;
+  return {(c * dx + s * dy) / geometry.resolution, (-s * dx + c * dy) / geometry.resolution};
 }
 
-WorldPoint OccupancyGrid::GridToWorld(GridPoint g) const {
-  const double c = std::cos(geometry_.origin.yaw);
-  const double s = std::sin(geometry_.origin.yaw);
-  const double gx = g.x * geometry_.resolution;
-  const double gy = g.y * geometry_.resolution;
-  return {geometry_.origin.x + c * gx - s * gy, geometry_.origin.y + s * gx + c * gy};
+WorldPoint GridToWorld(const GridGeometry& geometry, GridPoint g) {
+  const double c = std::cos(geometry.origin.yaw);
+  const double s = std::sin(geometry.origin.yaw);
+  const double gx = g.x * geometry.resolution;
+  const double gy = g.y * geometry.resolution;
+  return {geometry.origin.x + c * gx - s * gy, geometry.origin.y + s * gx + c * gy};
 }
 
 }  // namespace fcmi

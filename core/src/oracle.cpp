@@ -49,13 +49,7 @@ double PoseEvaluator::Evaluate(GridPoint start, double heading, double fov, int 
 
 double PoseEvaluator::EvaluateWorld(WorldPoint pose, double heading, double fov) const {
   // Headings are world angles; beams are laid out in the grid frame.
-  const double c = std::cos(geometry_.origin.yaw);
-  const double s = std::sin(geometry_.origin.yaw);
-  const double dx = pose.x - geometry_.origin.x;
-  const double dy = pose.y - geometry_.origin.y;
-  const GridPoint start{(c * dx + s * dy) / geometry_.resolution,
-                        (-s * dx + c * dy) / geometry_.resolution};
-  return Evaluate(start, heading - geometry_.origin.yaw, fov);
+  return Evaluate(WorldToGrid(geometry_, pose), heading - geometry_.origin.yaw, fov);
 }
 
 double PoseEvaluator::EvaluateCell(int x, int y, int beams) const {

@@ -135,14 +135,14 @@ PhaseLayout BuildPhase(const PhaseGeometry& g, int major_size, int minor_size) {
 bool IsXMajor(double theta) { return std::abs(std::cos(theta)) >= std::abs(std::sin(theta)); }
 
 AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell,
-                             SampleRule rule) {
+                             SampleRule rule, std::optional<bool> x_major) {
   if (width <= 0 || height <= 0) throw std::invalid_argument("layout needs a non-empty grid");
   if (rays_per_cell < 1 || rays_per_cell > 8) {
     throw std::invalid_argument("rays_per_cell must be in 1..8");
   }
   AngleLayout layout;
   layout.theta = theta;
-  layout.x_major = IsXMajor(theta);
+  layout.x_major = x_major.value_or(IsXMajor(theta));
   layout.major_size = layout.x_major ? width : height;
   layout.minor_size = layout.x_major ? height : width;
   const double along = layout.x_major ? std::cos(theta) : std::sin(theta);

@@ -112,23 +112,58 @@ class AxisClassBuffers {
   LargeBuffer<T> out_;
 };
 
+// Beams theta and theta + pi run along the same lines in opposite directions, so one work
+// item sweeps both: the rates of its rays are then read from cache the second time.
+std::vector<std::vector<int>> BeamGroups(int beams, bool x_major) {
+  std::vector<std::vector<int>> groups;
+  const double dtheta = kFullCircle / beams;
+  const bool paired = beams % 2 == 0;
+  const int count = paired ? beams / 2 : beams;
+  for (int j = 0; j < count; ++j) {
+    if (IsXMajor(dtheta * j) != x_major) continue;
+    groups.push_back(paired ? std::vector<int>{j, j + beams / 2} : std::vector<int>{j});
+  }
+  return groups;
+}
+
+// Rays per work item, from the geometry alone (never the thread count, so that results do not
+// depend on it): enough items to share out, as long as a chunk has a few vectors.
+int ChunkRays(int rays) {
+  return std::clamp(rays / 16 / 16 * 16, 32, kRayChunk);
+}
+
 template <typename T>
-void SweepPhase(const PhaseLayout& phase, AxisClassBuffers<T>& buffers, int minor_size,
-                T weight, T blocked_b1, ThreadPool& pool) {
-  const int rays = phase.ray_end - phase.ray_begin;
-  const int chunks = (rays + kRayChunk - 1) / kRayChunk;
-  pool.ParallelFor(static_cast<std::size_t>(chunks), [&](std::size_t chunk) {
-    detail::SweepTask<T> task;
-    task.phase = &phase;
-    task.rates = buffers.Rates();
-    task.out = buffers.Out();
-    task.weight = weight;
-    task.minor_size = minor_size;
-    task.ray_first = phase.ray_begin + static_cast<int>(chunk) * kRayChunk;
-    task.ray_last = task.ray_first + kRayChunk;
-    task.blocked_b1 = blocked_b1;
-    detail::SweepRays(task);
-  });
+void SweepGroup(const std::vector<AngleLayout>& layouts, AxisClassBuffers<T>& buffers, T weight,
+                T blocked_b1, ThreadPool& pool) {
+  int first = layouts[0].phases[0].ray_begin;
+  int last = layouts[0].phases[0].ray_end;
+  for (const PhaseLayout& phase : layouts[0].phases) {
+    first = std::min(first, phase.ray_begin);
+    last = std::max(last, phase.ray_end);
+  }
+  const int chunk_rays = ChunkRays(last - first);
+  const int chunks = (last - first + chunk_rays - 1) / chunk_rays;
+  // A phase's rays may sample one row past their chunk, into the next chunk's rows, so even
+  // and odd chunks run in separate waves. Each cell's sum still runs in a fixed order.
+  for (int parity = 0; parity < 2; ++parity) {
+    const int items = (chunks - parity + 1) / 2;
+    pool.ParallelFor(static_cast<std::size_t>(items), [&](std::size_t item) {
+      detail::SweepTask<T> task;
+      task.rates = buffers.Rates();
+      task.out = buffers.Out();
+      task.weight = weight;
+      task.blocked_b1 = blocked_b1;
+      task.ray_first = first + (2 * static_cast<int>(item) + parity) * chunk_rays;
+      task.ray_last = task.ray_first + chunk_rays;
+      for (const AngleLayout& layout : layouts) {
+        task.minor_size = layout.minor_size;
+        for (const PhaseLayout& phase : layout.phases) {
+          task.phase = &phase;
+          detail::SweepRays(task);
+        }
+      }
+    });
+  }
 }
 
 template <typename T>
@@ -151,14 +186,15 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
   int done = 0;
   for (const bool x_major : {true, false}) {
     AxisClassBuffers<T> buffers(grid, params, x_major);
-    for (int j = 0; j < params.beams; ++j) {
-      const double theta = dtheta * j;
-      if (IsXMajor(theta) != x_major) continue;
-      const AngleLayout layout = BuildAngleLayout(width, height, theta, options.rays_per_cell, options.sample_rule);
-      for (const PhaseLayout& phase : layout.phases) {
-        SweepPhase(phase, buffers, layout.minor_size, weight, blocked_b1, *pool);
+    for (const std::vector<int>& group : BeamGroups(params.beams, x_major)) {
+      std::vector<AngleLayout> layouts;
+      for (const int j : group) {
+        layouts.push_back(BuildAngleLayout(width, height, dtheta * j, options.rays_per_cell,
+                                           options.sample_rule, x_major));
       }
-      if (options.progress) options.progress(static_cast<double>(++done) / params.beams);
+      SweepGroup(layouts, buffers, weight, blocked_b1, *pool);
+      done += static_cast<int>(group.size());
+      if (options.progress) options.progress(static_cast<double>(done) / params.beams);
     }
     buffers.AddInto(surface.mi, width, height);
   }

@@ -197,7 +197,7 @@ void SweepImpl(const SweepTask<T>& task) {
   for (const LayoutStep& step : task.phase->steps) {
     // Rays whose pieces are all outside the grid here stay blocked and are skipped.
     const int lo = std::max(first, -step.max_row);
-    const int hi = std::min(first + kRayChunk, task.minor_size - step.min_row);
+    const int hi = std::min(task.ray_last, task.minor_size - step.min_row);
     if (lo >= hi) continue;
     const int begin = ((lo - first) / lanes) * lanes;
     const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;

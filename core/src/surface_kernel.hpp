@@ -24,12 +24,12 @@ struct SweepTask {
   T* out = nullptr;  // same layout as the rates; each sample adds weight * sample_weight * d1
   T weight = 0;     // the beam's angular width
   int minor_size = 0;
-  int ray_first = 0;  // rays [ray_first, ray_last), a multiple of kRayChunk long
+  int ray_first = 0;  // rays [ray_first, ray_last): at most kRayChunk, a multiple of 16
   int ray_last = 0;
   T blocked_b1 = 0;   // b1 = d1 = 1 / Lambda of the blocked state
 };
 
-// Rays per work item: a multiple of every SIMD width.
+// Most rays per work item; work items are multiples of 16 rays, a multiple of every SIMD width.
 inline constexpr int kRayChunk = 128;
 // Blocked cells on each side of a major line: one vector plus one cell.
 inline constexpr int kLinePad = 32;

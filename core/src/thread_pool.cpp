@@ -1,8 +1,15 @@
 #include "fcmi/thread_pool.hpp"
 
 #include <algorithm>
+#include <chrono>
 
 namespace fcmi {
+
+namespace {
+// A surface runs a few hundred short parallel loops back to back; workers wait this long for
+// the next one before they sleep, so handing out work costs microseconds, not a wake-up.
+constexpr auto kSpinBeforeSleep = std::chrono::microseconds(500);
+}  // namespace
 
 int DefaultThreadCount() {
   return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
@@ -20,6 +27,7 @@ ThreadPool::~ThreadPool() {
   {
     std::lock_guard lock(mutex_);
     stopping_ = true;
+    published_.store(generation_ + 1, std::memory_order_release);
   }
   wake_.notify_all();
   for (auto& worker : workers_) worker.join();
@@ -43,9 +51,21 @@ void ThreadPool::RunItems() {
   }
 }
 
+bool ThreadPool::SpinForWork(std::size_t seen) const {
+  const auto until = std::chrono::steady_clock::now() + kSpinBeforeSleep;
+  while (std::chrono::steady_clock::now() < until) {
+    for (int i = 0; i < 64; ++i) {
+      if (published_.load(std::memory_order_acquire) != seen) return true;
+    }
+    std::this_thread::yield();
+  }
+  return false;
+}
+
 void ThreadPool::WorkerLoop() {
   std::size_t seen = 0;
   for (;;) {
+    SpinForWork(seen);
     {
       std::unique_lock lock(mutex_);
       wake_.wait(lock, [&] { return stopping_ || generation_ != seen; });
@@ -71,6 +91,7 @@ void ThreadPool::ParallelFor(std::size_t count, const std::function<void(std::si
     next_ = 0;
     error_ = nullptr;
     ++generation_;
+    published_.store(generation_, std::memory_order_release);
   }
   wake_.notify_all();
   RunItems();

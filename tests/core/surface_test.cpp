@@ -131,7 +131,7 @@ TEST(Surface, ReportsProgressUpToOne) {
   SurfaceOptions options;
   options.progress = [&](double f) { seen.push_back(f); };
   (void)ComputeSurface(grid, MiParams{.beams = 20}, options);
-  ASSERT_EQ(seen.size(), 20U);
+  ASSERT_GE(seen.size(), 10U);
   EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
   EXPECT_DOUBLE_EQ(seen.back(), 1.0);
 }

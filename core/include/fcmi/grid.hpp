@@ -43,6 +43,10 @@ struct WorldPoint {
   double y = 0.0;
 };
 
+// Grid coordinates are cells from the corner of cell (0, 0), along the map's own axes.
+[[nodiscard]] GridPoint WorldToGrid(const GridGeometry& geometry, WorldPoint p);
+[[nodiscard]] WorldPoint GridToWorld(const GridGeometry& geometry, GridPoint g);
+
 // Occupancy probabilities per cell, row-major (index y * width + x), row 0 at the origin.
 // A cell is either a probability in [0, 1] or unknown; unknown cells take the prior given
 // to the computation (MiParams::p_unknown), so the prior can change without a reload.
@@ -72,8 +76,12 @@ class OccupancyGrid {
   // Throws std::invalid_argument for an invalid value.
   void Set(int x, int y, float value);
 
-  [[nodiscard]] GridPoint WorldToGrid(WorldPoint p) const;
-  [[nodiscard]] WorldPoint GridToWorld(GridPoint g) const;
+  [[nodiscard]] GridPoint WorldToGrid(WorldPoint p) const {
+    return fcmi::WorldToGrid(geometry_, p);
+  }
+  [[nodiscard]] WorldPoint GridToWorld(GridPoint g) const {
+    return fcmi::GridToWorld(geometry_, g);
+  }
   [[nodiscard]] WorldPoint CellCentreWorld(int x, int y) const {
     return GridToWorld({x + 0.5, y + 0.5});
   }

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <vector>
 
 namespace fcmi {
@@ -55,9 +56,12 @@ enum class SampleRule {
 
 [[nodiscard]] bool IsXMajor(double theta);
 
-// Throws std::invalid_argument for a bad size or rays_per_cell outside 1..8.
+// Throws std::invalid_argument for a bad size or rays_per_cell outside 1..8. `x_major` forces
+// the axis (either is valid at 45 degrees, where rounding could pick differently for theta
+// and theta + pi).
 [[nodiscard]] AngleLayout BuildAngleLayout(int width, int height, double theta,
                                            int rays_per_cell,
-                                           SampleRule rule = SampleRule::kCentreLine);
+                                           SampleRule rule = SampleRule::kCentreLine,
+                                           std::optional<bool> x_major = std::nullopt);
 
 }  // namespace fcmi

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <atomic>
 #include <condition_variable>
 #include <cstddef>
 #include <functional>
@@ -29,6 +30,8 @@ class ThreadPool {
  private:
   void WorkerLoop();
   void RunItems();
+  // Busy-waits briefly for a loop newer than `seen`; true if one was published.
+  bool SpinForWork(std::size_t seen) const;
 
   std::vector<std::thread> workers_;
   std::mutex mutex_;
@@ -38,6 +41,7 @@ class ThreadPool {
   std::size_t count_ = 0;
   std::size_t next_ = 0;
   std::size_t generation_ = 0;
+  std::atomic<std::size_t> published_{0};  // generation_, readable without the lock
   int active_ = 0;
   bool stopping_ = false;
   std::exception_ptr error_;
