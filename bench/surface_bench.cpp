@@ -47,9 +47,9 @@ void SetCellBeamCounters(benchmark::State& state, const OccupancyGrid& grid, int
   const double cell_beams = static_cast<double>(grid.geometry().CellCount()) * kBeams;
   state.counters["cell_beams"] = cell_beams;
   // Seconds per cell-beam per thread, shown in ns by the reporter below.
-  state.counters["per_cell_beam_thread"] = benchmark::Counter(
-      cell_beams / threads, benchmark::Counter::kIsIterationInvariantRate |
-                                benchmark::Counter::kInvert);
+  state.counters["per_cell_beam_thread"] =
+      benchmark::Counter(cell_beams / threads, benchmark::Counter::kIsIterationInvariantRate |
+                                                   benchmark::Counter::kInvert);
 }
 
 void BM_Baseline(benchmark::State& state) {
@@ -160,8 +160,7 @@ BENCHMARK_CAPTURE(BM_ShippedMap, classroom_incomplete, "classroom_incomplete")
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ShippedMap, cubicles, "cubicles")->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_ShippedMap, depot, "depot")->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_ShippedMap, tb3_sandbox, "tb3_sandbox")
-    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_ShippedMap, tb3_sandbox, "tb3_sandbox")->Unit(benchmark::kMillisecond);
 
 namespace {
 

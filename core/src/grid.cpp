@@ -56,7 +56,7 @@ OccupancyGrid OccupancyGrid::FromRosInt8(GridGeometry geometry,
   ValidateGeometry(geometry);
   std::vector<float> cells(values.size());
   for (std::size_t i = 0; i < values.size(); ++i) {
-    const int v = values[i];
+    const std::int8_t v = values[i];
     if (v == -1) {
       cells[i] = kUnknown;
     } else if (v >= 0 && v <= 100) {

@@ -1,6 +1,7 @@
 #include "fcmi/oracle.hpp"
 
 #include <cmath>
+#include <ranges>
 
 #include "fcmi/cell_rates.hpp"
 #include "fcmi/ray_trace.hpp"
@@ -20,11 +21,12 @@ PoseEvaluator::PoseEvaluator(const OccupancyGrid& grid, const MiParams& params)
 double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
   thread_local std::vector<Piece> pieces;
   pieces.clear();
-  TraceRay(geometry_, start, theta,
-           [&](std::size_t cell, double length) { pieces.push_back({cell, length}); });
+  TraceRay(geometry_, start, theta, [&](std::size_t cell, double length) {
+    pieces.push_back({cell, length});
+  });
   auto state = BeamState<double>::Blocked(params_.ln_lambda);
-  for (auto it = pieces.rbegin(); it != pieces.rend(); ++it) {
-    Advance(state, rates_[it->cell], it->length);
+  for (const Piece& piece : std::views::reverse(pieces)) {
+    Advance(state, rates_[piece.cell], piece.length);
   }
   return pieces.empty() ? 0.0 : std::max(0.0, state.d1);
 }

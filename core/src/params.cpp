@@ -1,14 +1,13 @@
+#include "fcmi/params.hpp"
+
 #include <stdexcept>
 #include <string>
-
-#include "fcmi/params.hpp"
 
 namespace fcmi {
 
 void Validate(const MiParams& params) {
   if (params.beams < 1 || params.beams > 100000) {
-    throw std::invalid_argument("beams must be in 1..100000, got " +
-                                std::to_string(params.beams));
+    throw std::invalid_argument("beams must be in 1..100000, got " + std::to_string(params.beams));
   }
   if (!(params.ln_lambda > 0.0 && params.ln_lambda <= 700.0)) {
     throw std::invalid_argument("ln_lambda must be in (0, 700], got " +

@@ -16,10 +16,10 @@ struct Segment {
 };
 
 struct PhaseGeometry {
-  double offset;    // minor coordinate of ray 0 at major coordinate 0
-  double slope;     // d minor / d major, in [-1, 1]
-  double length;    // ray length per unit of major, sqrt(1 + slope^2)
-  bool walk_down;   // the walk visits major indices from high to low
+  double offset;   // minor coordinate of ray 0 at major coordinate 0
+  double slope;    // d minor / d major, in [-1, 1]
+  double length;   // ray length per unit of major, sqrt(1 + slope^2)
+  bool walk_down;  // the walk visits major indices from high to low
   SampleRule rule;
   int phases;
 
@@ -150,8 +150,12 @@ AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_c
   const double slope = std::clamp(across / along, -1.0, 1.0);
   for (int p = 0; p < rays_per_cell; ++p) {
     // Beams point along +direction, so the walk starts at the far end of that direction.
-    const PhaseGeometry g{(p + 0.5) / rays_per_cell, slope, std::sqrt(1.0 + slope * slope),
-                          along > 0.0, rule, rays_per_cell};
+    const PhaseGeometry g{(p + 0.5) / rays_per_cell,
+                          slope,
+                          std::sqrt(1.0 + slope * slope),
+                          along > 0.0,
+                          rule,
+                          rays_per_cell};
     layout.phases.push_back(BuildPhase(g, layout.major_size, layout.minor_size));
   }
   return layout;

@@ -18,8 +18,8 @@ double BinaryEntropy(double p) {
 
 }  // namespace
 
-double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& params,
-                                GridPoint start, const SimulationOptions& options) {
+double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& params, GridPoint start,
+                                const SimulationOptions& options) {
   const GridGeometry& geometry = grid.geometry();
   const std::size_t cells = geometry.CellCount();
   std::vector<double> probability(cells);

@@ -3,10 +3,10 @@
 #include <sys/mman.h>
 
 #include <algorithm>
-#include <cstdlib>
-#include <new>
 #include <cmath>
+#include <cstdlib>
 #include <memory>
+#include <new>
 #include <optional>
 #include <stdexcept>
 
@@ -128,9 +128,7 @@ std::vector<std::vector<int>> BeamGroups(int beams, bool x_major) {
 
 // Rays per work item, from the geometry alone (never the thread count, so that results do not
 // depend on it): enough items to share out, as long as a chunk has a few vectors.
-int ChunkRays(int rays) {
-  return std::clamp(rays / 16 / 16 * 16, 32, kRayChunk);
-}
+int ChunkRays(int rays) { return std::clamp(rays / 16 / 16 * 16, 32, kRayChunk); }
 
 template <typename T>
 void SweepGroup(const std::vector<AngleLayout>& layouts, AxisClassBuffers<T>& buffers, T weight,
@@ -188,6 +186,7 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
     AxisClassBuffers<T> buffers(grid, params, x_major);
     for (const std::vector<int>& group : BeamGroups(params.beams, x_major)) {
       std::vector<AngleLayout> layouts;
+      layouts.reserve(group.size());
       for (const int j : group) {
         layouts.push_back(BuildAngleLayout(width, height, dtheta * j, options.rays_per_cell,
                                            options.sample_rule, x_major));

@@ -1,16 +1,19 @@
 // The SIMD beam kernel, compiled once per instruction set; the widest one the CPU supports
 // is picked at run time.
-#undef HWY_TARGET_INCLUDE
-#define HWY_TARGET_INCLUDE "surface_kernel.cpp"
-#include "hwy/foreach_target.h"  // IWYU pragma: keep
+#include "surface_kernel.hpp"
 
-#include "hwy/highway.h"
-#include "hwy/contrib/math/math-inl.h"
 #include <algorithm>
 #include <cstdint>
 #include <string_view>
 
-#include "surface_kernel.hpp"
+// This file re-includes itself once per target; the order of these includes matters.
+// clang-format off
+#undef HWY_TARGET_INCLUDE
+#define HWY_TARGET_INCLUDE "surface_kernel.cpp"
+#include "hwy/foreach_target.h"  // IWYU pragma: keep
+#include "hwy/highway.h"
+#include "hwy/contrib/math/math-inl.h"
+// clang-format on
 
 HWY_BEFORE_NAMESPACE();
 namespace fcmi::detail::HWY_NAMESPACE {
@@ -72,7 +75,11 @@ HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> 
   const auto g1 = hn::IfThenElse(small, g1s, g1c);
   const auto g2 = hn::IfThenElse(small, g2s, g2c);
   const auto g3 = hn::IfThenElse(small, g3s, g3c);
-  return {w, s, q, hn::MulAdd(g1, g, g2), hn::Mul(g2, inv_lambda),
+  return {w,
+          s,
+          q,
+          hn::MulAdd(g1, g, g2),
+          hn::Mul(g2, inv_lambda),
           hn::Mul(hn::MulAdd(g2, g, g3), inv_lambda)};
 }
 

@@ -22,11 +22,11 @@ struct SweepTask {
   const PhaseLayout* phase = nullptr;
   RateLines<T> rates;
   T* out = nullptr;  // same layout as the rates; each sample adds weight * sample_weight * d1
-  T weight = 0;     // the beam's angular width
+  T weight = 0;      // the beam's angular width
   int minor_size = 0;
   int ray_first = 0;  // rays [ray_first, ray_last): at most kRayChunk, a multiple of 16
   int ray_last = 0;
-  T blocked_b1 = 0;   // b1 = d1 = 1 / Lambda of the blocked state
+  T blocked_b1 = 0;  // b1 = d1 = 1 / Lambda of the blocked state
 };
 
 // Most rays per work item; work items are multiples of 16 rays, a multiple of every SIMD width.

@@ -51,15 +51,14 @@ void ThreadPool::RunItems() {
   }
 }
 
-bool ThreadPool::SpinForWork(std::size_t seen) const {
+void ThreadPool::SpinForWork(std::size_t seen) const {
   const auto until = std::chrono::steady_clock::now() + kSpinBeforeSleep;
   while (std::chrono::steady_clock::now() < until) {
     for (int i = 0; i < 64; ++i) {
-      if (published_.load(std::memory_order_acquire) != seen) return true;
+      if (published_.load(std::memory_order_acquire) != seen) return;
     }
     std::this_thread::yield();
   }
-  return false;
 }
 
 void ThreadPool::WorkerLoop() {

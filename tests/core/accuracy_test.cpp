@@ -88,8 +88,7 @@ TEST_P(ShippedMapAccuracy, MeetsTargetAt800Beams) {
 // depot is left out: once its thresholds are applied it is fully known and its MI is zero.
 INSTANTIATE_TEST_SUITE_P(Maps, ShippedMapAccuracy,
                          ::testing::Values("classroom_incomplete", "cubicles",
-                                           "classroom_incomplete_small", "bucket",
-                                           "tb3_sandbox"));
+                                           "classroom_incomplete_small", "bucket", "tb3_sandbox"));
 
 TEST(RandomMapAccuracy, Reported) {
   // Every cell uncertain: beams end within a few cells, so the exact sum has almost no

@@ -1,3 +1,5 @@
+#include "fcmi/grid.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -6,7 +8,6 @@
 #include <stdexcept>
 
 #include "fcmi/cell_rates.hpp"
-#include "fcmi/grid.hpp"
 #include "fcmi/params.hpp"
 
 namespace fcmi {
@@ -16,15 +17,12 @@ const GridGeometry kThreeByTwo{3, 2, 0.5, {1.0, -2.0, 0.0}};
 
 TEST(Grid, RejectsBadGeometryAndValues) {
   EXPECT_THROW(OccupancyGrid({0, 2, 1.0, {}}, {}), std::invalid_argument);
-  EXPECT_THROW(OccupancyGrid({2, 2, -1.0, {}}, std::vector<float>(4, 0.5F)),
-               std::invalid_argument);
-  EXPECT_THROW(OccupancyGrid({2, 2, 1.0, {}}, std::vector<float>(3, 0.5F)),
-               std::invalid_argument);
+  EXPECT_THROW(OccupancyGrid({2, 2, -1.0, {}}, std::vector<float>(4, 0.5F)), std::invalid_argument);
+  EXPECT_THROW(OccupancyGrid({2, 2, 1.0, {}}, std::vector<float>(3, 0.5F)), std::invalid_argument);
   EXPECT_THROW(OccupancyGrid({1, 1, 1.0, {}}, {std::numeric_limits<float>::quiet_NaN()}),
                std::invalid_argument);
   EXPECT_THROW(OccupancyGrid({1, 1, 1.0, {}}, {1.5F}), std::invalid_argument);
-  EXPECT_THROW(OccupancyGrid({1, 1, 1.0, {std::nan(""), 0, 0}}, {0.5F}),
-               std::invalid_argument);
+  EXPECT_THROW(OccupancyGrid({1, 1, 1.0, {std::nan(""), 0, 0}}, {0.5F}), std::invalid_argument);
 }
 
 TEST(Grid, RosInt8Conversion) {

@@ -1,4 +1,6 @@
 // The moment recursion against direct numerical integration of Theorems 1-2 on random lines.
+#include "fcmi/line_recursion.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -7,7 +9,6 @@
 
 #include "fcmi/beam_recursion.hpp"
 #include "fcmi/cell_rates.hpp"
-#include "fcmi/line_recursion.hpp"
 
 namespace fcmi {
 namespace {

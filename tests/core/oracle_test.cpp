@@ -1,9 +1,10 @@
+#include "fcmi/oracle.hpp"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <numbers>
 
-#include "fcmi/oracle.hpp"
 #include "fcmi/ray_trace.hpp"
 #include "test_maps.hpp"
 
@@ -66,8 +67,8 @@ TEST(PoseEvaluator, FieldsOfViewPartitionTheCircle) {
   const double full = oracle.Evaluate(p);
   double parts = 0.0;
   for (int i = 0; i < 4; ++i) {
-    parts += oracle.Evaluate(p, std::numbers::pi / 4 + i * std::numbers::pi / 2,
-                             std::numbers::pi / 2);
+    parts +=
+        oracle.Evaluate(p, std::numbers::pi / 4 + i * std::numbers::pi / 2, std::numbers::pi / 2);
   }
   EXPECT_NEAR(parts, full, 1e-9 * full);
   EXPECT_LT(oracle.Evaluate(p, 0.0, std::numbers::pi / 2), full);

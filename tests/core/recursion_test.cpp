@@ -53,8 +53,8 @@ template <typename T>
 void ExpectStableForAllProbabilities(double ln_lambda) {
   MiParams params;
   params.ln_lambda = ln_lambda;
-  const std::vector<float> probabilities{0.0F, 1e-30F, 1e-7F, 1e-3F, 0.5F, 0.999F, 1.0F - 1e-7F,
-                                         1.0F};
+  const std::vector<float> probabilities{0.0F, 1e-30F, 1e-7F,        1e-3F,
+                                         0.5F, 0.999F, 1.0F - 1e-7F, 1.0F};
   for (const float p : probabilities) {
     for (const float w : {0.0F, 1e-6F, 0.5F, 1.4142F}) {
       auto state = BeamState<T>::Blocked(ln_lambda);

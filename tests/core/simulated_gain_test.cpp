@@ -1,4 +1,6 @@
 // The paper's Fig. 5 check: Monte Carlo information gain against the FCMI surface.
+#include "fcmi/simulated_gain.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -6,7 +8,6 @@
 #include <numeric>
 #include <random>
 
-#include "fcmi/simulated_gain.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "test_maps.hpp"

@@ -1,10 +1,11 @@
+#include "fcmi/surface.hpp"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 
 #include "fcmi/reference_fcmi.hpp"
-#include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "test_maps.hpp"
 
@@ -94,7 +95,7 @@ TEST(Surface, IdenticalForAnyThreadCountAndRun) {
 }
 
 TEST(Surface, FiniteAndNonNegativeForExtremeProbabilities) {
-  const float values[] = {0.0F, 1.0F, 1e-7F, 1.0F - 1e-7F, 0.5F, OccupancyGrid::kUnknown,
+  const float values[] = {0.0F,   1.0F,  1e-7F, 1.0F - 1e-7F, 0.5F, OccupancyGrid::kUnknown,
                           1e-30F, 0.999F};
   std::vector<float> cells(97 * 61);
   for (std::size_t i = 0; i < cells.size(); ++i) cells[i] = values[(i * 7 + i / 97) % 8];
@@ -138,8 +139,7 @@ TEST(Surface, ReportsProgressUpToOne) {
 
 TEST(Surface, RejectsBadOptions) {
   const OccupancyGrid grid = testing::RandomMap(10, 10, 1);
-  EXPECT_THROW((void)ComputeSurface(grid, MiParams{}, {.rays_per_cell = 0}),
-               std::invalid_argument);
+  EXPECT_THROW((void)ComputeSurface(grid, MiParams{}, {.rays_per_cell = 0}), std::invalid_argument);
   EXPECT_THROW((void)ComputeSurface(grid, MiParams{.beams = 0}), std::invalid_argument);
   EXPECT_THROW((void)ComputeSurface(grid, MiParams{.p_unknown = -0.1}), std::invalid_argument);
 }

@@ -23,13 +23,13 @@ struct LayoutPiece {
 
 struct LayoutStep {
   std::int32_t major = 0;
-  std::int32_t sample_row = 0;     // minor index, for ray 0, of the cell that gets the sample
-  std::int32_t min_row = 0;        // smallest and largest piece row, for ray 0
+  std::int32_t sample_row = 0;  // minor index, for ray 0, of the cell that gets the sample
+  std::int32_t min_row = 0;     // smallest and largest piece row, for ray 0
   std::int32_t max_row = 0;
-  std::uint8_t piece_count = 0;    // 1..3
-  std::uint8_t sample_after = 0;   // the sample is the state after pieces[0..sample_after]
-  bool repeats_first = false;      // two equal pieces of one cell with the sample between
-  float sample_weight = 1.0F;      // share of the cell's value this sample carries
+  std::uint8_t piece_count = 0;   // 1..3
+  std::uint8_t sample_after = 0;  // the sample is the state after pieces[0..sample_after]
+  bool repeats_first = false;     // two equal pieces of one cell with the sample between
+  float sample_weight = 1.0F;     // share of the cell's value this sample carries
   LayoutPiece pieces[3];
 };
 
@@ -49,8 +49,8 @@ struct AngleLayout {
 
 // Where on its crossing a ray samples a cell.
 enum class SampleRule {
-  kNearestToCentre,  // the ray point nearest the cell centre, kept inside the cell
-  kCentreLine,       // where the ray crosses the cell's centre line across the major axis
+  kNearestToCentre,    // the ray point nearest the cell centre, kept inside the cell
+  kCentreLine,         // where the ray crosses the cell's centre line across the major axis
   kCentreLineSnapped,  // as kCentreLine, but at the side crossing in columns that have one
 };
 
@@ -59,8 +59,7 @@ enum class SampleRule {
 // Throws std::invalid_argument for a bad size or rays_per_cell outside 1..8. `x_major` forces
 // the axis (either is valid at 45 degrees, where rounding could pick differently for theta
 // and theta + pi).
-[[nodiscard]] AngleLayout BuildAngleLayout(int width, int height, double theta,
-                                           int rays_per_cell,
+[[nodiscard]] AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell,
                                            SampleRule rule = SampleRule::kCentreLine,
                                            std::optional<bool> x_major = std::nullopt);
 

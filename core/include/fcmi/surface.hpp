@@ -41,8 +41,7 @@ struct Surface {
 // whatever the thread count. Throws std::invalid_argument for invalid parameters.
 [[nodiscard]] Surface<float> ComputeSurface(const OccupancyGrid& grid, const MiParams& params,
                                             const SurfaceOptions& options = {});
-[[nodiscard]] Surface<double> ComputeSurfaceF64(const OccupancyGrid& grid,
-                                                const MiParams& params,
+[[nodiscard]] Surface<double> ComputeSurfaceF64(const OccupancyGrid& grid, const MiParams& params,
                                                 const SurfaceOptions& options = {});
 
 // Name of the SIMD instruction set the fast pass dispatches to on this CPU.

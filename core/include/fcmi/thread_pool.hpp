@@ -30,8 +30,8 @@ class ThreadPool {
  private:
   void WorkerLoop();
   void RunItems();
-  // Busy-waits briefly for a loop newer than `seen`; true if one was published.
-  bool SpinForWork(std::size_t seen) const;
+  // Busy-waits briefly for a loop newer than `seen` to be published.
+  void SpinForWork(std::size_t seen) const;
 
   std::vector<std::thread> workers_;
   std::mutex mutex_;
