@@ -45,6 +45,35 @@ HWY_INLINE hn::Vec<D> Gamma3SeriesSum(D d, hn::Vec<D> s) {
   return sum;
 }
 
+// e^x for x <= 0 in float: e^x = 2^n e^r with |r| <= ln 2 / 2 and a degree-7 Taylor
+// polynomial (error below 1e-8 relative), 0 below e^-87. Lighter than the general hn::Exp,
+// which handles the whole range.
+template <class D>
+HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
+  if constexpr (sizeof(hn::TFromD<D>) == 8) {
+    return hn::Exp(d, x);
+  } else {
+    const hn::RebindToSigned<D> di;
+    const auto clamped = hn::Max(x, hn::Set(d, -87.0F));
+    // Adding 1.5 * 2^23 rounds to an integer held in the low mantissa bits.
+    const auto shift = hn::Set(d, 12582912.0F);
+    const auto shifted = hn::MulAdd(clamped, hn::Set(d, 1.44269504088896341F), shift);
+    const auto n = hn::Sub(shifted, shift);
+    auto r = hn::NegMulAdd(n, hn::Set(d, 0.693145751953125F), clamped);
+    r = hn::NegMulAdd(n, hn::Set(d, 1.428606765330187e-6F), r);
+    auto p = hn::Set(d, 1.0F / 5040.0F);
+    for (const float c :
+         {1.0F / 720.0F, 1.0F / 120.0F, 1.0F / 24.0F, 1.0F / 6.0F, 0.5F, 1.0F, 1.0F}) {
+      p = hn::MulAdd(p, r, hn::Set(d, c));
+    }
+    // 2^n from the integer bits of `shifted` (0x4B400000 + n).
+    const auto exponent =
+        hn::ShiftLeft<23>(hn::Add(hn::BitCast(di, shifted), hn::Set(di, 127 - 0x4B400000)));
+    const auto result = hn::Mul(p, hn::BitCast(d, exponent));
+    return hn::IfThenZeroElse(hn::Lt(x, hn::Set(d, -87.0F)), result);
+  }
+}
+
 // What crossing one piece of width w does to a state (formulas of fcmi::Advance), split
 // from the application so that two equal pieces share one exp.
 template <class D>
@@ -56,25 +85,19 @@ template <class D>
 HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> g,
                                              hn::Vec<D> inv_lambda, hn::Vec<D> w) {
   using T = hn::TFromD<D>;
-  const auto one = hn::Set(d, T(1));
   const auto two = hn::Set(d, T(2));
-  const auto half = hn::Set(d, T(0.5));
   const auto s = hn::Mul(lambda, w);
-  const auto q = hn::Exp(d, hn::Neg(s));
+  const auto q = ExpNonPositive(d, hn::Neg(s));
   const auto qs = hn::Mul(q, s);
   const auto qss = hn::Mul(qs, s);
-  // Closed forms, accurate for large s.
-  const auto g1c = hn::Sub(one, q);
-  const auto g2c = hn::Sub(g1c, qs);
-  const auto g3c = hn::NegMulAdd(qs, s, hn::Mul(two, g2c));
-  // Series upward from gamma(3), accurate for small s.
-  const auto g3s = hn::Mul(hn::Mul(two, qss), hn::Mul(s, Gamma3SeriesSum(d, s)));
-  const auto g2s = hn::Mul(half, hn::Add(g3s, qss));
-  const auto g1s = hn::Add(g2s, qs);
-  const auto small = hn::Lt(s, hn::Set(d, T(0.5)));
-  const auto g1 = hn::IfThenElse(small, g1s, g1c);
-  const auto g2 = hn::IfThenElse(small, g2s, g2c);
-  const auto g3 = hn::IfThenElse(small, g3s, g3c);
+  // gamma(3): closed form 2 - e^-s (2 + 2 s + s^2) for large s, the positive series for small
+  // s. gamma(2) and gamma(1) follow upward, adding positive terms, so they stay accurate.
+  // Written with q s and q s^2 so that s near 1e30 (opaque cells) gives 0, not 0 * inf.
+  const auto g3_closed = hn::Sub(two, hn::MulAdd(two, hn::Add(q, qs), qss));
+  const auto g3_series = hn::Mul(hn::Mul(two, qss), hn::Mul(s, Gamma3SeriesSum(d, s)));
+  const auto g3 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), g3_series, g3_closed);
+  const auto g2 = hn::Mul(hn::Set(d, T(0.5)), hn::Add(g3, qss));
+  const auto g1 = hn::Add(g2, qs);
   return {w,
           s,
           q,
