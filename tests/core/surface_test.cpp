@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "fcmi/oracle.hpp"
 #include "fcmi/reference_fcmi.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "test_maps.hpp"
@@ -174,6 +175,63 @@ TEST(Surface, EveryInstructionSetAgrees) {
   EXPECT_EQ(ActiveSimdTarget(), widest);
   EXPECT_GE(tried, 2);
   EXPECT_FALSE(LimitSimdTarget("NOT-A-TARGET"));
+}
+
+}  // namespace
+}  // namespace fcmi
+
+namespace fcmi {
+namespace {
+
+// Mean |discrete Laplacian| over interior cells, relative to the mean value: streaks from a
+// layout that samples some cells twice and others never show up as high roughness.
+double Roughness(const std::vector<double>& v, int width, int height) {
+  double lap = 0.0;
+  double mean = 0.0;
+  int n = 0;
+  for (int y = 1; y + 1 < height; ++y) {
+    for (int x = 1; x + 1 < width; ++x) {
+      const std::size_t i = static_cast<std::size_t>(y) * width + x;
+      lap += std::abs(4 * v[i] - v[i - 1] - v[i + 1] - v[i - width] - v[i + width]);
+      mean += v[i];
+      ++n;
+    }
+  }
+  return lap / mean;
+}
+
+TEST(Surface, NoMoireInAnOpenRoom) {
+  // A 120 x 90 room, lightly uncertain floor, walls all round: the true surface is smooth.
+  const int w = 120;
+  const int h = 90;
+  std::vector<float> cells(static_cast<std::size_t>(w) * h, 0.03F);
+  for (int x = 0; x < w; ++x) cells[x] = cells[static_cast<std::size_t>(h - 1) * w + x] = 1.0F;
+  for (int y = 0; y < h; ++y) cells[static_cast<std::size_t>(y) * w] = cells[y * w + w - 1] = 1.0F;
+  const OccupancyGrid grid({w, h, 0.05, {}}, cells);
+  const MiParams params;
+  const Surface<float> fast = ComputeSurface(grid, params);
+  // Compare a patch of the room with the exact 200-beam sum.
+  const int x0 = 30, y0 = 25, pw = 40, ph = 30;
+  const PoseEvaluator oracle(grid, params);
+  std::vector<double> exact(static_cast<std::size_t>(pw) * ph);
+  std::vector<double> patch(exact.size());
+  ThreadPool pool;
+  pool.ParallelFor(exact.size(), [&](std::size_t i) {
+    const int x = x0 + static_cast<int>(i) % pw;
+    const int y = y0 + static_cast<int>(i) / pw;
+    exact[i] = oracle.EvaluateCell(x, y);
+    patch[i] = fast.at(x, y);
+  });
+  const double rough_fast = Roughness(patch, pw, ph);
+  const double rough_exact = Roughness(exact, pw, ph);
+  std::printf("[moire] roughness fast %.2e, exact sum %.2e\n", rough_fast, rough_exact);
+  EXPECT_LT(rough_fast, 2.0 * rough_exact + 1e-3);
+  EXPECT_LT(MaxRelativeError(patch, exact, 0.0), 0.02);
+  // The measure sees streaks: a cell in five getting 3% more (as from a second crossing of
+  // one beam in a hundred) fails it.
+  std::vector<double> streaky = patch;
+  for (std::size_t i = 0; i < streaky.size(); i += 5) streaky[i] *= 1.03;
+  EXPECT_GT(Roughness(streaky, pw, ph), 2.0 * rough_exact + 1e-3);
 }
 
 }  // namespace
