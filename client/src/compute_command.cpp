@@ -2,13 +2,13 @@
 
 #include <chrono>
 #include <cstdio>
-#include <thread>
 #include <vector>
 
 #include "fcmi/io/heatmap.hpp"
 #include "fcmi/io/map_io.hpp"
 #include "fcmi/io/npy.hpp"
 #include "fcmi/surface.hpp"
+#include "fcmi/thread_pool.hpp"
 #include "fcmi/viewpoints.hpp"
 #include "progress_bar.hpp"
 #include "report.hpp"
@@ -70,12 +70,7 @@ ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params,
   return result;
 }
 
-int ThreadsUsed(int requested) {
-  if (requested > 0) {
-    return requested;
-  }
-  return static_cast<int>(std::max(1U, std::thread::hardware_concurrency()));
-}
+int ThreadsUsed(int requested) { return requested > 0 ? requested : DefaultThreadCount(); }
 
 std::string HeatmapTitle(Semantics semantics) {
   return semantics == Semantics::kPerMetre ? "MI (metres)" : "MI (cells)";
@@ -128,7 +123,7 @@ void ComputeCommand::AddOptions() {
       ->capture_default_str();
   app_->add_option("--rays-per-cell", args_.rays_per_cell,
                    "Parallel rays per cell width at each angle")
-      ->check(ClosedRange(1, 64))
+      ->check(ClosedRange(1, 8))
       ->capture_default_str();
   resolution_option_ = app_->add_option(
       "--resolution", args_.resolution,
