@@ -136,17 +136,36 @@ HWY_INLINE void StoreState(D d, const Lanes3<D>& v, StateScratch<hn::TFromD<D>>&
 
 // Pieces where every lane is fully opaque or perfectly clear have cheap exact updates, and
 // real maps are mostly made of them.
-enum class PieceKind { kOpaque, kClear, kMixed };
+// Lanes that are fully opaque or perfectly clear have exact coefficients without an exp, and
+// real maps are mostly made of them: vectors of only such lanes skip the general path.
+template <class D>
+struct PieceClass {
+  hn::Mask<D> opaque;
+  hn::Mask<D> clear;
+};
 
 template <class D>
-HWY_INLINE PieceKind Classify(D d, hn::Vec<D> lambda, hn::Vec<D> w) {
+HWY_INLINE PieceClass<D> Classify(D d, hn::Vec<D> lambda, hn::Vec<D> w) {
   using T = hn::TFromD<D>;
   // e^-s is exactly 0 beyond this s in T.
   const T opaque_s = sizeof(T) == 4 ? T(104) : T(746);
-  if (hn::AllTrue(d, hn::Gt(hn::Mul(lambda, w), hn::Set(d, opaque_s)))) return PieceKind::kOpaque;
   // Below this rate every term but the translation is under 1e-18.
-  if (hn::AllTrue(d, hn::Le(lambda, hn::Set(d, T(1e-20))))) return PieceKind::kClear;
-  return PieceKind::kMixed;
+  return {hn::Gt(hn::Mul(lambda, w), hn::Set(d, opaque_s)), hn::Le(lambda, hn::Set(d, T(1e-20)))};
+}
+
+// Coefficients for lanes that are each opaque (q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2)
+// or clear (q = 1, nothing added).
+template <class D>
+HWY_INLINE PieceCoefficients<D> KnownCoefficients(D d, const PieceClass<D>& kind, hn::Vec<D> lambda,
+                                                  hn::Vec<D> g, hn::Vec<D> inv_lambda,
+                                                  hn::Vec<D> w) {
+  using T = hn::TFromD<D>;
+  return {w,
+          hn::Mul(lambda, w),
+          hn::IfThenZeroElse(kind.opaque, hn::Set(d, T(1))),
+          hn::IfThenElseZero(kind.opaque, hn::Add(g, hn::Set(d, T(1)))),
+          hn::IfThenElseZero(kind.opaque, inv_lambda),
+          hn::IfThenElseZero(kind.opaque, hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda))};
 }
 
 // Crosses `times` equal pieces of one cell per lane, calling after_first between them.
@@ -154,29 +173,27 @@ template <class D, class AfterFirst>
 HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv_lambda,
                             hn::Vec<D> w, int times, Lanes3<D>& st, AfterFirst after_first) {
   using T = hn::TFromD<D>;
-  switch (Classify(d, lambda, w)) {
-    case PieceKind::kOpaque: {
-      // q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2.
-      st = {inv_lambda, hn::Add(g, hn::Set(d, T(1))),
-            hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
-      after_first();
-      return;
+  const PieceClass<D> kind = Classify(d, lambda, w);
+  if (hn::AllTrue(d, kind.opaque)) {
+    st = {inv_lambda, hn::Add(g, hn::Set(d, T(1))),
+          hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
+    after_first();
+    return;
+  }
+  if (hn::AllTrue(d, kind.clear)) {
+    for (int i = 0; i < times; ++i) {
+      st.b1 = hn::Add(w, st.b1);
+      st.d1 = hn::MulAdd(w, st.d0, st.d1);
+      if (i == 0) after_first();
     }
-    case PieceKind::kClear:
-      for (int i = 0; i < times; ++i) {
-        st.b1 = hn::Add(w, st.b1);
-        st.d1 = hn::MulAdd(w, st.d0, st.d1);
-        if (i == 0) after_first();
-      }
-      return;
-    case PieceKind::kMixed: {
-      const auto c = Coefficients(d, lambda, g, inv_lambda, w);
-      for (int i = 0; i < times; ++i) {
-        Apply(c, st);
-        if (i == 0) after_first();
-      }
-      return;
-    }
+    return;
+  }
+  const auto c = hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
+                     ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
+                     : Coefficients(d, lambda, g, inv_lambda, w);
+  for (int i = 0; i < times; ++i) {
+    Apply(c, st);
+    if (i == 0) after_first();
   }
 }
 
@@ -249,14 +266,50 @@ const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 HWY_AFTER_NAMESPACE();
 
 #if HWY_ONCE
+#if defined(__x86_64__) || defined(__i386__)
+#include <xmmintrin.h>
+#endif
+
 namespace fcmi::detail {
+
+namespace {
+
+// Flushes subnormal inputs and results to zero while the kernel runs, then restores the
+// caller's mode. Clear cells (rate 1e-30) and blocked states (1 / Lambda) meet in products
+// far below 1e-38; their subnormal results change nothing at the precision of the sum, but
+// each one costs a microcode assist, which made structured maps twice as slow.
+class FlushSubnormals {
+ public:
+#if defined(__x86_64__) || defined(__i386__)
+  FlushSubnormals() : saved_(_mm_getcsr()) {
+    _mm_setcsr(saved_ | kFlushToZero | kDenormalsAreZero);
+  }
+  ~FlushSubnormals() { _mm_setcsr(saved_); }
+
+ private:
+  static constexpr unsigned kFlushToZero = 0x8000;
+  static constexpr unsigned kDenormalsAreZero = 0x0040;
+  unsigned saved_;
+#endif
+ public:
+  FlushSubnormals(const FlushSubnormals&) = delete;
+  FlushSubnormals& operator=(const FlushSubnormals&) = delete;
+};
+
+}  // namespace
 
 HWY_EXPORT(SweepF32);
 HWY_EXPORT(SweepF64);
 HWY_EXPORT(TargetName);
 
-void SweepRays(const SweepTask<float>& task) { HWY_DYNAMIC_DISPATCH(SweepF32)(task); }
-void SweepRays(const SweepTask<double>& task) { HWY_DYNAMIC_DISPATCH(SweepF64)(task); }
+void SweepRays(const SweepTask<float>& task) {
+  const FlushSubnormals flush;
+  HWY_DYNAMIC_DISPATCH(SweepF32)(task);
+}
+void SweepRays(const SweepTask<double>& task) {
+  const FlushSubnormals flush;
+  HWY_DYNAMIC_DISPATCH(SweepF64)(task);
+}
 const char* SweepTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
 
 bool LimitSweepTarget(std::string_view name) {

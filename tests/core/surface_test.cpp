@@ -236,3 +236,20 @@ TEST(Surface, NoMoireInAnOpenRoom) {
 
 }  // namespace
 }  // namespace fcmi
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <xmmintrin.h>
+
+namespace fcmi {
+namespace {
+
+TEST(Surface, LeavesTheCallersFloatingPointModeAlone) {
+  // The kernel flushes subnormals while it runs; the caller's mode must come back intact.
+  const unsigned before = _mm_getcsr();
+  (void)ComputeSurface(testing::RandomRooms(50, 40, 1), MiParams{.beams = 8}, {.threads = 1});
+  EXPECT_EQ(_mm_getcsr(), before);
+}
+
+}  // namespace
+}  // namespace fcmi
+#endif
