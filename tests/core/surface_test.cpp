@@ -244,10 +244,13 @@ namespace fcmi {
 namespace {
 
 TEST(Surface, LeavesTheCallersFloatingPointModeAlone) {
-  // The kernel flushes subnormals while it runs; the caller's mode must come back intact.
-  const unsigned before = _mm_getcsr();
+  // The kernel flushes subnormals while it runs; the caller's mode (control bits, not the
+  // sticky exception flags in bits 0-5) must come back intact.
+  constexpr unsigned kControl = ~0x3Fu;
+  const unsigned before = _mm_getcsr() & kControl;
   (void)ComputeSurface(testing::RandomRooms(50, 40, 1), MiParams{.beams = 8}, {.threads = 1});
-  EXPECT_EQ(_mm_getcsr(), before);
+  EXPECT_EQ(_mm_getcsr() & kControl, before);
+  EXPECT_EQ(before & 0x8040u, 0u);  // and the default mode keeps subnormals
 }
 
 }  // namespace
