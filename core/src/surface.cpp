@@ -127,8 +127,9 @@ std::vector<std::vector<int>> BeamGroups(int beams, bool x_major) {
 }
 
 // Rays per work item, from the geometry alone (never the thread count, so that results do not
-// depend on it): enough items to share out, as long as a chunk has a few vectors.
-int ChunkRays(int rays) { return std::clamp(rays / 16 / 16 * 16, 32, kRayChunk); }
+// depend on it). Long column runs amortise the per-column work, which measured faster than
+// small cache-sized chunks; eight chunks per angle still share out over a few threads.
+int ChunkRays(int rays) { return std::clamp(rays / 8 / 16 * 16, 32, kRayChunk); }
 
 template <typename T>
 void SweepGroup(const std::vector<AngleLayout>& layouts, AxisClassBuffers<T>& buffers, T weight,
@@ -144,14 +145,20 @@ void SweepGroup(const std::vector<AngleLayout>& layouts, AxisClassBuffers<T>& bu
   // A phase's rays may sample one row past their chunk, into the next chunk's rows, so even
   // and odd chunks run in separate waves. Each cell's sum still runs in a fixed order.
   for (int parity = 0; parity < 2; ++parity) {
-    const int items = (chunks - parity + 1) / 2;
-    pool.ParallelFor(static_cast<std::size_t>(items), [&](std::size_t item) {
+    // Middle chunks cross the most columns: hand them out first so that the short ones at the
+    // ends fill in behind them.
+    std::vector<int> order;
+    for (int c = parity; c < chunks; c += 2) order.push_back(c);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+      return std::abs(2 * a + 1 - chunks) < std::abs(2 * b + 1 - chunks);
+    });
+    pool.ParallelFor(order.size(), [&](std::size_t item) {
       detail::SweepTask<T> task;
       task.rates = buffers.Rates();
       task.out = buffers.Out();
       task.weight = weight;
       task.blocked_b1 = blocked_b1;
-      task.ray_first = first + (2 * static_cast<int>(item) + parity) * chunk_rays;
+      task.ray_first = first + order[item] * chunk_rays;
       task.ray_last = task.ray_first + chunk_rays;
       for (const AngleLayout& layout : layouts) {
         task.minor_size = layout.minor_size;

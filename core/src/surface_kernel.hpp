@@ -30,7 +30,7 @@ struct SweepTask {
 };
 
 // Most rays per work item; work items are multiples of 16 rays, a multiple of every SIMD width.
-inline constexpr int kRayChunk = 128;
+inline constexpr int kRayChunk = 512;
 // Blocked cells on each side of a major line: one vector plus one cell.
 inline constexpr int kLinePad = 32;
 
