@@ -50,11 +50,6 @@ double SamplePoint(const PhaseGeometry& g, int major, std::int32_t row, const Se
                    int count) {
   const double centre_line = major + 0.5;
   if (g.rule == SampleRule::kCentreLine) return centre_line;
-  if (g.rule == SampleRule::kCentreLineSnapped) {
-    // In a column the ray leaves through a side, sample at that crossing instead of splitting
-    // the cell's piece: one exp fewer, the point moves along the ray by under half a cell.
-    return count == 1 ? centre_line : segments[0].to;
-  }
   const double e = g.Minor(centre_line) - (row + 0.5);
   double foot = centre_line - e * g.slope / (1.0 + g.slope * g.slope);
   for (int i = 0; i < count; ++i) {

@@ -51,7 +51,6 @@ struct AngleLayout {
 enum class SampleRule {
   kNearestToCentre,    // the ray point nearest the cell centre, kept inside the cell
   kCentreLine,         // where the ray crosses the cell's centre line across the major axis
-  kCentreLineSnapped,  // as kCentreLine, but at the side crossing in columns that have one
 };
 
 [[nodiscard]] bool IsXMajor(double theta);
