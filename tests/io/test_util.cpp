@@ -89,26 +89,29 @@ std::string NpyBytes(int major_version, std::string_view header_dict, std::strin
   return out;
 }
 
-std::string FloatBytes(const std::vector<float>& values) {
+namespace {
+
+// Little-endian bytes of each value, whatever the host's byte order.
+template <typename Float, typename Bits>
+std::string LittleEndianBytes(const std::vector<Float>& values) {
   std::string out;
-  for (const float v : values) {
-    const auto bits = std::bit_cast<std::uint32_t>(v);
-    for (int i = 0; i < 4; ++i) {
+  for (const Float v : values) {
+    const auto bits = std::bit_cast<Bits>(v);
+    for (std::size_t i = 0; i < sizeof(Bits); ++i) {
       out.push_back(static_cast<char>((bits >> (8 * i)) & 0xFF));
     }
   }
   return out;
 }
 
+}  // namespace
+
+std::string FloatBytes(const std::vector<float>& values) {
+  return LittleEndianBytes<float, std::uint32_t>(values);
+}
+
 std::string DoubleBytes(const std::vector<double>& values) {
-  std::string out;
-  for (const double v : values) {
-    const auto bits = std::bit_cast<std::uint64_t>(v);
-    for (int i = 0; i < 8; ++i) {
-      out.push_back(static_cast<char>((bits >> (8 * i)) & 0xFF));
-    }
-  }
-  return out;
+  return LittleEndianBytes<double, std::uint64_t>(values);
 }
 
 SimpleNpy ParseNpyFloat32(const std::string& bytes) {
