@@ -53,7 +53,8 @@ class LargeBuffer {
 template <typename T>
 class AxisClassBuffers {
  public:
-  AxisClassBuffers(const OccupancyGrid& grid, const MiParams& params, bool x_major)
+  AxisClassBuffers(const OccupancyGrid& grid, const MiParams& params, bool x_major,
+                   ThreadPool& pool)
       : x_major_(x_major),
         major_size_(x_major ? grid.width() : grid.height()),
         minor_size_(x_major ? grid.height() : grid.width()),
@@ -62,17 +63,8 @@ class AxisClassBuffers {
         g_(Size(), Blocked(params).g),
         inv_lambda_(Size(), Blocked(params).inv_lambda),
         out_(Size(), T(0)) {
-    const double resolution = grid.geometry().resolution;
-    for (int y = 0; y < grid.height(); ++y) {
-      for (int x = 0; x < grid.width(); ++x) {
-        const CellRate<T> rate =
-            MakeCellRate<T>(CellLambda(grid.at(x, y), params, resolution), params.ln_lambda);
-        const std::size_t at = Offset(x, y);
-        lambda_[at] = rate.lambda;
-        g_[at] = rate.g;
-        inv_lambda_[at] = rate.inv_lambda;
-      }
-    }
+    pool.ParallelFor(static_cast<std::size_t>(major_size_),
+                     [&](std::size_t major) { FillLine(grid, params, static_cast<int>(major)); });
   }
 
   [[nodiscard]] detail::RateLines<T> Rates() const {
@@ -90,6 +82,27 @@ class AxisClassBuffers {
   }
 
  private:
+  // One major line of rates. Real maps hold long runs of equal values, so the last rate is
+  // reused rather than recomputed (two logarithms per cell).
+  void FillLine(const OccupancyGrid& grid, const MiParams& params, int major) {
+    const double resolution = grid.geometry().resolution;
+    float last_value = 0.0F;
+    CellRate<T> last_rate{};
+    bool have_last = false;
+    const std::size_t line = static_cast<std::size_t>(major) * stride_ + kLinePad;
+    for (int minor = 0; minor < minor_size_; ++minor) {
+      const float value = x_major_ ? grid.at(major, minor) : grid.at(minor, major);
+      if (!have_last || value != last_value) {
+        last_rate = MakeCellRate<T>(CellLambda(value, params, resolution), params.ln_lambda);
+        last_value = value;
+        have_last = true;
+      }
+      lambda_[line + minor] = last_rate.lambda;
+      g_[line + minor] = last_rate.g;
+      inv_lambda_[line + minor] = last_rate.inv_lambda;
+    }
+  }
+
   [[nodiscard]] std::size_t Size() const {
     return static_cast<std::size_t>(major_size_) * static_cast<std::size_t>(stride_);
   }
@@ -190,7 +203,7 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
   const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
   int done = 0;
   for (const bool x_major : {true, false}) {
-    AxisClassBuffers<T> buffers(grid, params, x_major);
+    AxisClassBuffers<T> buffers(grid, params, x_major, *pool);
     for (const std::vector<int>& group : BeamGroups(params.beams, x_major)) {
       std::vector<AngleLayout> layouts;
       layouts.reserve(group.size());
