@@ -175,10 +175,9 @@ void SweepGroup(const std::vector<AngleLayout>& layouts, AxisClassBuffers<T>& bu
       task.ray_last = task.ray_first + chunk_rays;
       for (const AngleLayout& layout : layouts) {
         task.minor_size = layout.minor_size;
-        for (const PhaseLayout& phase : layout.phases) {
-          task.phase = &phase;
-          detail::SweepRays(task);
-        }
+        task.phases = layout.phases.data();
+        task.phase_count = static_cast<int>(layout.phases.size());
+        detail::SweepRays(task);
       }
     });
   }

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cstdint>
 #include <string_view>
+#include <vector>
 
 // This file re-includes itself once per target; the order of these includes matters.
 // clang-format off
@@ -116,7 +117,7 @@ HWY_INLINE void Apply(const PieceCoefficients<D>& c, Lanes3<D>& st) {
 }
 
 template <typename T>
-struct StateScratch {
+struct alignas(64) StateScratch {
   T b1[kRayChunk];
   T d0[kRayChunk];
   T d1[kRayChunk];
@@ -233,27 +234,36 @@ void SweepImpl(const SweepTask<T>& task) {
   const D d;
   const int lanes = static_cast<int>(hn::Lanes(d));
   const RateLines<T>& r = task.rates;
-  HWY_ALIGN StateScratch<T> scratch;
-  for (int i = 0; i < kRayChunk; ++i) {
-    scratch.b1[i] = scratch.d1[i] = task.blocked_b1;
-    scratch.d0[i] = 0;
+  const int phases = task.phase_count;
+  // One state per ray and phase; kept per thread, as it is too large for the stack.
+  thread_local std::vector<StateScratch<T>> scratch;
+  scratch.resize(static_cast<std::size_t>(phases));
+  for (StateScratch<T>& state : scratch) {
+    for (int i = 0; i < kRayChunk; ++i) {
+      state.b1[i] = state.d1[i] = task.blocked_b1;
+      state.d0[i] = 0;
+    }
   }
   const int first = task.ray_first;
-  // Sweep front: every ray of the chunk crosses one column before any crosses the next, so
-  // each column's rates are read as one contiguous run.
-  for (const LayoutStep& step : task.phase->steps) {
-    // Rays whose pieces are all outside the grid here stay blocked and are skipped.
-    const int lo = std::max(first, -step.max_row);
-    const int hi = std::min(task.ray_last, task.minor_size - step.min_row);
-    if (lo >= hi) continue;
-    const int begin = ((lo - first) / lanes) * lanes;
-    const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
-    const auto weight = hn::Set(d, task.weight * static_cast<T>(step.sample_weight));
-    for (int i = begin; first + i < hi; i += lanes) {
-      const std::ptrdiff_t line = major_offset + first + i;
-      Lanes3<D> st = LoadState(d, scratch, i);
-      CrossColumn(d, step, r, line, weight, task.out + line, st);
-      StoreState(d, st, scratch, i);
+  const std::size_t steps = task.phases[0].steps.size();
+  // Sweep front: every ray of the chunk, in every phase, crosses one column before any
+  // crosses the next, so each column's rates are read once, as one contiguous run.
+  for (std::size_t s = 0; s < steps; ++s) {
+    for (int p = 0; p < phases; ++p) {
+      const LayoutStep& step = task.phases[p].steps[s];
+      // Rays whose pieces are all outside the grid here stay blocked and are skipped.
+      const int lo = std::max(first, -step.max_row);
+      const int hi = std::min(task.ray_last, task.minor_size - step.min_row);
+      if (lo >= hi) continue;
+      const int begin = ((lo - first) / lanes) * lanes;
+      const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
+      const auto weight = hn::Set(d, task.weight * static_cast<T>(step.sample_weight));
+      for (int i = begin; first + i < hi; i += lanes) {
+        const std::ptrdiff_t line = major_offset + first + i;
+        Lanes3<D> st = LoadState(d, scratch[p], i);
+        CrossColumn(d, step, r, line, weight, task.out + line, st);
+        StoreState(d, st, scratch[p], i);
+      }
     }
   }
 }

@@ -19,7 +19,8 @@ struct RateLines {
 
 template <typename T>
 struct SweepTask {
-  const PhaseLayout* phase = nullptr;
+  const PhaseLayout* phases = nullptr;  // all phases of one angle, swept in lockstep
+  int phase_count = 0;
   RateLines<T> rates;
   T* out = nullptr;  // same layout as the rates; each sample adds weight * sample_weight * d1
   T weight = 0;      // the beam's angular width
