@@ -7,6 +7,7 @@
 #include <cstdlib>
 #include <memory>
 #include <new>
+#include <numeric>
 #include <optional>
 #include <stdexcept>
 
@@ -72,6 +73,11 @@ class AxisClassBuffers {
             stride_};
   }
   [[nodiscard]] T* Out() { return out_.data() + kLinePad; }
+  // Adds to the output at (major, minor); minor may lie in the padding.
+  void AddSample(int major, int minor, T value) {
+    out_[static_cast<std::size_t>(static_cast<std::ptrdiff_t>(major) * stride_ + kLinePad +
+                                  minor)] += value;
+  }
 
   void AddInto(std::vector<T>& surface, int width, int height) const {
     for (int y = 0; y < height; ++y) {
@@ -155,31 +161,46 @@ void SweepGroup(const std::vector<AngleLayout>& layouts, AxisClassBuffers<T>& bu
   }
   const int chunk_rays = ChunkRays(last - first);
   const int chunks = (last - first + chunk_rays - 1) / chunk_rays;
-  // A phase's rays may sample one row past their chunk, into the next chunk's rows, so even
-  // and odd chunks run in separate waves. Each cell's sum still runs in a fixed order.
-  for (int parity = 0; parity < 2; ++parity) {
-    // Middle chunks cross the most columns: hand them out first so that the short ones at the
-    // ends fill in behind them.
-    std::vector<int> order;
-    for (int c = parity; c < chunks; c += 2) order.push_back(c);
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-      return std::abs(2 * a + 1 - chunks) < std::abs(2 * b + 1 - chunks);
-    });
-    pool.ParallelFor(order.size(), [&](std::size_t item) {
-      detail::SweepTask<T> task;
-      task.rates = buffers.Rates();
-      task.out = buffers.Out();
-      task.weight = weight;
-      task.blocked_b1 = blocked_b1;
-      task.ray_first = first + order[item] * chunk_rays;
-      task.ray_last = task.ray_first + chunk_rays;
-      for (const AngleLayout& layout : layouts) {
-        task.minor_size = layout.minor_size;
-        task.phases = layout.phases.data();
-        task.phase_count = static_cast<int>(layout.phases.size());
-        detail::SweepRays(task);
+  // The last ray of a chunk may sample one row past the chunk's rows (in phases above the
+  // first); the kernel sets that sample aside, and it is added after the loop, chunk by chunk,
+  // so that no two items write one cell and each cell's sum runs in a fixed order.
+  const std::size_t steps = layouts[0].phases[0].steps.size();
+  std::vector<T> spill(static_cast<std::size_t>(chunks) * layouts.size() * steps, T(0));
+  // Middle chunks cross the most columns: hand them out first so that the short ones at the
+  // ends fill in behind them.
+  std::vector<int> order(static_cast<std::size_t>(chunks));
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return std::abs(2 * a + 1 - chunks) < std::abs(2 * b + 1 - chunks);
+  });
+  pool.ParallelFor(order.size(), [&](std::size_t item) {
+    const int chunk = order[item];
+    detail::SweepTask<T> task;
+    task.rates = buffers.Rates();
+    task.out = buffers.Out();
+    task.weight = weight;
+    task.blocked_b1 = blocked_b1;
+    task.ray_first = first + chunk * chunk_rays;
+    task.ray_last = task.ray_first + chunk_rays;
+    for (std::size_t l = 0; l < layouts.size(); ++l) {
+      task.minor_size = layouts[l].minor_size;
+      task.phases = layouts[l].phases.data();
+      task.phase_count = static_cast<int>(layouts[l].phases.size());
+      task.spill = spill.data() + (static_cast<std::size_t>(chunk) * layouts.size() + l) * steps;
+      detail::SweepRays(task);
+    }
+  });
+  for (int chunk = 0; chunk < chunks; ++chunk) {
+    const int next_first = first + (chunk + 1) * chunk_rays;
+    for (std::size_t l = 0; l < layouts.size(); ++l) {
+      const T* set_aside =
+          spill.data() + (static_cast<std::size_t>(chunk) * layouts.size() + l) * steps;
+      const std::vector<LayoutStep>& lead = layouts[l].phases[0].steps;
+      for (std::size_t st = 0; st < steps; ++st) {
+        if (set_aside[st] == T(0)) continue;
+        buffers.AddSample(lead[st].major, next_first + lead[st].sample_row, set_aside[st]);
       }
-    });
+    }
   }
 }
 

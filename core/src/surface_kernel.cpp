@@ -198,15 +198,27 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
   }
 }
 
-// One major column for one vector of rays.
+// One major column for one vector of rays. With `spill` set, the last lane's sample is added
+// there instead of to the output.
 template <class D>
 HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFromD<D>>& r,
                             std::ptrdiff_t line, hn::Vec<D> weight, hn::TFromD<D>* out_line,
-                            Lanes3<D>& st) {
+                            hn::TFromD<D>* spill, Lanes3<D>& st) {
   using T = hn::TFromD<D>;
   auto sample = [&] {
     T* out = out_line + step.sample_row;
-    hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out);
+    if (spill == nullptr) {
+      hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out);
+      return;
+    }
+    const auto value = hn::Mul(st.d1, weight);
+    // The last lane's cell belongs to the next chunk, which may be writing it right now: set
+    // its value aside, and add the others lane by lane (this is one vector in a chunk).
+    const size_t lanes = hn::Lanes(d);
+    HWY_ALIGN T values[hn::MaxLanes(d)];
+    hn::Store(value, d, values);
+    for (size_t j = 0; j + 1 < lanes; ++j) out[j] += values[j];
+    *spill += values[lanes - 1];
   };
   auto cross = [&](int p, int times, auto after_first) {
     const std::ptrdiff_t at = line + step.pieces[p].row;
@@ -258,10 +270,14 @@ void SweepImpl(const SweepTask<T>& task) {
       const int begin = ((lo - first) / lanes) * lanes;
       const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
       const auto weight = hn::Set(d, task.weight * static_cast<T>(step.sample_weight));
+      // Phases above the first can put the chunk's last ray one row into the next chunk.
+      const bool reaches_next = step.sample_row > task.phases[0].steps[s].sample_row;
       for (int i = begin; first + i < hi; i += lanes) {
         const std::ptrdiff_t line = major_offset + first + i;
+        const bool last_vector = first + i + lanes == task.ray_last;
         Lanes3<D> st = LoadState(d, scratch[p], i);
-        CrossColumn(d, step, r, line, weight, task.out + line, st);
+        CrossColumn(d, step, r, line, weight, task.out + line,
+                    reaches_next && last_vector ? task.spill + s : nullptr, st);
         StoreState(d, st, scratch[p], i);
       }
     }

@@ -28,6 +28,9 @@ struct SweepTask {
   int ray_first = 0;  // rays [ray_first, ray_last): at most kRayChunk, a multiple of 16
   int ray_last = 0;
   T blocked_b1 = 0;  // b1 = d1 = 1 / Lambda of the blocked state
+  // Per step: the sample of the chunk's last ray when it falls on the next chunk's first row
+  // (phases above the first can reach one row further); added by the caller afterwards.
+  T* spill = nullptr;
 };
 
 // Most rays per work item; work items are multiples of 16 rays, a multiple of every SIMD width.
