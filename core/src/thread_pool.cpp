@@ -71,11 +71,13 @@ void ThreadPool::WorkerLoop() {
       if (stopping_) return;
       seen = generation_;
       ++active_;
+      busy_.store(active_, std::memory_order_release);
     }
     RunItems();
     {
       std::lock_guard lock(mutex_);
       --active_;
+      busy_.store(active_, std::memory_order_release);
     }
     done_.notify_all();
   }
@@ -94,6 +96,12 @@ void ThreadPool::ParallelFor(std::size_t count, const std::function<void(std::si
   }
   wake_.notify_all();
   RunItems();
+  // The workers finish within microseconds of the caller, most of the time: wait for them
+  // spinning before sleeping on the condition variable.
+  const auto until = std::chrono::steady_clock::now() + kSpinBeforeSleep;
+  while (busy_.load(std::memory_order_acquire) != 0 && std::chrono::steady_clock::now() < until) {
+    std::this_thread::yield();
+  }
   std::exception_ptr error;
   {
     std::unique_lock lock(mutex_);

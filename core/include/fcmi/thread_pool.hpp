@@ -42,6 +42,7 @@ class ThreadPool {
   std::size_t next_ = 0;
   std::size_t generation_ = 0;
   std::atomic<std::size_t> published_{0};  // generation_, readable without the lock
+  std::atomic<int> busy_{0};               // active_, readable without the lock
   int active_ = 0;
   bool stopping_ = false;
   std::exception_ptr error_;
