@@ -7,4 +7,5 @@ fcmi_add_test(core_tests
   surface_test.cpp
   accuracy_test.cpp
   simulated_gain_test.cpp
+  thread_pool_test.cpp
   LIBS fcmi_core fcmi_io)
