@@ -62,15 +62,13 @@ class AxisClassBuffers {
         stride_(minor_size_ + 2 * kLinePad),
         lambda_(Size(), Blocked(params).lambda),
         g_(Size(), Blocked(params).g),
-        inv_lambda_(Size(), Blocked(params).inv_lambda),
         out_(Size(), T(0)) {
     pool.ParallelFor(static_cast<std::size_t>(major_size_),
                      [&](std::size_t major) { FillLine(grid, params, static_cast<int>(major)); });
   }
 
   [[nodiscard]] detail::RateLines<T> Rates() const {
-    return {lambda_.data() + kLinePad, g_.data() + kLinePad, inv_lambda_.data() + kLinePad,
-            stride_};
+    return {lambda_.data() + kLinePad, g_.data() + kLinePad, stride_};
   }
   [[nodiscard]] T* Out() { return out_.data() + kLinePad; }
   // Adds to the output at (major, minor); minor may lie in the padding.
@@ -105,7 +103,6 @@ class AxisClassBuffers {
       }
       lambda_[line + minor] = last_rate.lambda;
       g_[line + minor] = last_rate.g;
-      inv_lambda_[line + minor] = last_rate.inv_lambda;
     }
   }
 
@@ -127,7 +124,6 @@ class AxisClassBuffers {
   std::ptrdiff_t stride_;
   LargeBuffer<T> lambda_;
   LargeBuffer<T> g_;
-  LargeBuffer<T> inv_lambda_;
   LargeBuffer<T> out_;
 };
 

@@ -75,6 +75,19 @@ HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
   }
 }
 
+// 1 / lambda, computed rather than stored: one array less to stream through per sweep.
+// In float, the hardware estimate and one Newton step are accurate to about 2^-24.
+template <class D>
+HWY_INLINE hn::Vec<D> Reciprocal(D d, hn::Vec<D> lambda) {
+  using T = hn::TFromD<D>;
+  if constexpr (sizeof(T) == 4) {
+    const auto estimate = hn::ApproximateReciprocal(lambda);
+    return hn::Mul(estimate, hn::NegMulAdd(lambda, estimate, hn::Set(d, T(2))));
+  } else {
+    return hn::Div(hn::Set(d, T(1)), lambda);
+  }
+}
+
 // What crossing one piece of width w does to a state (formulas of fcmi::Advance), split
 // from the application so that two equal pieces share one exp.
 template <class D>
@@ -222,9 +235,9 @@ HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFr
   };
   auto cross = [&](int p, int times, auto after_first) {
     const std::ptrdiff_t at = line + step.pieces[p].row;
-    CrossPieces(d, hn::LoadU(d, r.lambda + at), hn::LoadU(d, r.g + at),
-                hn::LoadU(d, r.inv_lambda + at), hn::Set(d, static_cast<T>(step.pieces[p].width)),
-                times, st, after_first);
+    const auto lambda = hn::LoadU(d, r.lambda + at);
+    CrossPieces(d, lambda, hn::LoadU(d, r.g + at), Reciprocal(d, lambda),
+                hn::Set(d, static_cast<T>(step.pieces[p].width)), times, st, after_first);
   };
   if (step.repeats_first) {
     // Two equal halves of one cell: one set of coefficients, the sample between them.

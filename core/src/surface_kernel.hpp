@@ -13,7 +13,6 @@ template <typename T>
 struct RateLines {
   const T* lambda = nullptr;  // each points at (major 0, minor 0)
   const T* g = nullptr;
-  const T* inv_lambda = nullptr;
   std::ptrdiff_t stride = 0;  // elements between consecutive major lines
 };
 
