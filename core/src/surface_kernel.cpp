@@ -148,8 +148,6 @@ HWY_INLINE void StoreState(D d, const Lanes3<D>& v, StateScratch<hn::TFromD<D>>&
   hn::Store(v.d1, d, st.d1 + i);
 }
 
-// Pieces where every lane is fully opaque or perfectly clear have cheap exact updates, and
-// real maps are mostly made of them.
 // Lanes that are fully opaque or perfectly clear have exact coefficients without an exp, and
 // real maps are mostly made of them: vectors of only such lanes skip the general path.
 template <class D>
