@@ -27,7 +27,7 @@ struct Lanes3 {
   hn::Vec<D> b1, d0, d1;
 };
 
-// gamma(3, s) series as in beam_recursion.hpp, Horner form, times 1 / (2 q s^3).
+// gamma(3, s) series as in beam_recursion.hpp, times 1 / (2 q s^3).
 template <class D>
 HWY_INLINE hn::Vec<D> Gamma3SeriesSum(D d, hn::Vec<D> s) {
   using T = hn::TFromD<D>;
@@ -62,11 +62,14 @@ HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
     const auto n = hn::Sub(shifted, shift);
     auto r = hn::NegMulAdd(n, hn::Set(d, 0.693145751953125F), clamped);
     r = hn::NegMulAdd(n, hn::Set(d, 1.428606765330187e-6F), r);
-    auto p = hn::Set(d, 1.0F / 5040.0F);
-    for (const float c :
-         {1.0F / 720.0F, 1.0F / 120.0F, 1.0F / 24.0F, 1.0F / 6.0F, 0.5F, 1.0F, 1.0F}) {
-      p = hn::MulAdd(p, r, hn::Set(d, c));
-    }
+    // Estrin's scheme: a shorter dependency chain than Horner's.
+    const auto r2 = hn::Mul(r, r);
+    const auto r4 = hn::Mul(r2, r2);
+    auto pair = [&](float c0, float c1) { return hn::MulAdd(hn::Set(d, c1), r, hn::Set(d, c0)); };
+    const auto low = hn::MulAdd(pair(0.5F, 1.0F / 6.0F), r2, pair(1.0F, 1.0F));
+    const auto high =
+        hn::MulAdd(pair(1.0F / 720.0F, 1.0F / 5040.0F), r2, pair(1.0F / 24.0F, 1.0F / 120.0F));
+    const auto p = hn::MulAdd(high, r4, low);
     // 2^n from the integer bits of `shifted` (0x4B400000 + n).
     const auto exponent =
         hn::ShiftLeft<23>(hn::Add(hn::BitCast(di, shifted), hn::Set(di, 127 - 0x4B400000)));
