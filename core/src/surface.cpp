@@ -32,10 +32,14 @@ class LargeBuffer {
  public:
   explicit LargeBuffer(std::size_t size, T fill) : size_(size) {
     constexpr std::size_t kHugePage = std::size_t{2} << 20;
-    const std::size_t bytes = (size * sizeof(T) + kHugePage - 1) / kHugePage * kHugePage;
-    data_.reset(static_cast<T*>(std::aligned_alloc(kHugePage, bytes)));
+    constexpr std::size_t kCacheLine = 64;
+    // Small maps fit the TLB anyway: do not round them up to a whole huge page.
+    const bool huge = size * sizeof(T) >= kHugePage;
+    const std::size_t align = huge ? kHugePage : kCacheLine;
+    const std::size_t bytes = (size * sizeof(T) + align - 1) / align * align;
+    data_.reset(static_cast<T*>(std::aligned_alloc(align, bytes)));
     if (!data_) throw std::bad_alloc();
-    madvise(data_.get(), bytes, MADV_HUGEPAGE);
+    if (huge) madvise(data_.get(), bytes, MADV_HUGEPAGE);
     std::fill(data_.get(), data_.get() + size, fill);
   }
   [[nodiscard]] T* data() { return data_.get(); }
