@@ -33,6 +33,10 @@ find_package(gRPC CONFIG REQUIRED)
 find_path(STB_INCLUDE_DIR stb/stb_image.h REQUIRED)
 find_library(STB_LIBRARY stb REQUIRED)
 
+# Process measurements shared by the benchmark and the tests.
+add_library(fcmi_support INTERFACE)
+target_include_directories(fcmi_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+
 add_subdirectory(core)
 add_subdirectory(proto)
 add_subdirectory(server)

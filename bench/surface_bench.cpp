@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <fstream>
 #include <map>
 #include <random>
 #include <string>
@@ -12,6 +11,7 @@
 #include "fcmi/io/map_io.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/reference_fcmi.hpp"
+#include "fcmi/support/process_memory.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
 
@@ -104,27 +104,16 @@ void BM_ShippedMap(benchmark::State& state, const std::string& name) {
   SetCellBeamCounters(state, grid, 1);
 }
 
-// A size field ("VmRSS:", "VmHWM:") of /proc/self/status, in bytes.
-std::size_t StatusBytes(const std::string& field) {
-  std::ifstream status("/proc/self/status");
-  std::string key;
-  while (status >> key) {
-    std::size_t kib = 0;
-    if (key == field && status >> kib) return kib * 1024;
-  }
-  return 0;
-}
-
 // Peak memory of one float32 surface beyond the input grid, per cell.
 void BM_MemoryPerCell(benchmark::State& state) {
   const int side = static_cast<int>(state.range(0));
   const OccupancyGrid& grid = RandomGrid(side);
   double per_cell = 0.0;
   for (auto _ : state) {
-    std::ofstream("/proc/self/clear_refs") << "5";  // reset the peak to the current size
-    const std::size_t before = StatusBytes("VmRSS:");
+    support::ResetPeakMemory();
+    const std::size_t before = support::StatusBytes("VmRSS:");
     const Surface<float> surface = ComputeSurface(grid, MiParams{.beams = 8});
-    per_cell = static_cast<double>(StatusBytes("VmHWM:") - before) /
+    per_cell = static_cast<double>(support::StatusBytes("VmHWM:") - before) /
                static_cast<double>(grid.geometry().CellCount());
     benchmark::DoNotOptimize(surface.mi.data());
   }

@@ -30,7 +30,7 @@ using detail::kRayChunk;
 template <typename T>
 class LargeBuffer {
  public:
-  explicit LargeBuffer(std::size_t size, T fill) : size_(size) {
+  explicit LargeBuffer(std::size_t size, T fill) {
     constexpr std::size_t kHugePage = std::size_t{2} << 20;
     constexpr std::size_t kCacheLine = 64;
     // Small maps fit the TLB anyway: do not round them up to a whole huge page.
@@ -51,7 +51,6 @@ class LargeBuffer {
   struct Free {
     void operator()(T* p) const { std::free(p); }
   };
-  std::size_t size_;
   std::unique_ptr<T, Free> data_;
 };
 

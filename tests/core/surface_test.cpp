@@ -7,6 +7,7 @@
 
 #include "fcmi/oracle.hpp"
 #include "fcmi/reference_fcmi.hpp"
+#include "fcmi/support/process_memory.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "test_maps.hpp"
 
@@ -257,30 +258,17 @@ TEST(Surface, LeavesTheCallersFloatingPointModeAlone) {
 }  // namespace fcmi
 #endif
 
-#include <fstream>
-
 namespace fcmi {
 namespace {
-
-// A size field of /proc/self/status in bytes, or 0 where there is none.
-std::size_t StatusBytes(const std::string& field) {
-  std::ifstream status("/proc/self/status");
-  std::string key;
-  while (status >> key) {
-    std::size_t kib = 0;
-    if (key == field && status >> kib) return kib * 1024;
-  }
-  return 0;
-}
 
 TEST(Surface, PeakMemoryStaysUnder24BytesPerCell) {
   // Measured where the target is set: 2000 x 2000.
   const OccupancyGrid grid = testing::RandomMap(2000, 2000, 4);
-  std::ofstream("/proc/self/clear_refs") << "5";  // peak := current
-  const std::size_t before = StatusBytes("VmRSS:");
+  support::ResetPeakMemory();
+  const std::size_t before = support::StatusBytes("VmRSS:");
   if (before == 0) GTEST_SKIP() << "no /proc/self/status";
   const Surface<float> surface = ComputeSurface(grid, MiParams{.beams = 4});
-  const double per_cell = static_cast<double>(StatusBytes("VmHWM:") - before) /
+  const double per_cell = static_cast<double>(support::StatusBytes("VmHWM:") - before) /
                           static_cast<double>(grid.geometry().CellCount());
   std::printf("[memory] %.1f bytes per cell beyond the input\n", per_cell);
   EXPECT_LE(per_cell, 24.0);
