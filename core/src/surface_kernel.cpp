@@ -168,6 +168,15 @@ HWY_INLINE PieceClass<D> Classify(D d, hn::Vec<D> lambda, hn::Vec<D> w) {
   return {hn::Gt(hn::Mul(lambda, w), hn::Set(d, opaque_s)), hn::Le(lambda, hn::Set(d, T(1e-20)))};
 }
 
+// The state behind an opaque piece (q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2), whatever
+// came before it.
+template <class D>
+HWY_INLINE Lanes3<D> OpaqueState(D d, hn::Vec<D> g, hn::Vec<D> inv_lambda) {
+  using T = hn::TFromD<D>;
+  return {inv_lambda, hn::Add(g, hn::Set(d, T(1))),
+          hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
+}
+
 // Coefficients for lanes that are each opaque (q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2)
 // or clear (q = 1, nothing added).
 template <class D>
@@ -175,23 +184,22 @@ HWY_INLINE PieceCoefficients<D> KnownCoefficients(D d, const PieceClass<D>& kind
                                                   hn::Vec<D> g, hn::Vec<D> inv_lambda,
                                                   hn::Vec<D> w) {
   using T = hn::TFromD<D>;
+  const Lanes3<D> opaque = OpaqueState(d, g, inv_lambda);
   return {w,
           hn::Mul(lambda, w),
           hn::IfThenZeroElse(kind.opaque, hn::Set(d, T(1))),
-          hn::IfThenElseZero(kind.opaque, hn::Add(g, hn::Set(d, T(1)))),
-          hn::IfThenElseZero(kind.opaque, inv_lambda),
-          hn::IfThenElseZero(kind.opaque, hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda))};
+          hn::IfThenElseZero(kind.opaque, opaque.d0),
+          hn::IfThenElseZero(kind.opaque, opaque.b1),
+          hn::IfThenElseZero(kind.opaque, opaque.d1)};
 }
 
 // Crosses `times` equal pieces of one cell per lane, calling after_first between them.
 template <class D, class AfterFirst>
 HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv_lambda,
                             hn::Vec<D> w, int times, Lanes3<D>& st, AfterFirst after_first) {
-  using T = hn::TFromD<D>;
   const PieceClass<D> kind = Classify(d, lambda, w);
   if (hn::AllTrue(d, kind.opaque)) {
-    st = {inv_lambda, hn::Add(g, hn::Set(d, T(1))),
-          hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
+    st = OpaqueState(d, g, inv_lambda);
     after_first();
     return;
   }
