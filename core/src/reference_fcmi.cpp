@@ -14,7 +14,7 @@ namespace {
 // One ray of one phase, walked with the moment recursion, adding its samples to the surface.
 void WalkRay(const PhaseLayout& phase, const AngleLayout& layout, int ray,
              const std::vector<double>& lambda, const GridGeometry& geometry, double ln_lambda,
-             double weight, std::vector<double>& mi) {
+             double dtheta, std::vector<double>& mi) {
   auto index = [&](int major, int minor) {
     return layout.x_major ? geometry.Index(major, minor) : geometry.Index(minor, major);
   };
@@ -29,7 +29,7 @@ void WalkRay(const PhaseLayout& phase, const AngleLayout& layout, int ray,
       }
       const int sample_row = ray + step.sample_row;
       if (p == step.sample_after && sample_row >= 0 && sample_row < layout.minor_size) {
-        mi[index(step.major, sample_row)] += moments.Information() * weight * step.sample_weight;
+        mi[index(step.major, sample_row)] += moments.Information() * dtheta * step.sample_weight;
       }
     }
   }
@@ -47,13 +47,12 @@ Surface<double> ComputeSurfaceReference(const OccupancyGrid& grid, const MiParam
   }
   Surface<double> surface{geometry, std::vector<double>(geometry.CellCount(), 0.0)};
   const double dtheta = kFullCircle / params.beams;
-  const double weight = dtheta;
   for (int j = 0; j < params.beams; ++j) {
     const AngleLayout layout =
         BuildAngleLayout(grid.width(), grid.height(), dtheta * j, rays_per_cell);
     for (const PhaseLayout& phase : layout.phases) {
       for (int k = phase.ray_begin; k < phase.ray_end; ++k) {
-        WalkRay(phase, layout, k, lambda, geometry, params.ln_lambda, weight, surface.mi);
+        WalkRay(phase, layout, k, lambda, geometry, params.ln_lambda, dtheta, surface.mi);
       }
     }
   }
