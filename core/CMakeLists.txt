@@ -8,6 +8,7 @@ add_library(fcmi_core
   src/ray_layout.cpp
   src/surface.cpp
   src/surface_kernel.cpp
+  src/sweep.cpp
   src/reference_fcmi.cpp
   src/viewpoints.cpp
   src/simulated_gain.cpp

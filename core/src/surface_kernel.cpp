@@ -272,17 +272,17 @@ void SweepImpl(const SweepTask<T>& task) {
   // One state per ray and phase; kept per thread, as it is too large for the stack.
   thread_local std::vector<StateScratch<T>> scratch;
   scratch.resize(static_cast<std::size_t>(phases));
+  const int rays = task.ray_last - task.ray_first;
   for (StateScratch<T>& state : scratch) {
-    for (int i = 0; i < kRayChunk; ++i) {
+    for (int i = 0; i < rays; ++i) {
       state.b1[i] = state.d1[i] = task.blocked_b1;
       state.d0[i] = 0;
     }
   }
   const int first = task.ray_first;
-  const std::size_t steps = task.phases[0].steps.size();
   // Sweep front: every ray of the chunk, in every phase, crosses one column before any
   // crosses the next, so each column's rates are read once, as one contiguous run.
-  for (std::size_t s = 0; s < steps; ++s) {
+  for (int s = task.step_begin; s < task.step_end; ++s) {
     for (int p = 0; p < phases; ++p) {
       const LayoutStep& step = task.phases[p].steps[s];
       // Rays whose pieces are all outside the grid here stay blocked and are skipped.
@@ -299,7 +299,7 @@ void SweepImpl(const SweepTask<T>& task) {
         const bool last_vector = first + i + lanes == task.ray_last;
         Lanes3<D> st = LoadState(d, scratch[p], i);
         CrossColumn(d, step, r, line, weight, task.out + line,
-                    reaches_next && last_vector ? task.spill + s : nullptr, st);
+                    reaches_next && last_vector ? task.spill + (s - task.step_begin) : nullptr, st);
         StoreState(d, st, scratch[p], i);
       }
     }

@@ -26,9 +26,13 @@ struct SweepTask {
   int minor_size = 0;
   int ray_first = 0;  // rays [ray_first, ray_last): at most kRayChunk, a multiple of 16
   int ray_last = 0;
+  // Steps [step_begin, step_end) of every phase; the rays start blocked at step_begin.
+  int step_begin = 0;
+  int step_end = 0;
   T blocked_b1 = 0;  // b1 = d1 = 1 / Lambda of the blocked state
-  // Per step: the sample of the chunk's last ray when it falls on the next chunk's first row
-  // (phases above the first can reach one row further); added by the caller afterwards.
+  // Per step from step_begin: the sample of the chunk's last ray when it falls on the next
+  // chunk's first row (phases above the first can reach one row further); added by the caller
+  // afterwards.
   T* spill = nullptr;
 };
 

@@ -1,0 +1,212 @@
+#include "sweep.hpp"
+
+#include <sys/mman.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <numeric>
+
+#include "fcmi/cell_rates.hpp"
+#include "fcmi/oracle.hpp"
+#include "fcmi/thread_pool.hpp"
+
+namespace fcmi::detail {
+
+template <typename T>
+LargeBuffer<T>::LargeBuffer(std::size_t size, T fill) {
+  constexpr std::size_t kHugePage = std::size_t{2} << 20;
+  constexpr std::size_t kCacheLine = 64;
+  // Small maps fit the TLB anyway: do not round them up to a whole huge page.
+  const bool huge = size * sizeof(T) >= kHugePage;
+  const std::size_t align = huge ? kHugePage : kCacheLine;
+  const std::size_t bytes = (size * sizeof(T) + align - 1) / align * align;
+  data_.reset(static_cast<T*>(std::aligned_alloc(align, bytes)));
+  if (!data_) throw std::bad_alloc();
+  if (huge) madvise(data_.get(), bytes, MADV_HUGEPAGE);
+  std::fill(data_.get(), data_.get() + size, fill);
+}
+
+template <typename T>
+void LargeBuffer<T>::Free::operator()(T* p) const {
+  std::free(p);
+}
+
+namespace {
+template <typename T>
+CellRate<T> BlockedRate(const MiParams& params) {
+  return MakeCellRate<T>(std::exp(params.ln_lambda), params.ln_lambda);
+}
+}  // namespace
+
+template <typename T>
+AxisClassBuffers<T>::AxisClassBuffers(const OccupancyGrid& grid, const MiParams& params,
+                                      bool x_major, ThreadPool& pool)
+    : params_(params),
+      resolution_(grid.geometry().resolution),
+      x_major_(x_major),
+      width_(grid.width()),
+      height_(grid.height()),
+      major_size_(x_major ? grid.width() : grid.height()),
+      minor_size_(x_major ? grid.height() : grid.width()),
+      stride_(minor_size_ + 2 * kLinePad),
+      lambda_(Size(), BlockedRate<T>(params).lambda),
+      g_(Size(), BlockedRate<T>(params).g),
+      out_(Size(), T(0)) {
+  pool.ParallelFor(static_cast<std::size_t>(major_size_),
+                   [&](std::size_t major) { FillLine(grid, static_cast<int>(major)); });
+}
+
+// Real maps hold long runs of equal values, so the last rate is reused rather than
+// recomputed (two logarithms per cell).
+template <typename T>
+void AxisClassBuffers<T>::FillLine(const OccupancyGrid& grid, int major) {
+  float last_value = 0.0F;
+  CellRate<T> last_rate{};
+  bool have_last = false;
+  const std::size_t line = Offset(major, 0);
+  for (int minor = 0; minor < minor_size_; ++minor) {
+    const float value = x_major_ ? grid.at(major, minor) : grid.at(minor, major);
+    if (!have_last || value != last_value) {
+      last_rate = MakeCellRate<T>(CellLambda(value, params_, resolution_), params_.ln_lambda);
+      last_value = value;
+      have_last = true;
+    }
+    lambda_[line + minor] = last_rate.lambda;
+    g_[line + minor] = last_rate.g;
+  }
+}
+
+template <typename T>
+void AxisClassBuffers<T>::SetRate(int x, int y, float occupancy) {
+  const CellRate<T> rate =
+      MakeCellRate<T>(CellLambda(occupancy, params_, resolution_), params_.ln_lambda);
+  const std::size_t at = CellOffset(x, y);
+  lambda_[at] = rate.lambda;
+  g_[at] = rate.g;
+}
+
+template <typename T>
+void AxisClassBuffers<T>::AddInto(std::span<T> surface) const {
+  for (int y = 0; y < height_; ++y) {
+    for (int x = 0; x < width_; ++x) {
+      surface[static_cast<std::size_t>(y) * width_ + x] += out_[CellOffset(x, y)];
+    }
+  }
+}
+
+template <typename T>
+void AxisClassBuffers<T>::ClearOut(ThreadPool& pool) {
+  pool.ParallelFor(static_cast<std::size_t>(major_size_), [&](std::size_t major) {
+    T* line = out_.data() + Offset(static_cast<int>(major), -kLinePad);
+    std::fill(line, line + stride_, T(0));
+  });
+}
+
+RaySpan LayoutRays(const AngleLayout& layout) {
+  RaySpan rays{layout.phases[0].ray_begin, layout.phases[0].ray_end};
+  for (const PhaseLayout& phase : layout.phases) {
+    rays.first = std::min(rays.first, phase.ray_begin);
+    rays.last = std::max(rays.last, phase.ray_end);
+  }
+  return rays;
+}
+
+namespace {
+// Rays per work item, from the geometry alone (never the thread count, so that results do not
+// depend on it). Long column runs amortise the per-column work, which measured faster than
+// small cache-sized chunks; eight chunks per angle still share out over a few threads.
+int ChunkRays(int rays) { return std::clamp(rays / 8 / 16 * 16, 32, kRayChunk); }
+}  // namespace
+
+std::vector<SweepWindow> FullWindows(const AngleLayout& layout) {
+  const RaySpan rays = LayoutRays(layout);
+  const int chunk_rays = ChunkRays(rays.last - rays.first);
+  const int chunks = (rays.last - rays.first + chunk_rays - 1) / chunk_rays;
+  const int steps = static_cast<int>(layout.phases[0].steps.size());
+  std::vector<SweepWindow> windows;
+  windows.reserve(static_cast<std::size_t>(chunks));
+  // Middle chunks cross the most columns: hand them out first so that the short ones at the
+  // ends fill in behind them.
+  std::vector<int> order(static_cast<std::size_t>(chunks));
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return std::abs(2 * a + 1 - chunks) < std::abs(2 * b + 1 - chunks);
+  });
+  for (const int chunk : order) {
+    const int first = rays.first + chunk * chunk_rays;
+    windows.push_back({first, first + chunk_rays, 0, steps});
+  }
+  return windows;
+}
+
+template <typename T>
+void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
+                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool) {
+  // The last ray of a window may sample one row past the window's rays (in phases above the
+  // first); the kernel sets that sample aside, and it is added after the loop, window by
+  // window, so that no two items write one cell and each cell's sum runs in a fixed order.
+  std::vector<std::size_t> spill_at(windows.size() + 1, 0);
+  for (std::size_t w = 0; w < windows.size(); ++w) {
+    const auto steps = static_cast<std::size_t>(windows[w].step_end - windows[w].step_begin);
+    spill_at[w + 1] = spill_at[w] + steps * layouts.size();
+  }
+  std::vector<T> spill(spill_at.back(), T(0));
+  pool.ParallelFor(windows.size(), [&](std::size_t w) {
+    const SweepWindow& window = windows[w];
+    SweepTask<T> task;
+    task.rates = buffers.Rates();
+    task.out = buffers.Out();
+    task.weight = weight;
+    task.blocked_b1 = blocked_b1;
+    task.ray_first = window.ray_first;
+    task.ray_last = window.ray_last;
+    task.step_begin = window.step_begin;
+    task.step_end = window.step_end;
+    const auto steps = static_cast<std::size_t>(window.step_end - window.step_begin);
+    for (std::size_t l = 0; l < layouts.size(); ++l) {
+      task.minor_size = layouts[l].minor_size;
+      task.phases = layouts[l].phases.data();
+      task.phase_count = static_cast<int>(layouts[l].phases.size());
+      task.spill = spill.data() + spill_at[w] + l * steps;
+      SweepRays(task);
+    }
+  });
+  for (std::size_t w = 0; w < windows.size(); ++w) {
+    const SweepWindow& window = windows[w];
+    const auto steps = static_cast<std::size_t>(window.step_end - window.step_begin);
+    for (std::size_t l = 0; l < layouts.size(); ++l) {
+      const T* set_aside = spill.data() + spill_at[w] + l * steps;
+      const std::vector<LayoutStep>& lead = layouts[l].phases[0].steps;
+      for (std::size_t st = 0; st < steps; ++st) {
+        if (set_aside[st] == T(0)) continue;
+        const LayoutStep& step = lead[window.step_begin + st];
+        buffers.AddSample(step.major, window.ray_last + step.sample_row, set_aside[st]);
+      }
+    }
+  }
+}
+
+std::vector<std::vector<int>> BeamGroups(int beams, bool x_major) {
+  std::vector<std::vector<int>> groups;
+  const double dtheta = kFullCircle / beams;
+  const bool paired = beams % 2 == 0;
+  const int count = paired ? beams / 2 : beams;
+  for (int j = 0; j < count; ++j) {
+    if (IsXMajor(dtheta * j) != x_major) continue;
+    groups.push_back(paired ? std::vector<int>{j, j + beams / 2} : std::vector<int>{j});
+  }
+  return groups;
+}
+
+template class LargeBuffer<float>;
+template class LargeBuffer<double>;
+template class AxisClassBuffers<float>;
+template class AxisClassBuffers<double>;
+template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
+                           AxisClassBuffers<float>&, float, float, ThreadPool&);
+template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
+                           AxisClassBuffers<double>&, double, double, ThreadPool&);
+
+}  // namespace fcmi::detail

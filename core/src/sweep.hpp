@@ -1,0 +1,121 @@
+#pragma once
+
+// The machinery shared by the full, incremental and field-of-view passes: per-cell rates laid
+// out line by line for one axis class, and sweeps of blocks of rays over ranges of steps.
+
+#include <cstddef>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "fcmi/beam_recursion.hpp"
+#include "fcmi/grid.hpp"
+#include "fcmi/params.hpp"
+#include "fcmi/ray_layout.hpp"
+#include "surface_kernel.hpp"
+
+namespace fcmi {
+class ThreadPool;
+}
+
+namespace fcmi::detail {
+
+// A zero-initialised array backed by transparent huge pages where the kernel allows: the
+// sweep reads one short run per major line, so 4 KiB pages would cost a TLB miss per run.
+template <typename T>
+class LargeBuffer {
+ public:
+  LargeBuffer(std::size_t size, T fill);
+  [[nodiscard]] T* data() { return data_.get(); }
+  [[nodiscard]] const T* data() const { return data_.get(); }
+  T& operator[](std::size_t i) { return data_.get()[i]; }
+  const T& operator[](std::size_t i) const { return data_.get()[i]; }
+
+ private:
+  struct Free {
+    void operator()(T* p) const;
+  };
+  std::unique_ptr<T, Free> data_;
+};
+
+// Rates and the running sum of one axis class (x-major or y-major angles), line by line, with
+// kLinePad blocked cells before and after each line.
+template <typename T>
+class AxisClassBuffers {
+ public:
+  AxisClassBuffers(const OccupancyGrid& grid, const MiParams& params, bool x_major,
+                   ThreadPool& pool);
+
+  [[nodiscard]] bool x_major() const { return x_major_; }
+  [[nodiscard]] RateLines<T> Rates() const {
+    return {lambda_.data() + kLinePad, g_.data() + kLinePad, stride_};
+  }
+  [[nodiscard]] T* Out() { return out_.data() + kLinePad; }
+  // Adds to the output at (major, minor); minor may lie in the padding.
+  void AddSample(int major, int minor, T value) { out_[Offset(major, minor)] += value; }
+  [[nodiscard]] T OutAt(int x, int y) const { return out_[CellOffset(x, y)]; }
+  // surface (row-major) += the output.
+  void AddInto(std::span<T> surface) const;
+  void ClearOut(ThreadPool& pool);
+  // Rewrites the rates of cell (x, y) from its occupancy.
+  void SetRate(int x, int y, float occupancy);
+  // The rate lambda of cell (x, y), per cell length.
+  [[nodiscard]] T LambdaAt(int x, int y) const { return lambda_[CellOffset(x, y)]; }
+
+ private:
+  void FillLine(const OccupancyGrid& grid, int major);
+  [[nodiscard]] std::size_t Size() const {
+    return static_cast<std::size_t>(major_size_) * static_cast<std::size_t>(stride_);
+  }
+  [[nodiscard]] std::size_t Offset(int major, int minor) const {
+    return static_cast<std::size_t>(static_cast<std::ptrdiff_t>(major) * stride_ + kLinePad +
+                                    minor);
+  }
+  [[nodiscard]] std::size_t CellOffset(int x, int y) const {
+    return x_major_ ? Offset(x, y) : Offset(y, x);
+  }
+
+  MiParams params_;
+  double resolution_;
+  bool x_major_;
+  int width_;
+  int height_;
+  int major_size_;
+  int minor_size_;
+  std::ptrdiff_t stride_;
+  LargeBuffer<T> lambda_;
+  LargeBuffer<T> g_;
+  LargeBuffer<T> out_;
+};
+
+// One work item: rays [ray_first, ray_last) of an angle group over steps [step_begin,
+// step_end). Rays start blocked at step_begin. ray_last - ray_first is a multiple of 16 and
+// at most kRayChunk.
+struct SweepWindow {
+  int ray_first = 0;
+  int ray_last = 0;
+  int step_begin = 0;
+  int step_end = 0;
+};
+
+// The rays every phase of a layout covers, [first, last).
+struct RaySpan {
+  int first = 0;
+  int last = 0;
+};
+[[nodiscard]] RaySpan LayoutRays(const AngleLayout& layout);
+
+// Windows that cover all rays of a layout over all of its steps, in chunks.
+[[nodiscard]] std::vector<SweepWindow> FullWindows(const AngleLayout& layout);
+
+// Sweeps every window over each of `layouts` in turn (layouts of one ray geometry, such as
+// theta and theta + pi), adding weight * sample_weight * d1 into buffers.Out(). Windows must
+// not share a (ray, step); the result is then the same for any thread count.
+template <typename T>
+void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
+                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool);
+
+// Beam indices grouped for one sweep each: theta and theta + pi share a ray geometry.
+[[nodiscard]] std::vector<std::vector<int>> BeamGroups(int beams, bool x_major);
+
+}  // namespace fcmi::detail
