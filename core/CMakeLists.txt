@@ -9,6 +9,8 @@ add_library(fcmi_core
   src/surface.cpp
   src/surface_kernel.cpp
   src/sweep.cpp
+  src/incremental_plan.cpp
+  src/map_state.cpp
   src/reference_fcmi.cpp
   src/viewpoints.cpp
   src/simulated_gain.cpp

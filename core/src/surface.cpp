@@ -35,24 +35,16 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
   const int width = grid.width();
   const int height = grid.height();
   Surface<T> surface{grid.geometry(), std::vector<T>(grid.geometry().CellCount(), T(0))};
-  const double dtheta = kFullCircle / params.beams;
-  const T weight = static_cast<T>(dtheta);
-  const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
   int done = 0;
   for (const bool x_major : {true, false}) {
     AxisClassBuffers<T> buffers(grid, params, x_major, *pool);
-    for (const std::vector<int>& group : detail::BeamGroups(params.beams, x_major)) {
-      std::vector<AngleLayout> layouts;
-      layouts.reserve(group.size());
-      for (const int j : group) {
-        layouts.push_back(BuildAngleLayout(width, height, dtheta * j, options.rays_per_cell,
-                                           options.sample_rule, x_major));
-      }
-      detail::SweepWindows<T>(layouts, detail::FullWindows(layouts[0]), buffers, weight, blocked_b1,
-                              *pool);
-      done += static_cast<int>(group.size());
-      if (options.progress) options.progress(static_cast<double>(done) / params.beams);
-    }
+    done += detail::SweepAllBeams(
+        buffers, width, height, params, {options.rays_per_cell, options.sample_rule}, *pool,
+        [&](int beams) {
+          if (options.progress) {
+            options.progress(static_cast<double>(done + beams) / params.beams);
+          }
+        });
     buffers.AddInto(surface.mi);
   }
   for (T& value : surface.mi) value = std::max(value, T(0));

@@ -15,7 +15,7 @@
 namespace fcmi::detail {
 
 template <typename T>
-LargeBuffer<T>::LargeBuffer(std::size_t size, T fill) {
+void LargeBuffer<T>::Allocate(std::size_t size) {
   constexpr std::size_t kHugePage = std::size_t{2} << 20;
   constexpr std::size_t kCacheLine = 64;
   // Small maps fit the TLB anyway: do not round them up to a whole huge page.
@@ -25,7 +25,19 @@ LargeBuffer<T>::LargeBuffer(std::size_t size, T fill) {
   data_.reset(static_cast<T*>(std::aligned_alloc(align, bytes)));
   if (!data_) throw std::bad_alloc();
   if (huge) madvise(data_.get(), bytes, MADV_HUGEPAGE);
+  size_ = size;
+}
+
+template <typename T>
+LargeBuffer<T>::LargeBuffer(std::size_t size, T fill) {
+  Allocate(size);
   std::fill(data_.get(), data_.get() + size, fill);
+}
+
+template <typename T>
+LargeBuffer<T>::LargeBuffer(const LargeBuffer& other) {
+  Allocate(other.size_);
+  std::copy(other.data_.get(), other.data_.get() + size_, data_.get());
 }
 
 template <typename T>
@@ -188,13 +200,39 @@ void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWin
   }
 }
 
+template <typename T>
+int SweepAllBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
+                  const LayoutOptions& layout, ThreadPool& pool,
+                  const std::function<void(int)>& beams_done) {
+  const double dtheta = kFullCircle / params.beams;
+  const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
+  int done = 0;
+  for (const std::vector<int>& group : BeamGroups(params.beams, buffers.x_major())) {
+    std::vector<AngleLayout> layouts;
+    layouts.reserve(group.size());
+    for (const int j : group) {
+      layouts.push_back(BuildAngleLayout(width, height, dtheta * j, layout.rays_per_cell,
+                                         layout.sample_rule, buffers.x_major()));
+    }
+    SweepWindows<T>(layouts, FullWindows(layouts[0]), buffers, static_cast<T>(dtheta), blocked_b1,
+                    pool);
+    done += static_cast<int>(group.size());
+    if (beams_done) beams_done(done);
+  }
+  return done;
+}
+
+bool BeamIsXMajor(int j, int beams) {
+  const int lead = beams % 2 == 0 ? j % (beams / 2) : j;
+  return IsXMajor(kFullCircle / beams * lead);
+}
+
 std::vector<std::vector<int>> BeamGroups(int beams, bool x_major) {
   std::vector<std::vector<int>> groups;
-  const double dtheta = kFullCircle / beams;
   const bool paired = beams % 2 == 0;
   const int count = paired ? beams / 2 : beams;
   for (int j = 0; j < count; ++j) {
-    if (IsXMajor(dtheta * j) != x_major) continue;
+    if (BeamIsXMajor(j, beams) != x_major) continue;
     groups.push_back(paired ? std::vector<int>{j, j + beams / 2} : std::vector<int>{j});
   }
   return groups;
@@ -208,5 +246,9 @@ template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWi
                            AxisClassBuffers<float>&, float, float, ThreadPool&);
 template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
                            AxisClassBuffers<double>&, double, double, ThreadPool&);
+template int SweepAllBeams(AxisClassBuffers<float>&, int, int, const MiParams&,
+                           const LayoutOptions&, ThreadPool&, const std::function<void(int)>&);
+template int SweepAllBeams(AxisClassBuffers<double>&, int, int, const MiParams&,
+                           const LayoutOptions&, ThreadPool&, const std::function<void(int)>&);
 
 }  // namespace fcmi::detail

@@ -4,6 +4,7 @@
 // out line by line for one axis class, and sweeps of blocks of rays over ranges of steps.
 
 #include <cstddef>
+#include <functional>
 #include <memory>
 #include <span>
 #include <vector>
@@ -26,6 +27,10 @@ template <typename T>
 class LargeBuffer {
  public:
   LargeBuffer(std::size_t size, T fill);
+  LargeBuffer(const LargeBuffer& other);
+  LargeBuffer& operator=(const LargeBuffer&) = delete;
+  LargeBuffer(LargeBuffer&&) noexcept = default;
+  LargeBuffer& operator=(LargeBuffer&&) noexcept = default;
   [[nodiscard]] T* data() { return data_.get(); }
   [[nodiscard]] const T* data() const { return data_.get(); }
   T& operator[](std::size_t i) { return data_.get()[i]; }
@@ -35,6 +40,8 @@ class LargeBuffer {
   struct Free {
     void operator()(T* p) const;
   };
+  void Allocate(std::size_t size);
+  std::size_t size_ = 0;
   std::unique_ptr<T, Free> data_;
 };
 
@@ -114,6 +121,23 @@ struct RaySpan {
 template <typename T>
 void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
                   AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool);
+
+struct LayoutOptions {
+  int rays_per_cell = 2;
+  SampleRule sample_rule = SampleRule::kCentreLine;
+};
+
+// The full pass of one axis class: every beam of that class, each with weight 2 pi / beams,
+// added into buffers.Out(). beams_done(n) reports the beams swept so far in this call;
+// returns their number.
+template <typename T>
+int SweepAllBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
+                  const LayoutOptions& layout, ThreadPool& pool,
+                  const std::function<void(int)>& beams_done = {});
+
+// The axis class of beam j, the same for j and j + beams / 2 (either axis is valid at 45
+// degrees, where rounding could pick differently for the two).
+[[nodiscard]] bool BeamIsXMajor(int j, int beams);
 
 // Beam indices grouped for one sweep each: theta and theta + pi share a ray geometry.
 [[nodiscard]] std::vector<std::vector<int>> BeamGroups(int beams, bool x_major);

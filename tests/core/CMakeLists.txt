@@ -8,4 +8,5 @@ fcmi_add_test(core_tests
   accuracy_test.cpp
   simulated_gain_test.cpp
   thread_pool_test.cpp
+  map_state_test.cpp
   LIBS fcmi_core fcmi_io fcmi_support)

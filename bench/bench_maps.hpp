@@ -1,0 +1,16 @@
+#pragma once
+
+#include <string>
+
+#include "fcmi/grid.hpp"
+
+namespace fcmi::bench {
+
+inline constexpr int kBeams = 200;
+
+// A side x side map with every cell uncertain (occupancy uniform in [0, 1]), seeded by side.
+const OccupancyGrid& RandomGrid(int side);
+// A map shipped in data/maps, by name.
+const OccupancyGrid& ShippedGrid(const std::string& name);
+
+}  // namespace fcmi::bench

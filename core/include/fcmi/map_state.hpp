@@ -1,0 +1,129 @@
+#pragma once
+
+#include <cstddef>
+#include <memory>
+#include <mutex>
+#include <unordered_map>
+#include <vector>
+
+#include "fcmi/grid.hpp"
+#include "fcmi/params.hpp"
+#include "fcmi/ray_layout.hpp"
+#include "fcmi/surface.hpp"
+
+namespace fcmi {
+
+class ThreadPool;
+
+// New occupancy values for a rectangle of cells, row-major from cell (x, y).
+struct CellPatch {
+  int x = 0;
+  int y = 0;
+  int width = 0;
+  int height = 0;
+  std::vector<float> values;  // width * height probabilities in [0, 1] or kUnknown
+};
+
+struct CellValue {
+  int x = 0;
+  int y = 0;
+  float value = 0.0F;
+};
+
+// Absolute values, so applying one update twice leaves the map as applying it once. Patches
+// apply first, then cells, each in order.
+struct MapUpdate {
+  std::vector<CellPatch> patches;
+  std::vector<CellValue> cells;
+};
+
+// Throws std::invalid_argument naming the first patch or cell that lies outside the grid, has
+// the wrong number of values or holds a value that is neither a probability nor kUnknown.
+void ValidateUpdate(const MapUpdate& update, const GridGeometry& geometry);
+
+struct MapStateOptions {
+  // Worker threads when no pool is given; <= 0 means one per core.
+  int threads = 0;
+  ThreadPool* pool = nullptr;
+  int rays_per_cell = 2;
+  SampleRule sample_rule = SampleRule::kCentreLine;
+  // Re-anchoring: a full recompute after this many incremental passes, or once the estimated
+  // accumulated rounding error relative to the largest MI exceeds max_relative_drift.
+  int max_incremental_passes = 500;
+  double max_relative_drift = 1e-9;
+  // A pass that would sweep more than this fraction of a full pass's work (scattered changes
+  // touch most rays) runs as a full pass instead, which is then cheaper: an incremental ray-step
+  // costs about 2.5 times a full pass's (narrow windows, two halves).
+  double max_work_fraction = 0.35;
+};
+
+struct RefreshStats {
+  bool full = false;               // a full recompute rather than an incremental pass
+  std::size_t merged_updates = 0;  // Submit calls merged into this pass
+  std::size_t changed_cells = 0;   // cells whose value actually changed
+  // Ray-steps an incremental pass sweeps (both halves) over a full pass's; for a full pass, the
+  // fraction planned before it was chosen (at least max_work_fraction if planning stopped).
+  double work_fraction = 0.0;
+  double drift_estimate = 0.0;  // relative error bound accumulated since the last full pass
+};
+
+// A map, its per-cell rates and its current 360 degree MI surface (in double), kept up to
+// date by incremental passes. Only the work a change affects is redone: for each angle, the
+// rays that cross a changed cell, and on each ray the stretch from where its state stops
+// depending on what lies before the change to where the change has died out (optical depth
+// 40 on either side). Each pass subtracts the old samples of those stretches and adds the new.
+//
+// Submit may be called from any thread at any time, also while Refresh runs; updates queued
+// meanwhile are merged into the next pass. Refresh, Recompute and the readers must not run
+// concurrently with each other (a caller that needs that takes its own snapshot).
+class MapState {
+ public:
+  // Computes the first surface. Throws std::invalid_argument for invalid parameters.
+  MapState(OccupancyGrid grid, const MiParams& params, const MapStateOptions& options = {});
+  ~MapState();
+  MapState(MapState&&) noexcept;
+  MapState& operator=(MapState&&) noexcept;
+  MapState(const MapState&) = delete;
+  MapState& operator=(const MapState&) = delete;
+
+  // A deep copy (grid, rates, surface), for what-if computations; the copy has no queue.
+  [[nodiscard]] MapState Clone() const;
+
+  // Validates (see ValidateUpdate) and queues an update.
+  void Submit(const MapUpdate& update);
+  [[nodiscard]] bool HasPending() const;
+
+  // Applies everything queued and brings the surface up to date.
+  RefreshStats Refresh();
+  // A full recompute from the grid (re-anchoring).
+  void Recompute();
+
+  [[nodiscard]] const OccupancyGrid& grid() const { return grid_; }
+  [[nodiscard]] const Surface<double>& surface() const { return surface_; }
+  [[nodiscard]] const MiParams& params() const { return params_; }
+  [[nodiscard]] int passes_since_anchor() const { return passes_since_anchor_; }
+
+ private:
+  struct Engine;
+  struct CloneTag {};
+  MapState(const MapState& other, CloneTag /*tag*/);
+  void ApplyValues(const std::vector<std::pair<std::size_t, float>>& changed);
+  void Compose();
+
+  OccupancyGrid grid_;
+  MiParams params_;
+  MapStateOptions options_;
+  std::unique_ptr<Engine> engine_;
+  Surface<double> surface_;
+  int passes_since_anchor_ = 0;
+  double drift_estimate_ = 0.0;
+
+  struct Queue {
+    std::mutex mutex;
+    std::unordered_map<std::size_t, float> values;  // cell index -> latest value
+    std::size_t updates = 0;
+  };
+  std::unique_ptr<Queue> queue_ = std::make_unique<Queue>();
+};
+
+}  // namespace fcmi

@@ -1,0 +1,292 @@
+#include "fcmi/map_state.hpp"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "fcmi/oracle.hpp"
+#include "fcmi/thread_pool.hpp"
+#include "incremental_plan.hpp"
+#include "sweep.hpp"
+
+namespace fcmi {
+
+namespace {
+
+std::string CellName(int x, int y) {
+  return "(" + std::to_string(x) + ", " + std::to_string(y) + ")";
+}
+
+void ValidatePatch(const CellPatch& patch, std::size_t index, const GridGeometry& geometry) {
+  const std::string name = "patch " + std::to_string(index);
+  if (patch.width <= 0 || patch.height <= 0) {
+    throw std::invalid_argument(name + ": width and height must be positive, got " +
+                                std::to_string(patch.width) + " x " + std::to_string(patch.height));
+  }
+  // 64-bit sums: x + width must not overflow for hostile sizes.
+  if (patch.x < 0 || patch.y < 0 ||
+      static_cast<std::int64_t>(patch.x) + patch.width > geometry.width ||
+      static_cast<std::int64_t>(patch.y) + patch.height > geometry.height) {
+    throw std::invalid_argument(name + ": " + std::to_string(patch.width) + " x " +
+                                std::to_string(patch.height) + " at " + CellName(patch.x, patch.y) +
+                                " does not fit in the " + std::to_string(geometry.width) + " x " +
+                                std::to_string(geometry.height) + " grid");
+  }
+  const std::size_t expected =
+      static_cast<std::size_t>(patch.width) * static_cast<std::size_t>(patch.height);
+  if (patch.values.size() != expected) {
+    throw std::invalid_argument(name + ": has " + std::to_string(patch.values.size()) +
+                                " values, expected " + std::to_string(expected));
+  }
+  for (std::size_t i = 0; i < patch.values.size(); ++i) {
+    if (!IsValidOccupancy(patch.values[i])) {
+      const int x = patch.x + static_cast<int>(i % static_cast<std::size_t>(patch.width));
+      const int y = patch.y + static_cast<int>(i / static_cast<std::size_t>(patch.width));
+      throw std::invalid_argument(name + ": value " + std::to_string(patch.values[i]) +
+                                  " at cell " + CellName(x, y) +
+                                  " is neither a probability in [0, 1] nor unknown (-1)");
+    }
+  }
+}
+
+}  // namespace
+
+void ValidateUpdate(const MapUpdate& update, const GridGeometry& geometry) {
+  for (std::size_t i = 0; i < update.patches.size(); ++i) {
+    ValidatePatch(update.patches[i], i, geometry);
+  }
+  for (std::size_t i = 0; i < update.cells.size(); ++i) {
+    const CellValue& cell = update.cells[i];
+    const std::string name = "cell " + std::to_string(i) + " " + CellName(cell.x, cell.y);
+    if (!geometry.Contains(cell.x, cell.y)) {
+      throw std::invalid_argument(name + " lies outside the " + std::to_string(geometry.width) +
+                                  " x " + std::to_string(geometry.height) + " grid");
+    }
+    if (!IsValidOccupancy(cell.value)) {
+      throw std::invalid_argument(name + ": value " + std::to_string(cell.value) +
+                                  " is neither a probability in [0, 1] nor unknown (-1)");
+    }
+  }
+}
+
+struct MapState::Engine {
+  Engine(const OccupancyGrid& grid, const MiParams& params, const MapStateOptions& options)
+      : pool(options.pool != nullptr ? options.pool : &own_pool.emplace(options.threads)),
+        x_major(grid, params, true, *pool),
+        y_major(grid, params, false, *pool) {
+    // Every change touches nearly every angle, so the layouts are built once.
+    const double dtheta = kFullCircle / params.beams;
+    layouts.resize(static_cast<std::size_t>(params.beams));
+    pool->ParallelFor(layouts.size(), [&](std::size_t j) {
+      const int beam = static_cast<int>(j);
+      layouts[j] =
+          BuildAngleLayout(grid.width(), grid.height(), dtheta * beam, options.rays_per_cell,
+                           options.sample_rule, detail::BeamIsXMajor(beam, params.beams));
+    });
+    for (const AngleLayout& layout : layouts) {
+      full_work += detail::WindowWork(layout, detail::FullWindows(layout));
+    }
+  }
+  Engine(const Engine& other)
+      : pool(other.own_pool ? &own_pool.emplace(other.own_pool->size()) : other.pool),
+        x_major(other.x_major),
+        y_major(other.y_major),
+        layouts(other.layouts),
+        full_work(other.full_work) {}
+
+  detail::AxisClassBuffers<double>& Buffers(bool x) { return x ? x_major : y_major; }
+
+  std::optional<ThreadPool> own_pool;
+  ThreadPool* pool;
+  detail::AxisClassBuffers<double> x_major;
+  detail::AxisClassBuffers<double> y_major;
+  std::vector<AngleLayout> layouts;  // one per beam
+  double full_work = 0.0;            // WindowWork of a full pass
+};
+
+MapState::MapState(OccupancyGrid grid, const MiParams& params, const MapStateOptions& options)
+    : grid_(std::move(grid)), params_(params), options_(options) {
+  Validate(params_);
+  if (options_.rays_per_cell < 1 || options_.rays_per_cell > 8) {
+    throw std::invalid_argument("rays_per_cell must be in 1..8");
+  }
+  engine_ = std::make_unique<Engine>(grid_, params_, options_);
+  surface_ = {grid_.geometry(), std::vector<double>(grid_.geometry().CellCount(), 0.0)};
+  Recompute();
+}
+
+MapState::~MapState() = default;
+MapState::MapState(MapState&&) noexcept = default;
+MapState& MapState::operator=(MapState&&) noexcept = default;
+
+MapState::MapState(const MapState& other, CloneTag /*tag*/)
+    : grid_(other.grid_),
+      params_(other.params_),
+      options_(other.options_),
+      engine_(std::make_unique<Engine>(*other.engine_)),
+      surface_(other.surface_),
+      passes_since_anchor_(other.passes_since_anchor_),
+      drift_estimate_(other.drift_estimate_) {}
+
+MapState MapState::Clone() const { return {*this, CloneTag{}}; }
+
+void MapState::Submit(const MapUpdate& update) {
+  ValidateUpdate(update, grid_.geometry());
+  const GridGeometry& geometry = grid_.geometry();
+  const std::scoped_lock lock(queue_->mutex);
+  for (const CellPatch& patch : update.patches) {
+    for (int row = 0; row < patch.height; ++row) {
+      for (int col = 0; col < patch.width; ++col) {
+        queue_->values[geometry.Index(patch.x + col, patch.y + row)] =
+            patch.values[static_cast<std::size_t>(row) * patch.width + col];
+      }
+    }
+  }
+  for (const CellValue& cell : update.cells) {
+    queue_->values[geometry.Index(cell.x, cell.y)] = cell.value;
+  }
+  ++queue_->updates;
+}
+
+bool MapState::HasPending() const {
+  const std::scoped_lock lock(queue_->mutex);
+  return queue_->updates > 0;
+}
+
+void MapState::ApplyValues(const std::vector<std::pair<std::size_t, float>>& changed) {
+  const int width = grid_.width();
+  for (const auto& [index, value] : changed) {
+    const int x = static_cast<int>(index % static_cast<std::size_t>(width));
+    const int y = static_cast<int>(index / static_cast<std::size_t>(width));
+    grid_.Set(x, y, value);
+    engine_->x_major.SetRate(x, y, value);
+    engine_->y_major.SetRate(x, y, value);
+  }
+}
+
+void MapState::Compose() {
+  std::fill(surface_.mi.begin(), surface_.mi.end(), 0.0);
+  engine_->x_major.AddInto(surface_.mi);
+  engine_->y_major.AddInto(surface_.mi);
+  for (double& value : surface_.mi) value = std::max(value, 0.0);
+}
+
+void MapState::Recompute() {
+  const detail::LayoutOptions layout{options_.rays_per_cell, options_.sample_rule};
+  for (const bool x : {true, false}) {
+    detail::AxisClassBuffers<double>& buffers = engine_->Buffers(x);
+    buffers.ClearOut(*engine_->pool);
+    detail::SweepAllBeams(buffers, grid_.width(), grid_.height(), params_, layout, *engine_->pool);
+  }
+  Compose();
+  passes_since_anchor_ = 0;
+  drift_estimate_ = 0.0;
+}
+
+namespace {
+
+// Angles planned first to project the work of a pass.
+constexpr std::size_t kPlanSample = 10;
+
+// The windows of one beam for an incremental pass.
+struct BeamPlan {
+  const AngleLayout* layout;
+  std::vector<detail::SweepWindow> windows;
+};
+
+}  // namespace
+
+RefreshStats MapState::Refresh() {
+  RefreshStats stats;
+  std::unordered_map<std::size_t, float> queued;
+  {
+    const std::scoped_lock lock(queue_->mutex);
+    queued.swap(queue_->values);
+    stats.merged_updates = std::exchange(queue_->updates, 0);
+  }
+  std::vector<std::pair<std::size_t, float>> changed;
+  const std::span<const float> cells = grid_.cells();
+  for (const auto& [index, value] : queued) {
+    if (cells[index] != value) changed.emplace_back(index, value);
+  }
+  std::sort(changed.begin(), changed.end());
+  stats.changed_cells = changed.size();
+  if (changed.empty()) {
+    stats.drift_estimate = drift_estimate_;
+    return stats;
+  }
+  std::vector<std::size_t> indices(changed.size());
+  std::transform(changed.begin(), changed.end(), indices.begin(),
+                 [](const auto& c) { return c.first; });
+
+  const bool anchor_due = passes_since_anchor_ >= options_.max_incremental_passes ||
+                          drift_estimate_ >= options_.max_relative_drift;
+  const double dtheta = kFullCircle / params_.beams;
+  std::vector<BeamPlan> plans;
+  double work = 0.0;
+  if (!anchor_due) {
+    const detail::ChangedColumns by_x(indices, grid_.width(), true);
+    const detail::ChangedColumns by_y(indices, grid_.width(), false);
+    plans.resize(engine_->layouts.size());
+    const double work_limit = options_.max_work_fraction * engine_->full_work;
+    std::atomic<double> planned{0.0};
+    auto plan = [&](std::size_t j) {
+      if (planned.load(std::memory_order_relaxed) > work_limit) return;
+      const AngleLayout& layout = engine_->layouts[j];
+      plans[j] = {&layout, detail::PlanWindows(layout, layout.x_major ? by_x : by_y,
+                                               engine_->Buffers(layout.x_major).Rates())};
+      planned.fetch_add(2.0 * detail::WindowWork(layout, plans[j].windows),
+                        std::memory_order_relaxed);
+    };
+    // Scattered changes touch nearly every ray, and planning them costs about as much as a
+    // full pass: a sample of the angles first tells whether an incremental pass can pay off.
+    const std::size_t stride = std::max<std::size_t>(1, plans.size() / kPlanSample);
+    std::vector<std::size_t> sample;
+    std::vector<std::size_t> rest;
+    for (std::size_t j = 0; j < plans.size(); ++j) (j % stride == 0 ? sample : rest).push_back(j);
+    engine_->pool->ParallelFor(sample.size(), [&](std::size_t i) { plan(sample[i]); });
+    const double projected =
+        planned.load() * static_cast<double>(plans.size()) / static_cast<double>(sample.size());
+    if (projected <= work_limit) {
+      engine_->pool->ParallelFor(rest.size(), [&](std::size_t i) { plan(rest[i]); });
+      work = planned.load();
+    } else {
+      work = projected;
+    }
+  }
+  stats.work_fraction = work / engine_->full_work;
+  if (anchor_due || stats.work_fraction > options_.max_work_fraction) {
+    ApplyValues(changed);
+    Recompute();
+    stats.full = true;
+    return stats;
+  }
+  const double blocked_b1 = BeamState<double>::Blocked(params_.ln_lambda).b1;
+  auto sweep = [&](double weight) {
+    for (const BeamPlan& plan : plans) {
+      if (plan.windows.empty()) continue;
+      detail::SweepWindows<double>(std::span(plan.layout, 1), plan.windows,
+                                   engine_->Buffers(plan.layout->x_major), weight, blocked_b1,
+                                   *engine_->pool);
+    }
+  };
+  sweep(-dtheta);  // the old samples, with the old rates
+  ApplyValues(changed);
+  sweep(dtheta);
+  Compose();
+  ++passes_since_anchor_;
+  // Each pass rounds every touched sample twice, and cuts each stretch where the change has
+  // decayed by e^-40 (times a state of at most the map's size).
+  drift_estimate_ +=
+      4.0 * params_.beams * options_.rays_per_cell * std::numeric_limits<double>::epsilon() +
+      std::exp(-detail::kForgetDepth) * (grid_.width() + grid_.height());
+  stats.drift_estimate = drift_estimate_;
+  return stats;
+}
+
+}  // namespace fcmi
