@@ -11,6 +11,7 @@ add_library(fcmi_core
   src/sweep.cpp
   src/incremental_plan.cpp
   src/map_state.cpp
+  src/field_of_view.cpp
   src/reference_fcmi.cpp
   src/viewpoints.cpp
   src/simulated_gain.cpp

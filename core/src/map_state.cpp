@@ -171,8 +171,8 @@ void MapState::ApplyValues(const std::vector<std::pair<std::size_t, float>>& cha
 
 void MapState::Compose() {
   std::fill(surface_.mi.begin(), surface_.mi.end(), 0.0);
-  engine_->x_major.AddInto(surface_.mi);
-  engine_->y_major.AddInto(surface_.mi);
+  engine_->x_major.AddInto(surface_.mi, *engine_->pool);
+  engine_->y_major.AddInto(surface_.mi, *engine_->pool);
   for (double& value : surface_.mi) value = std::max(value, 0.0);
 }
 

@@ -32,8 +32,10 @@ double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
 }
 
 bool InFieldOfView(double theta, double heading, double fov) {
-  if (fov >= kFullCircle) return true;
-  double offset = std::fmod(theta - (heading - fov / 2.0), kFullCircle);
+  // Bounds that fall on a beam within rounding count as on it, as in FieldOfViewWindow.
+  constexpr double kTolerance = 1e-9;
+  if (fov >= kFullCircle - kTolerance) return true;
+  double offset = std::fmod(theta - (heading - fov / 2.0) + kTolerance, kFullCircle);
   if (offset < 0) offset += kFullCircle;
   return offset < fov;
 }

@@ -45,7 +45,7 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
             options.progress(static_cast<double>(done + beams) / params.beams);
           }
         });
-    buffers.AddInto(surface.mi);
+    buffers.AddInto(surface.mi, *pool);
   }
   for (T& value : surface.mi) value = std::max(value, T(0));
   return surface;

@@ -34,6 +34,7 @@ LargeBuffer<T>::LargeBuffer(std::size_t size, T fill) {
   std::fill(data_.get(), data_.get() + size, fill);
 }
 
+
 template <typename T>
 LargeBuffer<T>::LargeBuffer(const LargeBuffer& other) {
   Allocate(other.size_);
@@ -100,12 +101,16 @@ void AxisClassBuffers<T>::SetRate(int x, int y, float occupancy) {
 }
 
 template <typename T>
-void AxisClassBuffers<T>::AddInto(std::span<T> surface) const {
-  for (int y = 0; y < height_; ++y) {
-    for (int x = 0; x < width_; ++x) {
-      surface[static_cast<std::size_t>(y) * width_ + x] += out_[CellOffset(x, y)];
+void AxisClassBuffers<T>::AddInto(std::span<T> surface, ThreadPool& pool) const {
+  constexpr int kRowsPerItem = 16;
+  const int items = (height_ + kRowsPerItem - 1) / kRowsPerItem;
+  pool.ParallelFor(static_cast<std::size_t>(items), [&](std::size_t item) {
+    const int first = static_cast<int>(item) * kRowsPerItem;
+    for (int y = first; y < std::min(height_, first + kRowsPerItem); ++y) {
+      T* row = surface.data() + static_cast<std::size_t>(y) * width_;
+      for (int x = 0; x < width_; ++x) row[x] += out_[CellOffset(x, y)];
     }
-  }
+  });
 }
 
 template <typename T>
@@ -201,25 +206,37 @@ void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWin
 }
 
 template <typename T>
-int SweepAllBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
-                  const LayoutOptions& layout, ThreadPool& pool,
-                  const std::function<void(int)>& beams_done) {
+int SweepBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
+               const LayoutOptions& layout, std::span<const int> beams, T weight,
+               ThreadPool& pool, const std::function<void(int)>& beams_done) {
   const double dtheta = kFullCircle / params.beams;
   const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
+  std::vector<bool> listed(static_cast<std::size_t>(params.beams), false);
+  for (const int j : beams) listed[static_cast<std::size_t>(j)] = true;
   int done = 0;
   for (const std::vector<int>& group : BeamGroups(params.beams, buffers.x_major())) {
     std::vector<AngleLayout> layouts;
-    layouts.reserve(group.size());
     for (const int j : group) {
+      if (!listed[static_cast<std::size_t>(j)]) continue;
       layouts.push_back(BuildAngleLayout(width, height, dtheta * j, layout.rays_per_cell,
                                          layout.sample_rule, buffers.x_major()));
     }
-    SweepWindows<T>(layouts, FullWindows(layouts[0]), buffers, static_cast<T>(dtheta), blocked_b1,
-                    pool);
-    done += static_cast<int>(group.size());
+    if (layouts.empty()) continue;
+    SweepWindows<T>(layouts, FullWindows(layouts[0]), buffers, weight, blocked_b1, pool);
+    done += static_cast<int>(layouts.size());
     if (beams_done) beams_done(done);
   }
   return done;
+}
+
+template <typename T>
+int SweepAllBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
+                  const LayoutOptions& layout, ThreadPool& pool,
+                  const std::function<void(int)>& beams_done) {
+  std::vector<int> all(static_cast<std::size_t>(params.beams));
+  std::iota(all.begin(), all.end(), 0);
+  return SweepBeams(buffers, width, height, params, layout, std::span<const int>(all),
+                    static_cast<T>(kFullCircle / params.beams), pool, beams_done);
 }
 
 bool BeamIsXMajor(int j, int beams) {
@@ -246,6 +263,12 @@ template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWi
                            AxisClassBuffers<float>&, float, float, ThreadPool&);
 template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
                            AxisClassBuffers<double>&, double, double, ThreadPool&);
+template int SweepBeams(AxisClassBuffers<float>&, int, int, const MiParams&, const LayoutOptions&,
+                        std::span<const int>, float, ThreadPool&,
+                        const std::function<void(int)>&);
+template int SweepBeams(AxisClassBuffers<double>&, int, int, const MiParams&,
+                        const LayoutOptions&, std::span<const int>, double, ThreadPool&,
+                        const std::function<void(int)>&);
 template int SweepAllBeams(AxisClassBuffers<float>&, int, int, const MiParams&,
                            const LayoutOptions&, ThreadPool&, const std::function<void(int)>&);
 template int SweepAllBeams(AxisClassBuffers<double>&, int, int, const MiParams&,

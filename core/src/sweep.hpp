@@ -61,8 +61,8 @@ class AxisClassBuffers {
   // Adds to the output at (major, minor); minor may lie in the padding.
   void AddSample(int major, int minor, T value) { out_[Offset(major, minor)] += value; }
   [[nodiscard]] T OutAt(int x, int y) const { return out_[CellOffset(x, y)]; }
-  // surface (row-major) += the output.
-  void AddInto(std::span<T> surface) const;
+  // surface (row-major) += the output, rows spread over the pool.
+  void AddInto(std::span<T> surface, ThreadPool& pool) const;
   void ClearOut(ThreadPool& pool);
   // Rewrites the rates of cell (x, y) from its occupancy.
   void SetRate(int x, int y, float occupancy);
@@ -127,9 +127,15 @@ struct LayoutOptions {
   SampleRule sample_rule = SampleRule::kCentreLine;
 };
 
-// The full pass of one axis class: every beam of that class, each with weight 2 pi / beams,
-// added into buffers.Out(). beams_done(n) reports the beams swept so far in this call;
-// returns their number.
+// Sweeps the beams of `beams` that belong to the buffers' axis class (theta and theta + pi
+// together when both are listed), each with `weight`, adding into buffers.Out().
+// beams_done(n) reports the beams swept so far in this call; returns their number.
+template <typename T>
+int SweepBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
+               const LayoutOptions& layout, std::span<const int> beams, T weight,
+               ThreadPool& pool, const std::function<void(int)>& beams_done = {});
+
+// The full pass of one axis class: every beam of that class, each with weight 2 pi / beams.
 template <typename T>
 int SweepAllBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
                   const LayoutOptions& layout, ThreadPool& pool,

@@ -9,36 +9,19 @@
 #include "fcmi/oracle.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
+#include "error_figures.hpp"
 #include "test_maps.hpp"
 
 namespace fcmi {
 namespace {
 
-struct ErrorFigures {
-  double relative_l1;  // sum |estimate - truth| / sum truth
-  double median;       // of |estimate - truth| / truth over cells above 10% of the maximum
-  double p95;
-};
+using testing::ErrorFigures;
+using testing::Figures;
 
 struct Comparison {
   ErrorFigures fast;
   ErrorFigures exact;
 };
-
-ErrorFigures Figures(const std::vector<double>& estimate, const std::vector<double>& truth) {
-  const double peak = *std::max_element(truth.begin(), truth.end());
-  double error = 0.0;
-  double total = 0.0;
-  std::vector<double> relative;
-  for (std::size_t i = 0; i < truth.size(); ++i) {
-    error += std::abs(estimate[i] - truth[i]);
-    total += truth[i];
-    if (truth[i] > 0.1 * peak) relative.push_back(std::abs(estimate[i] - truth[i]) / truth[i]);
-  }
-  std::sort(relative.begin(), relative.end());
-  return {error / total, relative[relative.size() / 2],
-          relative[static_cast<std::size_t>(0.95 * (relative.size() - 1))]};
-}
 
 Comparison Compare(const OccupancyGrid& grid, int beams, int cells, const char* label) {
   const MiParams params{.beams = beams};

@@ -1,0 +1,170 @@
+#include "fcmi/field_of_view.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <optional>
+#include <stdexcept>
+#include <string>
+
+#include "fcmi/oracle.hpp"
+#include "fcmi/thread_pool.hpp"
+#include "sweep.hpp"
+
+namespace fcmi {
+
+namespace {
+
+using detail::AxisClassBuffers;
+
+// Window bounds that lie on a beam within rounding count as on it (radians, as in
+// InFieldOfView).
+constexpr double kBoundaryTolerance = 1e-9;
+
+void ValidateOptions(const SurfaceOptions& options) {
+  if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
+    throw std::invalid_argument("rays_per_cell must be in 1..8");
+  }
+}
+
+int Wrap(int j, int beams) { return ((j % beams) + beams) % beams; }
+
+std::vector<int> WindowBeams(const BeamWindow& window, int beams, int heading_index) {
+  std::vector<int> list;
+  list.reserve(static_cast<std::size_t>(window.count));
+  for (int t = 0; t < window.count; ++t) list.push_back(Wrap(heading_index + window.first + t, beams));
+  return list;
+}
+
+// Both axis classes' buffers, and the sweep of a list of beams into them.
+class WindowSums {
+ public:
+  WindowSums(const OccupancyGrid& grid, const MiParams& params, const SurfaceOptions& options,
+             ThreadPool& pool)
+      : grid_(grid),
+        params_(params),
+        layout_{options.rays_per_cell, options.sample_rule},
+        pool_(pool),
+        x_major_(grid, params, true, pool),
+        y_major_(grid, params, false, pool) {}
+
+  void Add(std::span<const int> beams, float sign) {
+    const auto weight = static_cast<float>(sign * kFullCircle / params_.beams);
+    for (AxisClassBuffers<float>* buffers : {&x_major_, &y_major_}) {
+      detail::SweepBeams<float>(*buffers, grid_.width(), grid_.height(), params_, layout_, beams,
+                                weight, pool_);
+    }
+  }
+
+  // The current window sums, row-major.
+  void Read(std::vector<float>& out) {
+    std::fill(out.begin(), out.end(), 0.0F);
+    x_major_.AddInto(out, pool_);
+    y_major_.AddInto(out, pool_);
+  }
+
+ private:
+  const OccupancyGrid& grid_;
+  const MiParams& params_;
+  detail::LayoutOptions layout_;
+  ThreadPool& pool_;
+  AxisClassBuffers<float> x_major_;
+  AxisClassBuffers<float> y_major_;
+};
+
+// Beams in `a` but not in `b` (both windows of one width, as lists).
+std::vector<int> Difference(const std::vector<int>& a, const std::vector<int>& b) {
+  std::vector<int> sorted_b = b;
+  std::sort(sorted_b.begin(), sorted_b.end());
+  std::vector<int> out;
+  for (const int j : a) {
+    if (!std::binary_search(sorted_b.begin(), sorted_b.end(), j)) out.push_back(j);
+  }
+  return out;
+}
+
+}  // namespace
+
+BeamWindow FieldOfViewWindow(int beams, double fov) {
+  if (beams <= 0) throw std::invalid_argument("beams must be positive");
+  if (!(fov > 0.0) || fov > kFullCircle + kBoundaryTolerance) {
+    throw std::invalid_argument("field of view must be in (0, 2 pi] radians, got " +
+                                std::to_string(fov));
+  }
+  if (fov >= kFullCircle - kBoundaryTolerance) return {0, beams};
+  // Offsets t with -half <= t < half, in beams.
+  const double dtheta = kFullCircle / beams;
+  const double half = fov / 2.0 / dtheta;
+  const double tolerance = kBoundaryTolerance / dtheta;
+  const int first = static_cast<int>(std::ceil(-half - tolerance));
+  // Offset 0 always lies inside, so the window is never empty.
+  const int last = static_cast<int>(std::ceil(half - tolerance)) - 1;
+  return {first, last - first + 1};
+}
+
+int NearestHeadingIndex(int beams, double heading) {
+  const double index = std::round(heading / (kFullCircle / beams));
+  return Wrap(static_cast<int>(std::fmod(index, beams)), beams);
+}
+
+double BestHeadingSurface::HeadingAt(int x, int y) const {
+  return heading_index[geometry.Index(x, y)] * kFullCircle / beams;
+}
+
+Surface<float> ComputeHeadingSurface(const OccupancyGrid& grid, const MiParams& params,
+                                     double fov, int heading_index,
+                                     const SurfaceOptions& options) {
+  Validate(params);
+  ValidateOptions(options);
+  const BeamWindow window = FieldOfViewWindow(params.beams, fov);
+  std::optional<ThreadPool> own_pool;
+  ThreadPool& pool = options.pool != nullptr ? *options.pool : own_pool.emplace(options.threads);
+  WindowSums sums(grid, params, options, pool);
+  sums.Add(WindowBeams(window, params.beams, heading_index), 1.0F);
+  Surface<float> surface{grid.geometry(), std::vector<float>(grid.geometry().CellCount())};
+  sums.Read(surface.mi);
+  for (float& value : surface.mi) value = std::max(value, 0.0F);
+  if (options.progress) options.progress(1.0);
+  return surface;
+}
+
+BestHeadingSurface ComputeBestHeading(const OccupancyGrid& grid, const MiParams& params,
+                                      double fov, int heading_step,
+                                      const SurfaceOptions& options) {
+  Validate(params);
+  ValidateOptions(options);
+  if (heading_step < 1 || heading_step > params.beams) {
+    throw std::invalid_argument("heading step must be in 1.." + std::to_string(params.beams) +
+                                " beams, got " + std::to_string(heading_step));
+  }
+  const BeamWindow window = FieldOfViewWindow(params.beams, fov);
+  std::optional<ThreadPool> own_pool;
+  ThreadPool& pool = options.pool != nullptr ? *options.pool : own_pool.emplace(options.threads);
+  WindowSums sums(grid, params, options, pool);
+  const std::size_t cells = grid.geometry().CellCount();
+  BestHeadingSurface best{grid.geometry(), params.beams,
+                          std::vector<float>(cells, -std::numeric_limits<float>::infinity()),
+                          std::vector<std::int32_t>(cells, 0)};
+  std::vector<float> current(cells);
+  std::vector<int> previous;
+  const int headings = (params.beams + heading_step - 1) / heading_step;
+  for (int k = 0; k < headings; ++k) {
+    const int heading = k * heading_step;
+    const std::vector<int> beams = WindowBeams(window, params.beams, heading);
+    sums.Add(Difference(beams, previous), 1.0F);
+    sums.Add(Difference(previous, beams), -1.0F);
+    previous = beams;
+    sums.Read(current);
+    for (std::size_t i = 0; i < cells; ++i) {
+      if (current[i] > best.mi[i]) {
+        best.mi[i] = current[i];
+        best.heading_index[i] = heading;
+      }
+    }
+    if (options.progress) options.progress(static_cast<double>(k + 1) / headings);
+  }
+  for (float& value : best.mi) value = std::max(value, 0.0F);
+  return best;
+}
+
+}  // namespace fcmi

@@ -1,0 +1,143 @@
+#include "fcmi/field_of_view.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <numbers>
+#include <random>
+#include <set>
+
+#include "error_figures.hpp"
+#include "fcmi/oracle.hpp"
+#include "fcmi/thread_pool.hpp"
+#include "test_maps.hpp"
+
+namespace fcmi {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+
+TEST(FieldOfViewWindow, HoldsTheBeamsThePerPoseQuerySees) {
+  for (const int beams : {8, 36, 200, 201}) {
+    const double dtheta = kFullCircle / beams;
+    for (const double fov : {kPi / 2, kPi, 1.0, 3 * dtheta, 2.5 * dtheta, kFullCircle}) {
+      const BeamWindow window = FieldOfViewWindow(beams, fov);
+      for (int h = 0; h < beams; ++h) {
+        std::set<int> expected;
+        for (int j = 0; j < beams; ++j) {
+          if (InFieldOfView(j * dtheta, h * dtheta, fov)) expected.insert(j);
+        }
+        std::set<int> got;
+        for (int t = 0; t < window.count; ++t) {
+          got.insert(((h + window.first + t) % beams + beams) % beams);
+        }
+        ASSERT_EQ(got, expected) << "beams " << beams << " fov " << fov << " heading " << h;
+      }
+    }
+  }
+  EXPECT_EQ(FieldOfViewWindow(200, kPi / 2).count, 50);
+  EXPECT_EQ(FieldOfViewWindow(200, kPi / 2).first, -25);
+}
+
+TEST(FieldOfViewWindow, RejectsEmptyOrOverfullFields) {
+  EXPECT_THROW((void)FieldOfViewWindow(200, 0.0), std::invalid_argument);
+  EXPECT_THROW((void)FieldOfViewWindow(200, -1.0), std::invalid_argument);
+  EXPECT_THROW((void)FieldOfViewWindow(200, 7.0), std::invalid_argument);
+  EXPECT_THROW((void)FieldOfViewWindow(200, std::numeric_limits<double>::quiet_NaN()),
+               std::invalid_argument);
+  // A narrow field still holds the beam it points along.
+  EXPECT_EQ(FieldOfViewWindow(8, 0.1).count, 1);
+}
+
+TEST(HeadingSurface, FourQuadrantsAddUpToTheFullCircle) {
+  const OccupancyGrid grid = testing::RandomRooms(90, 70, 12);
+  const MiParams params{.beams = 40};
+  const Surface<float> full = ComputeSurface(grid, params);
+  std::vector<double> sum(full.mi.size(), 0.0);
+  for (int quadrant = 0; quadrant < 4; ++quadrant) {
+    const Surface<float> part = ComputeHeadingSurface(grid, params, kPi / 2, quadrant * 10);
+    for (std::size_t i = 0; i < sum.size(); ++i) sum[i] += part.mi[i];
+  }
+  const float peak = *std::max_element(full.mi.begin(), full.mi.end());
+  for (std::size_t i = 0; i < sum.size(); ++i) {
+    ASSERT_NEAR(sum[i], full.mi[i], 1e-5 * peak) << i;
+  }
+}
+
+TEST(BestHeading, EqualsTheBestOfEveryHeadingSurface) {
+  const OccupancyGrid grid = testing::RandomRooms(70, 50, 4);
+  const MiParams params{.beams = 36};
+  for (const int step : {1, 4}) {
+    const BestHeadingSurface best = ComputeBestHeading(grid, params, kPi / 2, step);
+    std::vector<float> top(grid.geometry().CellCount(), -1.0F);
+    std::vector<std::vector<float>> by_heading(static_cast<std::size_t>(params.beams));
+    for (int h = 0; h < params.beams; h += step) {
+      by_heading[h] = ComputeHeadingSurface(grid, params, kPi / 2, h).mi;
+      for (std::size_t i = 0; i < top.size(); ++i) top[i] = std::max(top[i], by_heading[h][i]);
+    }
+    const float peak = *std::max_element(top.begin(), top.end());
+    ASSERT_GT(peak, 0.0F);
+    for (std::size_t i = 0; i < top.size(); ++i) {
+      ASSERT_NEAR(best.mi[i], top[i], 2e-5 * peak) << "step " << step << " cell " << i;
+      const int h = best.heading_index[i];
+      ASSERT_EQ(h % step, 0);
+      // The heading it names gives that MI.
+      ASSERT_NEAR(by_heading[h][i], top[i], 2e-5 * peak) << "step " << step << " cell " << i;
+    }
+  }
+}
+
+TEST(BestHeading, RejectsBadSteps) {
+  const OccupancyGrid grid = testing::RandomMap(10, 10, 1);
+  EXPECT_THROW((void)ComputeBestHeading(grid, MiParams{.beams = 8}, kPi, 0), std::invalid_argument);
+  EXPECT_THROW((void)ComputeBestHeading(grid, MiParams{.beams = 8}, kPi, 9), std::invalid_argument);
+}
+
+// The 90 degree surface against the continuous-angle truth (the oracle with 10x the beams,
+// same heading and field of view), next to the exact 200-beam window sum.
+class FieldOfViewAccuracy : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(FieldOfViewAccuracy, MeetsTargetsAt200BeamsAnd90Degrees) {
+  const OccupancyGrid grid = testing::ShippedMap(GetParam());
+  const MiParams params{.beams = 200};
+  const PoseEvaluator oracle(grid, params);
+  std::mt19937_64 rng(99);
+  std::uniform_int_distribution<int> pick_x(0, grid.width() - 1);
+  std::uniform_int_distribution<int> pick_y(0, grid.height() - 1);
+  std::vector<double> estimate;
+  std::vector<double> exact;
+  std::vector<double> truth;
+  ThreadPool pool;
+  for (const int heading : {0, 37, 100, 163}) {
+    const Surface<float> fast = ComputeHeadingSurface(grid, params, kPi / 2, heading);
+    const double angle = heading * kFullCircle / params.beams;
+    std::vector<std::pair<int, int>> cells(150);
+    for (auto& c : cells) c = {pick_x(rng), pick_y(rng)};
+    const std::size_t base = truth.size();
+    truth.resize(base + cells.size());
+    exact.resize(base + cells.size());
+    estimate.resize(base + cells.size());
+    pool.ParallelFor(cells.size(), [&](std::size_t i) {
+      const GridPoint centre{cells[i].first + 0.5, cells[i].second + 0.5};
+      truth[base + i] = oracle.Evaluate(centre, angle, kPi / 2, 10 * params.beams);
+      exact[base + i] = oracle.Evaluate(centre, angle, kPi / 2, params.beams);
+      estimate[base + i] = fast.at(cells[i].first, cells[i].second);
+    });
+  }
+  const testing::ErrorFigures f = testing::Figures(estimate, truth);
+  const testing::ErrorFigures e = testing::Figures(exact, truth);
+  std::printf(
+      "[fov-accuracy] %-28s 90 deg  fast L1 %5.2f%% median %5.2f%% p95 %5.2f%%   exact-sum L1 "
+      "%5.2f%% median %5.2f%% p95 %5.2f%%\n",
+      GetParam(), 100 * f.relative_l1, 100 * f.median, 100 * f.p95, 100 * e.relative_l1,
+      100 * e.median, 100 * e.p95);
+  EXPECT_LE(f.relative_l1, 0.04);
+  EXPECT_LE(f.p95, 0.20);
+}
+
+INSTANTIATE_TEST_SUITE_P(Maps, FieldOfViewAccuracy,
+                         ::testing::Values("classroom_incomplete", "cubicles",
+                                           "classroom_incomplete_small", "bucket", "tb3_sandbox"));
+
+}  // namespace
+}  // namespace fcmi
