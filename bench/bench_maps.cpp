@@ -1,9 +1,11 @@
 #include "bench_maps.hpp"
 
+#include <chrono>
 #include <map>
 #include <random>
 
 #include "fcmi/io/map_io.hpp"
+#include "fcmi/surface.hpp"
 
 namespace fcmi::bench {
 
@@ -26,6 +28,19 @@ const OccupancyGrid& ShippedGrid(const std::string& name) {
   if (it == cache.end()) {
     it = cache.emplace(name, io::LoadMapYaml(std::string(FCMI_MAPS_DIR) + "/" + name + ".yaml"))
              .first;
+  }
+  return it->second;
+}
+
+double FullSurfaceSeconds(int side) {
+  static std::map<int, double> cache;
+  auto it = cache.find(side);
+  if (it == cache.end()) {
+    const auto start = std::chrono::steady_clock::now();
+    const Surface<float> surface = ComputeSurface(RandomGrid(side), MiParams{.beams = kBeams});
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    it = cache.emplace(side, seconds).first;
   }
   return it->second;
 }

@@ -12,6 +12,8 @@ add_library(fcmi_core
   src/incremental_plan.cpp
   src/map_state.cpp
   src/field_of_view.cpp
+  src/distance_transform.cpp
+  src/fleet_viewpoints.cpp
   src/reference_fcmi.cpp
   src/viewpoints.cpp
   src/simulated_gain.cpp

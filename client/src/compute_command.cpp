@@ -1,12 +1,15 @@
 #include "compute_command.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <cstdio>
+#include <optional>
 #include <vector>
 
 #include "fcmi/io/heatmap.hpp"
 #include "fcmi/io/map_io.hpp"
 #include "fcmi/io/npy.hpp"
+#include "fcmi/map_state.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "fcmi/viewpoints.hpp"
@@ -18,10 +21,14 @@ namespace fcmi::cli {
 
 namespace {
 
+constexpr double kDegree = kFullCircle / 360.0;
+
 struct ComputedSurface {
   Surface<float> surface;  // what is written and ranked
   SurfaceStats stats;      // from the surface in the precision it was computed in
   double seconds = 0.0;
+  std::optional<BestHeadingSurface> best_heading;  // with a limited field of view and no heading
+  std::optional<MapState> state;                   // for conditioned 360 degree selection
 };
 
 OccupancyGrid LoadInput(const ComputeArgs& args, bool resolution_given) {
@@ -43,8 +50,30 @@ Surface<float> ToFloat(const Surface<double>& surface) {
   return {surface.geometry, std::vector<float>(surface.mi.begin(), surface.mi.end())};
 }
 
-ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params,
-                        const ComputeArgs& args) {
+bool LimitedFieldOfView(const ComputeArgs& args) { return args.fov_deg < 360.0; }
+
+// Combinations the options cannot express, reported as usage errors.
+void CheckCombinations(const ComputeArgs& args, bool heading_given) {
+  const bool limited = LimitedFieldOfView(args);
+  if (heading_given && !limited) throw UsageError("--heading needs --fov below 360");
+  if (heading_given && args.conditioned) {
+    throw UsageError("--conditioned picks each viewpoint's heading; leave out --heading");
+  }
+  if (!args.best_heading_out.empty() && (!limited || heading_given)) {
+    throw UsageError("--best-heading-out needs --fov below 360 and no --heading");
+  }
+  if (limited && args.precision == "f64") {
+    throw UsageError("--precision f64 applies to 360 degree surfaces only");
+  }
+}
+
+int HeadingIndex(const ComputeArgs& args, const OccupancyGrid& grid) {
+  return NearestHeadingIndex(args.params.beams,
+                             args.heading_deg * kDegree - grid.geometry().origin.yaw);
+}
+
+ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params, const ComputeArgs& args,
+                        bool heading_given) {
   ProgressBar bar;
   SurfaceOptions options;
   options.threads = args.threads;
@@ -54,20 +83,67 @@ ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params,
   }
   ComputedSurface result;
   const auto start = std::chrono::steady_clock::now();
-  if (args.precision == "f64") {
-    const Surface<double> surface = ComputeSurfaceF64(grid, params, options);
-    result.seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    result.stats = ComputeStats(surface.mi);
-    result.surface = ToFloat(surface);
+  const double fov = args.fov_deg * kDegree;
+  if (LimitedFieldOfView(args) && heading_given) {
+    result.surface = ComputeHeadingSurface(grid, params, fov, HeadingIndex(args, grid), options);
+  } else if (LimitedFieldOfView(args)) {
+    result.best_heading = ComputeBestHeading(grid, params, fov, args.heading_step, options);
+    result.surface = {grid.geometry(), result.best_heading->mi};
+  } else if (args.conditioned) {
+    // Conditioned selection keeps the surface current in double between picks.
+    MapStateOptions state_options;
+    state_options.threads = args.threads;
+    state_options.rays_per_cell = args.rays_per_cell;
+    result.state.emplace(grid, params, state_options);
+    result.surface = ToFloat(result.state->surface());
+  } else if (args.precision == "f64") {
+    result.surface = ToFloat(ComputeSurfaceF64(grid, params, options));
   } else {
     result.surface = ComputeSurface(grid, params, options);
-    result.seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    result.stats = ComputeStats(result.surface.mi);
   }
+  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  result.stats =
+      result.state ? ComputeStats(result.state->surface().mi) : ComputeStats(result.surface.mi);
   bar.Finish();
   return result;
+}
+
+std::vector<Viewpoint> PickViewpoints(const ComputeArgs& args, const OccupancyGrid& grid,
+                                      const MiParams& params, const ComputedSurface& computed,
+                                      double separation, bool heading_given) {
+  ViewpointQuery query;
+  query.k = args.top;
+  query.min_separation_m = separation;
+  query.candidates.require_known_free = args.candidates == "free";
+  query.candidates.clearance_m = args.clearance_m;
+  if (args.top == 0) return {};
+  if (args.conditioned) {
+    FleetOptions fleet;
+    fleet.fov = LimitedFieldOfView(args) ? args.fov_deg * kDegree : kFullCircle;
+    fleet.heading_step = args.heading_step;
+    return computed.state ? ConditionedViewpoints(*computed.state, query, fleet)
+                          : ConditionedViewpoints(grid, params, query, fleet);
+  }
+  if (computed.best_heading) return TopViewpoints(*computed.best_heading, grid, query);
+  std::vector<Viewpoint> top = TopViewpoints(computed.surface, grid, query);
+  if (heading_given) {
+    const double heading = HeadingIndex(args, grid) * kFullCircle / params.beams;
+    for (Viewpoint& v : top)
+      v.heading = std::remainder(heading + grid.geometry().origin.yaw, kFullCircle);
+  }
+  return top;
+}
+
+// World-frame best headings, radians, row-major like the surface.
+std::vector<float> WorldHeadings(const BestHeadingSurface& best) {
+  std::vector<float> headings(best.heading_index.size());
+  for (int y = 0; y < best.geometry.height; ++y) {
+    for (int x = 0; x < best.geometry.width; ++x) {
+      headings[best.geometry.Index(x, y)] = static_cast<float>(
+          std::remainder(best.HeadingAt(x, y) + best.geometry.origin.yaw, kFullCircle));
+    }
+  }
+  return headings;
 }
 
 int ThreadsUsed(int requested) { return requested > 0 ? requested : DefaultThreadCount(); }
@@ -80,6 +156,10 @@ void WriteOutputs(const ComputeArgs& args, const OccupancyGrid& grid, const MiPa
                   const ComputedSurface& computed, const std::vector<Viewpoint>& top) {
   if (!args.out.empty()) {
     io::WriteNpy(args.out, computed.surface.mi, grid.height(), grid.width());
+  }
+  if (!args.best_heading_out.empty()) {
+    io::WriteNpy(args.best_heading_out, WorldHeadings(*computed.best_heading), grid.height(),
+                 grid.width());
   }
   if (!args.png.empty()) {
     io::HeatmapOptions options;
@@ -140,17 +220,53 @@ void ComputeCommand::AddOptions() {
       app_->add_option("--min-separation", args_.min_separation_m,
                        "Least distance in metres between listed viewpoints (default 10 cells)");
   separation_option_->check(AtLeast(0.0));
+  app_->add_option("--clearance", args_.clearance_m,
+                   "Least distance in metres from a viewpoint to an occupied or unknown cell "
+                   "or the map's edge")
+      ->check(AtLeast(0.0))
+      ->capture_default_str();
+  app_->add_option("--candidates", args_.candidates,
+                   "Cells a viewpoint may be in: 'free' (known free, occupancy below 0.25) or "
+                   "'any'")
+      ->check(CLI::IsMember({"free", "any"}))
+      ->capture_default_str();
+  app_->add_flag("--conditioned", args_.conditioned,
+                 "Pick the viewpoints for a fleet: each pick is conditioned on the scans of "
+                 "the picks before it, so they do not repeat one another's information");
+  app_->add_option("--fov", args_.fov_deg,
+                   "Sensor field of view in degrees; below 360 the surface is each cell's best "
+                   "heading, or the --heading one")
+      ->check(OpenClosedRange(0.0, 360.0))
+      ->capture_default_str();
+  heading_option_ = app_->add_option(
+      "--heading", args_.heading_deg,
+      "Sensor heading in degrees, world frame, counter-clockwise from +x (rounded to the beam "
+      "spacing); needs --fov");
+  heading_option_->check(ClosedRange(-360.0, 360.0));
+  app_->add_option("--heading-step", args_.heading_step,
+                   "Beams between the headings tried for the best heading")
+      ->check(ClosedRange(1, 100000))
+      ->capture_default_str();
+  app_->add_option("--best-heading-out", args_.best_heading_out,
+                   "Write each cell's best heading (radians, world frame) as a float32 .npy "
+                   "array; needs --fov below 360");
   app_->add_flag("--json", args_.json, "Print the summary as JSON on stdout");
 }
 
 int ComputeCommand::Run() const {
+  const bool heading_given = heading_option_->count() > 0;
+  CheckCombinations(args_, heading_given);
+  if (args_.heading_step > args_.params.beams) {
+    throw UsageError("--heading-step must not exceed --beams");
+  }
   const OccupancyGrid grid = LoadInput(args_, resolution_option_->count() > 0);
   const MiParams params = ParamsFrom(args_);
-  const ComputedSurface computed = Compute(grid, params, args_);
+  const ComputedSurface computed = Compute(grid, params, args_, heading_given);
   const double separation = separation_option_->count() > 0
                                 ? args_.min_separation_m
                                 : args_.min_separation_cells * grid.geometry().resolution;
-  const std::vector<Viewpoint> top = TopViewpoints(computed.surface, grid, args_.top, separation);
+  const std::vector<Viewpoint> top =
+      PickViewpoints(args_, grid, params, computed, separation, heading_given);
   WriteOutputs(args_, grid, params, computed, top);
 
   ComputeReport report;
@@ -164,6 +280,11 @@ int ComputeCommand::Run() const {
   report.seconds = computed.seconds;
   report.stats = computed.stats;
   report.min_separation_m = separation;
+  report.clearance_m = args_.clearance_m;
+  report.conditioned = args_.conditioned;
+  report.fov_deg = args_.fov_deg;
+  if (heading_given) report.heading_deg = args_.heading_deg;
+  report.best_heading_path = args_.best_heading_out;
   report.top = top;
   report.surface_path = args_.out;
   report.heatmap_path = args_.png;

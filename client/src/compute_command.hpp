@@ -20,6 +20,13 @@ struct ComputeArgs {
   int top = 5;
   double min_separation_cells = 10.0;  // the default, in cells of the loaded map
   double min_separation_m = 0.0;
+  double clearance_m = 0.0;
+  std::string candidates = "free";
+  bool conditioned = false;
+  double fov_deg = 360.0;
+  double heading_deg = 0.0;
+  int heading_step = 1;
+  std::string best_heading_out;
   bool json = false;
 };
 
@@ -39,6 +46,7 @@ class ComputeCommand {
   ComputeArgs args_;
   CLI::Option* resolution_option_ = nullptr;
   CLI::Option* separation_option_ = nullptr;
+  CLI::Option* heading_option_ = nullptr;
 };
 
 }  // namespace fcmi::cli

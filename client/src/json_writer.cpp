@@ -95,4 +95,9 @@ void JsonWriter::Null(std::string_view key) {
   out_ += "null";
 }
 
+void JsonWriter::Bool(std::string_view key, bool value) {
+  Key(key);
+  out_ += value ? "true" : "false";
+}
+
 }  // namespace fcmi::cli

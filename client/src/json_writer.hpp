@@ -17,6 +17,7 @@ class JsonWriter {
   void Number(std::string_view key, double value);
   void Integer(std::string_view key, long long value);
   void Null(std::string_view key);
+  void Bool(std::string_view key, bool value);
 
   [[nodiscard]] const std::string& str() const { return out_; }
 

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "compute_command.hpp"
+#include "validators.hpp"
 
 namespace {
 
@@ -54,7 +55,12 @@ int main(int argc, char** argv) {
       return status;
     }
     if (compute.selected()) {
-      return compute.Run();
+      try {
+        return compute.Run();
+      } catch (const fcmi::cli::UsageError& e) {
+        PrintError(std::string(e.what()) + " (see --help)");
+        return kUsageError;
+      }
     }
     PrintError("no command given (see --help)");
     return kUsageError;

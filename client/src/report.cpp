@@ -24,12 +24,21 @@ namespace {
 }
 
 void AppendTopTable(std::string& out, const ComputeReport& report) {
-  Append(out, "\ntop %zu viewpoints (at least %g m apart)\n", report.top.size(),
-         report.min_separation_m);
-  Append(out, "%4s  %12s  %12s  %12s\n", "rank", "x (m)", "y (m)", "MI");
+  Append(out, "\ntop %zu viewpoints (at least %g m apart, %g m clearance%s)\n", report.top.size(),
+         report.min_separation_m, report.clearance_m,
+         report.conditioned ? ", each conditioned on those before" : "");
+  const bool headings = std::any_of(report.top.begin(), report.top.end(),
+                                    [](const Viewpoint& v) { return v.heading.has_value(); });
+  Append(out, "%4s  %12s  %12s  %12s", "rank", "x (m)", "y (m)", "MI");
+  Append(out, headings ? "  %12s\n" : "\n", "heading (deg)");
   for (std::size_t i = 0; i < report.top.size(); ++i) {
     const Viewpoint& v = report.top[i];
-    Append(out, "%4zu  %12.3f  %12.3f  %12.4g\n", i + 1, v.world.x, v.world.y, v.mi);
+    Append(out, "%4zu  %12.3f  %12.3f  %12.4g", i + 1, v.world.x, v.world.y, v.mi);
+    if (headings) {
+      Append(out, "  %12.1f\n", v.heading.value_or(0.0) * 180.0 / 3.14159265358979323846);
+    } else {
+      Append(out, "\n");
+    }
   }
 }
 
@@ -44,6 +53,11 @@ void WriteTopJson(JsonWriter& json, const ComputeReport& report) {
     json.Number("x", v.world.x);
     json.Number("y", v.world.y);
     json.Number("mi", v.mi);
+    if (v.heading) {
+      json.Number("heading", *v.heading);
+    } else {
+      json.Null("heading");
+    }
     json.EndObject();
   }
   json.EndArray();
@@ -97,13 +111,21 @@ std::string FormatSummary(const ComputeReport& report) {
          SemanticsName(report.params.semantics));
   Append(out, "compute   %.3f s, %s, %d threads, %d rays/cell, SIMD %s\n", report.seconds,
          report.precision.c_str(), report.threads, report.rays_per_cell, report.simd.c_str());
+  if (report.fov_deg >= 360.0) {
+    Append(out, "sensor    360 deg\n");
+  } else if (report.heading_deg) {
+    Append(out, "sensor    %g deg field of view, heading %g deg\n", report.fov_deg,
+           *report.heading_deg);
+  } else {
+    Append(out, "sensor    %g deg field of view, best heading per cell\n", report.fov_deg);
+  }
   Append(out, "MI        max %.6g, mean %.6g, min %.6g\n", report.stats.max, report.stats.mean,
          report.stats.min);
   if (!report.surface_path.empty()) {
     Append(out, "wrote     %s\n", report.surface_path.c_str());
   }
-  if (!report.heatmap_path.empty()) {
-    Append(out, "wrote     %s\n", report.heatmap_path.c_str());
+  for (const std::string* path : {&report.heatmap_path, &report.best_heading_path}) {
+    if (!path->empty()) Append(out, "wrote     %s\n", path->c_str());
   }
   if (!report.top.empty()) {
     AppendTopTable(out, report);
@@ -136,10 +158,19 @@ std::string FormatJson(const ComputeReport& report) {
   json.Number("max_mi", report.stats.max);
   json.Number("mean_mi", report.stats.mean);
   json.Number("min_mi", report.stats.min);
+  json.Number("fov_deg", report.fov_deg);
+  if (report.heading_deg) {
+    json.Number("heading_deg", *report.heading_deg);
+  } else {
+    json.Null("heading_deg");
+  }
   json.Number("min_separation_m", report.min_separation_m);
+  json.Number("clearance_m", report.clearance_m);
+  json.Bool("conditioned", report.conditioned);
   WriteTopJson(json, report);
   PathOrNull(json, "surface", report.surface_path);
   PathOrNull(json, "heatmap", report.heatmap_path);
+  PathOrNull(json, "best_heading", report.best_heading_path);
   json.EndObject();
   return json.str() + "\n";
 }

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,9 +28,14 @@ struct ComputeReport {
   double seconds = 0.0;
   SurfaceStats stats;
   double min_separation_m = 0.0;
+  double clearance_m = 0.0;
+  bool conditioned = false;
+  double fov_deg = 360.0;
+  std::optional<double> heading_deg;  // a fixed heading; none means 360 or the best per cell
   std::vector<Viewpoint> top;
   std::string surface_path;  // empty when not written
   std::string heatmap_path;
+  std::string best_heading_path;
 };
 
 template <typename T>

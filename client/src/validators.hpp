@@ -1,8 +1,15 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <stdexcept>
 
 namespace fcmi::cli {
+
+// Options that parse but do not fit together: reported like a parse error (exit status 2).
+class UsageError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
 
 // Range checks that also reject NaN and text that is not wholly a number, which CLI11's
 // built-in CLI::Range lets through.

@@ -21,7 +21,8 @@ using detail::AxisClassBuffers;
 // InFieldOfView).
 constexpr double kBoundaryTolerance = 1e-9;
 
-void ValidateOptions(const SurfaceOptions& options) {
+void ValidateOptions(const SurfaceOptions& options, const OccupancyGrid& grid) {
+  ValidateInformationWeights(options.information_weights, grid.geometry());
   if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
     throw std::invalid_argument("rays_per_cell must be in 1..8");
   }
@@ -32,7 +33,8 @@ int Wrap(int j, int beams) { return ((j % beams) + beams) % beams; }
 std::vector<int> WindowBeams(const BeamWindow& window, int beams, int heading_index) {
   std::vector<int> list;
   list.reserve(static_cast<std::size_t>(window.count));
-  for (int t = 0; t < window.count; ++t) list.push_back(Wrap(heading_index + window.first + t, beams));
+  for (int t = 0; t < window.count; ++t)
+    list.push_back(Wrap(heading_index + window.first + t, beams));
   return list;
 }
 
@@ -45,8 +47,8 @@ class WindowSums {
         params_(params),
         layout_{options.rays_per_cell, options.sample_rule},
         pool_(pool),
-        x_major_(grid, params, true, pool),
-        y_major_(grid, params, false, pool) {}
+        x_major_(grid, params, true, pool, options.information_weights),
+        y_major_(grid, params, false, pool, options.information_weights) {}
 
   void Add(std::span<const int> beams, float sign) {
     const auto weight = static_cast<float>(sign * kFullCircle / params_.beams);
@@ -111,11 +113,10 @@ double BestHeadingSurface::HeadingAt(int x, int y) const {
   return heading_index[geometry.Index(x, y)] * kFullCircle / beams;
 }
 
-Surface<float> ComputeHeadingSurface(const OccupancyGrid& grid, const MiParams& params,
-                                     double fov, int heading_index,
-                                     const SurfaceOptions& options) {
+Surface<float> ComputeHeadingSurface(const OccupancyGrid& grid, const MiParams& params, double fov,
+                                     int heading_index, const SurfaceOptions& options) {
   Validate(params);
-  ValidateOptions(options);
+  ValidateOptions(options, grid);
   const BeamWindow window = FieldOfViewWindow(params.beams, fov);
   std::optional<ThreadPool> own_pool;
   ThreadPool& pool = options.pool != nullptr ? *options.pool : own_pool.emplace(options.threads);
@@ -128,11 +129,10 @@ Surface<float> ComputeHeadingSurface(const OccupancyGrid& grid, const MiParams& 
   return surface;
 }
 
-BestHeadingSurface ComputeBestHeading(const OccupancyGrid& grid, const MiParams& params,
-                                      double fov, int heading_step,
-                                      const SurfaceOptions& options) {
+BestHeadingSurface ComputeBestHeading(const OccupancyGrid& grid, const MiParams& params, double fov,
+                                      int heading_step, const SurfaceOptions& options) {
   Validate(params);
-  ValidateOptions(options);
+  ValidateOptions(options, grid);
   if (heading_step < 1 || heading_step > params.beams) {
     throw std::invalid_argument("heading step must be in 1.." + std::to_string(params.beams) +
                                 " beams, got " + std::to_string(heading_step));

@@ -130,6 +130,7 @@ MapState::MapState(const MapState& other, CloneTag /*tag*/)
       options_(other.options_),
       engine_(std::make_unique<Engine>(*other.engine_)),
       surface_(other.surface_),
+      weights_(other.weights_),
       passes_since_anchor_(other.passes_since_anchor_),
       drift_estimate_(other.drift_estimate_) {}
 
@@ -158,14 +159,70 @@ bool MapState::HasPending() const {
   return queue_->updates > 0;
 }
 
-void MapState::ApplyValues(const std::vector<std::pair<std::size_t, float>>& changed) {
-  const int width = grid_.width();
-  for (const auto& [index, value] : changed) {
-    const int x = static_cast<int>(index % static_cast<std::size_t>(width));
-    const int y = static_cast<int>(index / static_cast<std::size_t>(width));
+void MapState::SubmitInformationWeights(const std::vector<CellValue>& weights) {
+  const GridGeometry& geometry = grid_.geometry();
+  for (std::size_t i = 0; i < weights.size(); ++i) {
+    const CellValue& w = weights[i];
+    if (!geometry.Contains(w.x, w.y) || !(w.value >= 0.0F && w.value <= 1.0F)) {
+      throw std::invalid_argument("information weight " + std::to_string(i) + " at " +
+                                  CellName(w.x, w.y) + " lies outside the grid or outside [0, 1]");
+    }
+  }
+  const std::scoped_lock lock(queue_->mutex);
+  for (const CellValue& w : weights) queue_->weights[geometry.Index(w.x, w.y)] = w.value;
+  ++queue_->updates;
+}
+
+// What a pass changes: new occupancy values and new information weights, by cell index.
+struct MapState::Changes {
+  std::vector<std::pair<std::size_t, float>> values;
+  std::vector<std::pair<std::size_t, float>> weights;
+  std::vector<std::size_t> cells;  // every cell either touches, ascending
+};
+
+MapState::Changes MapState::TakeChanges(RefreshStats& stats) {
+  std::unordered_map<std::size_t, float> values;
+  std::unordered_map<std::size_t, float> weights;
+  {
+    const std::scoped_lock lock(queue_->mutex);
+    values.swap(queue_->values);
+    weights.swap(queue_->weights);
+    stats.merged_updates = std::exchange(queue_->updates, 0);
+  }
+  Changes changes;
+  const std::span<const float> cells = grid_.cells();
+  for (const auto& [index, value] : values) {
+    if (cells[index] != value) changes.values.emplace_back(index, value);
+  }
+  for (const auto& [index, weight] : weights) {
+    const float current = weights_.empty() ? 1.0F : weights_[index];
+    if (current != weight) changes.weights.emplace_back(index, weight);
+  }
+  for (const auto& c : changes.values) changes.cells.push_back(c.first);
+  for (const auto& c : changes.weights) changes.cells.push_back(c.first);
+  std::sort(changes.cells.begin(), changes.cells.end());
+  changes.cells.erase(std::unique(changes.cells.begin(), changes.cells.end()), changes.cells.end());
+  return changes;
+}
+
+void MapState::Apply(const Changes& changes) {
+  const auto width = static_cast<std::size_t>(grid_.width());
+  for (const auto& [index, value] : changes.values) {
+    const int x = static_cast<int>(index % width);
+    const int y = static_cast<int>(index / width);
     grid_.Set(x, y, value);
     engine_->x_major.SetRate(x, y, value);
     engine_->y_major.SetRate(x, y, value);
+  }
+  if (!changes.weights.empty() && weights_.empty()) {
+    weights_.assign(grid_.geometry().CellCount(), 1.0F);
+  }
+  for (const auto& [index, weight] : changes.weights) {
+    const int x = static_cast<int>(index % width);
+    const int y = static_cast<int>(index / width);
+    weights_[index] = weight;
+    engine_->x_major.SetWeight(x, y, weight);
+    engine_->y_major.SetWeight(x, y, weight);
   }
 }
 
@@ -203,26 +260,13 @@ struct BeamPlan {
 
 RefreshStats MapState::Refresh() {
   RefreshStats stats;
-  std::unordered_map<std::size_t, float> queued;
-  {
-    const std::scoped_lock lock(queue_->mutex);
-    queued.swap(queue_->values);
-    stats.merged_updates = std::exchange(queue_->updates, 0);
-  }
-  std::vector<std::pair<std::size_t, float>> changed;
-  const std::span<const float> cells = grid_.cells();
-  for (const auto& [index, value] : queued) {
-    if (cells[index] != value) changed.emplace_back(index, value);
-  }
-  std::sort(changed.begin(), changed.end());
-  stats.changed_cells = changed.size();
-  if (changed.empty()) {
+  const Changes changes = TakeChanges(stats);
+  stats.changed_cells = changes.cells.size();
+  if (changes.cells.empty()) {
     stats.drift_estimate = drift_estimate_;
     return stats;
   }
-  std::vector<std::size_t> indices(changed.size());
-  std::transform(changed.begin(), changed.end(), indices.begin(),
-                 [](const auto& c) { return c.first; });
+  const std::vector<std::size_t>& indices = changes.cells;
 
   const bool anchor_due = passes_since_anchor_ >= options_.max_incremental_passes ||
                           drift_estimate_ >= options_.max_relative_drift;
@@ -261,7 +305,7 @@ RefreshStats MapState::Refresh() {
   }
   stats.work_fraction = work / engine_->full_work;
   if (anchor_due || stats.work_fraction > options_.max_work_fraction) {
-    ApplyValues(changed);
+    Apply(changes);
     Recompute();
     stats.full = true;
     return stats;
@@ -276,7 +320,7 @@ RefreshStats MapState::Refresh() {
     }
   };
   sweep(-dtheta);  // the old samples, with the old rates
-  ApplyValues(changed);
+  Apply(changes);
   sweep(dtheta);
   Compose();
   ++passes_since_anchor_;

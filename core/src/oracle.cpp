@@ -5,6 +5,7 @@
 
 #include "fcmi/cell_rates.hpp"
 #include "fcmi/ray_trace.hpp"
+#include "fcmi/surface.hpp"
 
 namespace fcmi {
 
@@ -15,8 +16,14 @@ struct Piece {
 };
 }  // namespace
 
-PoseEvaluator::PoseEvaluator(const OccupancyGrid& grid, const MiParams& params)
-    : geometry_(grid.geometry()), params_(params), rates_(ComputeCellRates<double>(grid, params)) {}
+PoseEvaluator::PoseEvaluator(const OccupancyGrid& grid, const MiParams& params,
+                             std::span<const float> information_weights)
+    : geometry_(grid.geometry()),
+      params_(params),
+      rates_(ComputeCellRates<double>(grid, params)),
+      weights_(information_weights.begin(), information_weights.end()) {
+  ValidateInformationWeights(information_weights, geometry_);
+}
 
 double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
   thread_local std::vector<Piece> pieces;
@@ -26,7 +33,8 @@ double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
   });
   auto state = BeamState<double>::Blocked(params_.ln_lambda);
   for (const Piece& piece : std::views::reverse(pieces)) {
-    Advance(state, rates_[piece.cell], piece.length);
+    const double rho = weights_.empty() ? 1.0 : weights_[piece.cell];
+    Advance(state, rates_[piece.cell], piece.length, rho);
   }
   return pieces.empty() ? 0.0 : std::max(0.0, state.d1);
 }

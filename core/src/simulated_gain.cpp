@@ -20,6 +20,12 @@ double BinaryEntropy(double p) {
 
 double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& params, GridPoint start,
                                 const SimulationOptions& options) {
+  return SimulatedJointInformationGain(grid, params, std::span(&start, 1), options);
+}
+
+double SimulatedJointInformationGain(const OccupancyGrid& grid, const MiParams& params,
+                                     std::span<const GridPoint> starts,
+                                     const SimulationOptions& options) {
   const GridGeometry& geometry = grid.geometry();
   const std::size_t cells = geometry.CellCount();
   std::vector<double> probability(cells);
@@ -38,21 +44,24 @@ double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& param
   double total = 0.0;
   for (int sample = 0; sample < options.samples; ++sample) {
     double gain = 0.0;
-    for (int j = 0; j < options.beams; ++j) {
-      const double theta = kFullCircle * j / options.beams;
-      bool stopped = false;
-      TraceRay(geometry, start, theta, [&](std::size_t cell, double) {
-        if (stopped) return;
-        if (drawn_in[cell] != sample) {
-          drawn_in[cell] = sample;
-          occupied[cell] = uniform(rng) < probability[cell] ? 1 : 0;
-        }
-        if (seen_in[cell] != sample) {
-          seen_in[cell] = sample;
-          gain += entropy[cell];
-        }
-        stopped = occupied[cell] != 0;
-      });
+    // One world per sample for all scans: a cell two scans see counts once.
+    for (const GridPoint start : starts) {
+      for (int j = 0; j < options.beams; ++j) {
+        const double theta = kFullCircle * j / options.beams;
+        bool stopped = false;
+        TraceRay(geometry, start, theta, [&](std::size_t cell, double) {
+          if (stopped) return;
+          if (drawn_in[cell] != sample) {
+            drawn_in[cell] = sample;
+            occupied[cell] = uniform(rng) < probability[cell] ? 1 : 0;
+          }
+          if (seen_in[cell] != sample) {
+            seen_in[cell] = sample;
+            gain += entropy[cell];
+          }
+          stopped = occupied[cell] != 0;
+        });
+      }
     }
     total += gain;
   }

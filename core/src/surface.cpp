@@ -8,6 +8,7 @@
 #include <numeric>
 #include <optional>
 #include <stdexcept>
+#include <string>
 
 #include "fcmi/cell_rates.hpp"
 #include "fcmi/oracle.hpp"
@@ -25,6 +26,7 @@ template <typename T>
 Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
                               const SurfaceOptions& options) {
   Validate(params);
+  ValidateInformationWeights(options.information_weights, grid.geometry());
   if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
     throw std::invalid_argument("rays_per_cell must be in 1..8");
   }
@@ -37,7 +39,7 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
   Surface<T> surface{grid.geometry(), std::vector<T>(grid.geometry().CellCount(), T(0))};
   int done = 0;
   for (const bool x_major : {true, false}) {
-    AxisClassBuffers<T> buffers(grid, params, x_major, *pool);
+    AxisClassBuffers<T> buffers(grid, params, x_major, *pool, options.information_weights);
     done += detail::SweepAllBeams(
         buffers, width, height, params, {options.rays_per_cell, options.sample_rule}, *pool,
         [&](int beams) {
@@ -52,6 +54,19 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
 }
 
 }  // namespace
+
+void ValidateInformationWeights(std::span<const float> weights, const GridGeometry& geometry) {
+  if (weights.empty()) return;
+  if (weights.size() != geometry.CellCount()) {
+    throw std::invalid_argument("information weights have " + std::to_string(weights.size()) +
+                                " values, expected " + std::to_string(geometry.CellCount()));
+  }
+  for (const float w : weights) {
+    if (!(w >= 0.0F && w <= 1.0F)) {
+      throw std::invalid_argument("information weights must lie in [0, 1]");
+    }
+  }
+}
 
 Surface<float> ComputeSurface(const OccupancyGrid& grid, const MiParams& params,
                               const SurfaceOptions& options) {

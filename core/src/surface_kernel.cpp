@@ -193,13 +193,29 @@ HWY_INLINE PieceCoefficients<D> KnownCoefficients(D d, const PieceClass<D>& kind
           hn::IfThenElseZero(kind.opaque, opaque.d1)};
 }
 
+// The information weight rho scales what a cell tells (its s in the transport of d0 and d1,
+// and its own terms), not what it hides (q and b1).
+template <class D>
+HWY_INLINE void WeighInformation(hn::Vec<D> rho, PieceCoefficients<D>& c) {
+  c.s = hn::Mul(c.s, rho);
+  c.c_d0 = hn::Mul(c.c_d0, rho);
+  c.c_d1 = hn::Mul(c.c_d1, rho);
+}
+
 // Crosses `times` equal pieces of one cell per lane, calling after_first between them.
+// `rho` points at the lanes' information weights, or is null.
 template <class D, class AfterFirst>
 HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv_lambda,
-                            hn::Vec<D> w, int times, Lanes3<D>& st, AfterFirst after_first) {
+                            hn::Vec<D> w, const hn::TFromD<D>* rho, int times, Lanes3<D>& st,
+                            AfterFirst after_first) {
   const PieceClass<D> kind = Classify(d, lambda, w);
   if (hn::AllTrue(d, kind.opaque)) {
     st = OpaqueState(d, g, inv_lambda);
+    if (rho != nullptr) {
+      const auto weight = hn::LoadU(d, rho);
+      st.d0 = hn::Mul(st.d0, weight);
+      st.d1 = hn::Mul(st.d1, weight);
+    }
     after_first();
     return;
   }
@@ -211,9 +227,10 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
     }
     return;
   }
-  const auto c = hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
-                     ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
-                     : Coefficients(d, lambda, g, inv_lambda, w);
+  auto c = hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
+               ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
+               : Coefficients(d, lambda, g, inv_lambda, w);
+  if (rho != nullptr) WeighInformation(hn::LoadU(d, rho), c);
   for (int i = 0; i < times; ++i) {
     Apply(c, st);
     if (i == 0) after_first();
@@ -246,7 +263,8 @@ HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFr
     const std::ptrdiff_t at = line + step.pieces[p].row;
     const auto lambda = hn::LoadU(d, r.lambda + at);
     CrossPieces(d, lambda, hn::LoadU(d, r.g + at), Reciprocal(d, lambda),
-                hn::Set(d, static_cast<T>(step.pieces[p].width)), times, st, after_first);
+                hn::Set(d, static_cast<T>(step.pieces[p].width)),
+                r.weight != nullptr ? r.weight + at : nullptr, times, st, after_first);
   };
   if (step.repeats_first) {
     // Two equal halves of one cell: one set of coefficients, the sample between them.

@@ -14,6 +14,9 @@ struct RateLines {
   const T* lambda = nullptr;  // each points at (major 0, minor 0)
   const T* g = nullptr;
   std::ptrdiff_t stride = 0;  // elements between consecutive major lines
+  // Optional information weights rho in [0, 1] (conditioning): a cell's information terms are
+  // scaled by rho, its attenuation is not. nullptr means 1 everywhere.
+  const T* weight = nullptr;
 };
 
 template <typename T>

@@ -34,7 +34,6 @@ LargeBuffer<T>::LargeBuffer(std::size_t size, T fill) {
   std::fill(data_.get(), data_.get() + size, fill);
 }
 
-
 template <typename T>
 LargeBuffer<T>::LargeBuffer(const LargeBuffer& other) {
   Allocate(other.size_);
@@ -55,7 +54,8 @@ CellRate<T> BlockedRate(const MiParams& params) {
 
 template <typename T>
 AxisClassBuffers<T>::AxisClassBuffers(const OccupancyGrid& grid, const MiParams& params,
-                                      bool x_major, ThreadPool& pool)
+                                      bool x_major, ThreadPool& pool,
+                                      std::span<const float> weights)
     : params_(params),
       resolution_(grid.geometry().resolution),
       x_major_(x_major),
@@ -69,6 +69,20 @@ AxisClassBuffers<T>::AxisClassBuffers(const OccupancyGrid& grid, const MiParams&
       out_(Size(), T(0)) {
   pool.ParallelFor(static_cast<std::size_t>(major_size_),
                    [&](std::size_t major) { FillLine(grid, static_cast<int>(major)); });
+  if (!weights.empty()) {
+    weight_.emplace(Size(), T(1));
+    for (int y = 0; y < height_; ++y) {
+      for (int x = 0; x < width_; ++x) {
+        (*weight_)[CellOffset(x, y)] = weights[static_cast<std::size_t>(y) * width_ + x];
+      }
+    }
+  }
+}
+
+template <typename T>
+void AxisClassBuffers<T>::SetWeight(int x, int y, float weight) {
+  if (!weight_) weight_.emplace(Size(), T(1));
+  (*weight_)[CellOffset(x, y)] = weight;
 }
 
 // Real maps hold long runs of equal values, so the last rate is reused rather than
@@ -207,8 +221,8 @@ void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWin
 
 template <typename T>
 int SweepBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
-               const LayoutOptions& layout, std::span<const int> beams, T weight,
-               ThreadPool& pool, const std::function<void(int)>& beams_done) {
+               const LayoutOptions& layout, std::span<const int> beams, T weight, ThreadPool& pool,
+               const std::function<void(int)>& beams_done) {
   const double dtheta = kFullCircle / params.beams;
   const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
   std::vector<bool> listed(static_cast<std::size_t>(params.beams), false);
@@ -264,11 +278,9 @@ template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWi
 template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
                            AxisClassBuffers<double>&, double, double, ThreadPool&);
 template int SweepBeams(AxisClassBuffers<float>&, int, int, const MiParams&, const LayoutOptions&,
-                        std::span<const int>, float, ThreadPool&,
-                        const std::function<void(int)>&);
-template int SweepBeams(AxisClassBuffers<double>&, int, int, const MiParams&,
-                        const LayoutOptions&, std::span<const int>, double, ThreadPool&,
-                        const std::function<void(int)>&);
+                        std::span<const int>, float, ThreadPool&, const std::function<void(int)>&);
+template int SweepBeams(AxisClassBuffers<double>&, int, int, const MiParams&, const LayoutOptions&,
+                        std::span<const int>, double, ThreadPool&, const std::function<void(int)>&);
 template int SweepAllBeams(AxisClassBuffers<float>&, int, int, const MiParams&,
                            const LayoutOptions&, ThreadPool&, const std::function<void(int)>&);
 template int SweepAllBeams(AxisClassBuffers<double>&, int, int, const MiParams&,

@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <span>
 #include <vector>
 
@@ -50,12 +51,14 @@ class LargeBuffer {
 template <typename T>
 class AxisClassBuffers {
  public:
+  // `weights`: empty, or one information weight per cell, row-major (see RateLines).
   AxisClassBuffers(const OccupancyGrid& grid, const MiParams& params, bool x_major,
-                   ThreadPool& pool);
+                   ThreadPool& pool, std::span<const float> weights = {});
 
   [[nodiscard]] bool x_major() const { return x_major_; }
   [[nodiscard]] RateLines<T> Rates() const {
-    return {lambda_.data() + kLinePad, g_.data() + kLinePad, stride_};
+    return {lambda_.data() + kLinePad, g_.data() + kLinePad, stride_,
+            weight_ ? weight_->data() + kLinePad : nullptr};
   }
   [[nodiscard]] T* Out() { return out_.data() + kLinePad; }
   // Adds to the output at (major, minor); minor may lie in the padding.
@@ -66,6 +69,8 @@ class AxisClassBuffers {
   void ClearOut(ThreadPool& pool);
   // Rewrites the rates of cell (x, y) from its occupancy.
   void SetRate(int x, int y, float occupancy);
+  // Sets the information weight of cell (x, y), enabling weights (all 1) on first use.
+  void SetWeight(int x, int y, float weight);
   // The rate lambda of cell (x, y), per cell length.
   [[nodiscard]] T LambdaAt(int x, int y) const { return lambda_[CellOffset(x, y)]; }
 
@@ -93,6 +98,7 @@ class AxisClassBuffers {
   LargeBuffer<T> lambda_;
   LargeBuffer<T> g_;
   LargeBuffer<T> out_;
+  std::optional<LargeBuffer<T>> weight_;
 };
 
 // One work item: rays [ray_first, ray_last) of an angle group over steps [step_begin,
@@ -132,8 +138,8 @@ struct LayoutOptions {
 // beams_done(n) reports the beams swept so far in this call; returns their number.
 template <typename T>
 int SweepBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
-               const LayoutOptions& layout, std::span<const int> beams, T weight,
-               ThreadPool& pool, const std::function<void(int)>& beams_done = {});
+               const LayoutOptions& layout, std::span<const int> beams, T weight, ThreadPool& pool,
+               const std::function<void(int)>& beams_done = {});
 
 // The full pass of one axis class: every beam of that class, each with weight 2 pi / beams.
 template <typename T>

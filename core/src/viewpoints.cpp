@@ -1,33 +1,153 @@
 #include "fcmi/viewpoints.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <numeric>
+#include <stdexcept>
+#include <string>
+
+#include "fcmi/distance_transform.hpp"
+#include "viewpoint_selection.hpp"
 
 namespace fcmi {
 
-std::vector<Viewpoint> TopViewpoints(const Surface<float>& surface, const OccupancyGrid& grid,
-                                     int k, double min_separation_m) {
-  std::vector<Viewpoint> picked;
-  if (k <= 0 || surface.mi.empty()) return picked;
-  const GridGeometry& geometry = surface.geometry;
-  std::vector<std::size_t> order(surface.mi.size());
-  std::iota(order.begin(), order.end(), std::size_t{0});
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t a, std::size_t b) { return surface.mi[a] > surface.mi[b]; });
+namespace {
+
+void ValidateCandidateOptions(const OccupancyGrid& grid, const CandidateOptions& options) {
+  if (!(options.free_threshold >= 0.0F && options.free_threshold <= options.occupied_threshold &&
+        options.occupied_threshold <= 1.0F)) {
+    throw std::invalid_argument(
+        "thresholds must satisfy 0 <= free_threshold <= occupied_threshold <= 1");
+  }
+  if (!std::isfinite(options.clearance_m) || options.clearance_m < 0.0) {
+    throw std::invalid_argument("clearance must be a non-negative number of metres");
+  }
+  if (!options.mask.empty() && options.mask.size() != grid.geometry().CellCount()) {
+    throw std::invalid_argument("candidate mask has " + std::to_string(options.mask.size()) +
+                                " cells, expected " + std::to_string(grid.geometry().CellCount()));
+  }
+  if (options.region) {
+    const CellRect& r = *options.region;
+    if (r.width <= 0 || r.height <= 0 || r.x < 0 || r.y < 0 ||
+        static_cast<std::int64_t>(r.x) + r.width > grid.width() ||
+        static_cast<std::int64_t>(r.y) + r.height > grid.height()) {
+      throw std::invalid_argument(
+          "region of interest " + std::to_string(r.width) + " x " + std::to_string(r.height) +
+          " at (" + std::to_string(r.x) + ", " + std::to_string(r.y) + ") is empty or leaves the " +
+          std::to_string(grid.width()) + " x " + std::to_string(grid.height()) + " grid");
+    }
+  }
+}
+
+bool InRegion(const std::optional<CellRect>& region, int x, int y) {
+  return !region || (x >= region->x && y >= region->y && x < region->x + region->width &&
+                     y < region->y + region->height);
+}
+
+}  // namespace
+
+std::vector<std::uint8_t> CandidateMask(const OccupancyGrid& grid,
+                                        const CandidateOptions& options) {
+  ValidateCandidateOptions(grid, options);
+  const GridGeometry& geometry = grid.geometry();
+  const std::span<const float> cells = grid.cells();
+  std::vector<float> clearance;
+  if (options.clearance_m > 0.0) {
+    std::vector<std::uint8_t> obstacle(cells.size());
+    for (std::size_t i = 0; i < cells.size(); ++i) {
+      obstacle[i] = OccupancyGrid::IsUnknown(cells[i]) || cells[i] >= options.occupied_threshold;
+    }
+    clearance = DistanceToObstacles(geometry, obstacle);
+  }
+  const double needed_cells = options.clearance_m / geometry.resolution + 0.5;
+  std::vector<std::uint8_t> mask(cells.size(), 0);
+  for (int y = 0; y < geometry.height; ++y) {
+    for (int x = 0; x < geometry.width; ++x) {
+      const std::size_t i = geometry.Index(x, y);
+      const float value = cells[i];
+      const bool free = !OccupancyGrid::IsUnknown(value) && value < options.free_threshold;
+      mask[i] = (!options.require_known_free || free) && InRegion(options.region, x, y) &&
+                (options.mask.empty() || options.mask[i] != 0) &&
+                (clearance.empty() || clearance[i] >= needed_cells);
+    }
+  }
+  return mask;
+}
+
+namespace detail {
+
+double WorldHeading(const GridGeometry& geometry, double grid_heading) {
+  const double world = grid_heading + geometry.origin.yaw;
+  return std::atan2(std::sin(world), std::cos(world));
+}
+
+bool FarEnough(const GridGeometry& geometry, int x, int y, std::span<const GridPoint> taken,
+               double min_separation_m) {
   const double min_cells = min_separation_m / geometry.resolution;
+  return std::none_of(taken.begin(), taken.end(), [&](const GridPoint& p) {
+    const double dx = p.x - (x + 0.5);
+    const double dy = p.y - (y + 0.5);
+    return dx * dx + dy * dy < min_cells * min_cells;
+  });
+}
+
+void ValidateQuery(const OccupancyGrid& grid, const ViewpointQuery& query) {
+  if (query.k < 0) throw std::invalid_argument("k must not be negative");
+  if (!std::isfinite(query.min_separation_m) || query.min_separation_m < 0.0) {
+    throw std::invalid_argument("minimum separation must be a non-negative number of metres");
+  }
+  ValidateCandidateOptions(grid, query.candidates);
+}
+
+}  // namespace detail
+
+namespace {
+
+template <typename T>
+std::vector<Viewpoint> SortedTop(std::span<const T> mi, const OccupancyGrid& grid,
+                                 const ViewpointQuery& query, const BestHeadingSurface* headings) {
+  detail::ValidateQuery(grid, query);
+  const GridGeometry& geometry = grid.geometry();
+  if (mi.size() != geometry.CellCount()) {
+    throw std::invalid_argument("surface and grid sizes differ");
+  }
+  const std::vector<std::uint8_t> mask = CandidateMask(grid, query.candidates);
+  std::vector<std::size_t> order;
+  for (std::size_t i = 0; i < mi.size(); ++i) {
+    if (mask[i] != 0 && mi[i] > T(0)) order.push_back(i);
+  }
+  std::stable_sort(order.begin(), order.end(),
+                   [&](std::size_t a, std::size_t b) { return mi[a] > mi[b]; });
+  std::vector<Viewpoint> picked;
+  std::vector<GridPoint> taken;
   for (const std::size_t index : order) {
-    if (static_cast<int>(picked.size()) >= k || !(surface.mi[index] > 0.0F)) break;
-    const int x = static_cast<int>(index % geometry.width);
-    const int y = static_cast<int>(index / geometry.width);
-    const bool too_close = std::any_of(picked.begin(), picked.end(), [&](const Viewpoint& v) {
-      const double dx = v.cell_x - x;
-      const double dy = v.cell_y - y;
-      return dx * dx + dy * dy < min_cells * min_cells;
-    });
-    if (too_close) continue;
-    picked.push_back({x, y, grid.CellCentreWorld(x, y), surface.mi[index]});
+    if (static_cast<int>(picked.size()) >= query.k) break;
+    const int x = static_cast<int>(index % static_cast<std::size_t>(geometry.width));
+    const int y = static_cast<int>(index / static_cast<std::size_t>(geometry.width));
+    if (!detail::FarEnough(geometry, x, y, taken, query.min_separation_m)) continue;
+    Viewpoint v{x, y, grid.CellCentreWorld(x, y), static_cast<double>(mi[index]), std::nullopt};
+    if (headings != nullptr) v.heading = detail::WorldHeading(geometry, headings->HeadingAt(x, y));
+    picked.push_back(v);
+    taken.push_back({x + 0.5, y + 0.5});
   }
   return picked;
+}
+
+}  // namespace
+
+std::vector<Viewpoint> TopViewpoints(const Surface<float>& surface, const OccupancyGrid& grid,
+                                     const ViewpointQuery& query) {
+  return SortedTop<float>(surface.mi, grid, query, nullptr);
+}
+
+std::vector<Viewpoint> TopViewpoints(const Surface<double>& surface, const OccupancyGrid& grid,
+                                     const ViewpointQuery& query) {
+  return SortedTop<double>(surface.mi, grid, query, nullptr);
+}
+
+std::vector<Viewpoint> TopViewpoints(const BestHeadingSurface& surface, const OccupancyGrid& grid,
+                                     const ViewpointQuery& query) {
+  return SortedTop<float>(surface.mi, grid, query, &surface);
 }
 
 }  // namespace fcmi

@@ -10,4 +10,5 @@ fcmi_add_test(core_tests
   thread_pool_test.cpp
   map_state_test.cpp
   field_of_view_test.cpp
+  viewpoints_test.cpp
   LIBS fcmi_core fcmi_io fcmi_support)

@@ -6,10 +6,10 @@
 #include <cstdio>
 #include <random>
 
+#include "error_figures.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
-#include "error_figures.hpp"
 #include "test_maps.hpp"
 
 namespace fcmi {

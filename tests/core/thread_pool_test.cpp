@@ -1,10 +1,10 @@
+#include "fcmi/thread_pool.hpp"
+
 #include <gtest/gtest.h>
 
 #include <atomic>
 #include <stdexcept>
 #include <vector>
-
-#include "fcmi/thread_pool.hpp"
 
 namespace fcmi {
 namespace {

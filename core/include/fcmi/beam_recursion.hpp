@@ -72,16 +72,21 @@ struct BeamState {
 };
 
 // Crosses one constant-rate piece of length w (cells), from its far end to its near end.
+// `rho` in [0, 1] weights the cell's information (conditioning on earlier scans): the terms
+// that carry what the cell tells, s in the transport of d0 and d1 and the cell's own terms,
+// are scaled by rho; what it hides (q, b0, b1) is not. rho = 0 makes a cell a known mixture
+// of free and occupied with the same transmittance.
 template <typename T>
-void Advance(BeamState<T>& state, const CellRate<T>& cell, T w) {
+void Advance(BeamState<T>& state, const CellRate<T>& cell, T w, T rho = T(1)) {
   const T s = cell.lambda * w;
   const LowerGammas<T> g = ComputeLowerGammas(s);
-  const T t = state.d0 + s * state.b0;
+  const T t = state.d0 + rho * s * state.b0;
   const BeamState<T> old = state;
   state.b0 = g.q * old.b0 + g.g1;
   state.b1 = g.q * (w * old.b0 + old.b1) + g.g2 * cell.inv_lambda;
-  state.d0 = g.q * t + g.g2 + g.g1 * cell.g;
-  state.d1 = g.q * (w * t + old.d1 + s * old.b1) + (g.g3 + g.g2 * cell.g) * cell.inv_lambda;
+  state.d0 = g.q * t + rho * (g.g2 + g.g1 * cell.g);
+  state.d1 =
+      g.q * (w * t + old.d1 + rho * s * old.b1) + rho * (g.g3 + g.g2 * cell.g) * cell.inv_lambda;
 }
 
 }  // namespace fcmi

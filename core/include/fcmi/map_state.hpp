@@ -3,6 +3,7 @@
 #include <cstddef>
 #include <memory>
 #include <mutex>
+#include <span>
 #include <unordered_map>
 #include <vector>
 
@@ -91,6 +92,11 @@ class MapState {
 
   // Validates (see ValidateUpdate) and queues an update.
   void Submit(const MapUpdate& update);
+  // Queues information weights (conditioning, see SurfaceOptions::information_weights): per
+  // cell, the probability in [0, 1] that it has not been measured. Applied by the next Refresh
+  // as incrementally as an update. Throws std::invalid_argument for a cell outside the grid or
+  // a weight outside [0, 1].
+  void SubmitInformationWeights(const std::vector<CellValue>& weights);
   [[nodiscard]] bool HasPending() const;
 
   // Applies everything queued and brings the surface up to date.
@@ -102,12 +108,16 @@ class MapState {
   [[nodiscard]] const Surface<double>& surface() const { return surface_; }
   [[nodiscard]] const MiParams& params() const { return params_; }
   [[nodiscard]] int passes_since_anchor() const { return passes_since_anchor_; }
+  // Empty until weights are first submitted; then one per cell, row-major.
+  [[nodiscard]] std::span<const float> information_weights() const { return weights_; }
 
  private:
   struct Engine;
   struct CloneTag {};
   MapState(const MapState& other, CloneTag /*tag*/);
-  void ApplyValues(const std::vector<std::pair<std::size_t, float>>& changed);
+  struct Changes;
+  [[nodiscard]] Changes TakeChanges(RefreshStats& stats);
+  void Apply(const Changes& changes);
   void Compose();
 
   OccupancyGrid grid_;
@@ -115,12 +125,14 @@ class MapState {
   MapStateOptions options_;
   std::unique_ptr<Engine> engine_;
   Surface<double> surface_;
+  std::vector<float> weights_;
   int passes_since_anchor_ = 0;
   double drift_estimate_ = 0.0;
 
   struct Queue {
     std::mutex mutex;
-    std::unordered_map<std::size_t, float> values;  // cell index -> latest value
+    std::unordered_map<std::size_t, float> values;   // cell index -> latest value
+    std::unordered_map<std::size_t, float> weights;  // cell index -> latest weight
     std::size_t updates = 0;
   };
   std::unique_ptr<Queue> queue_ = std::make_unique<Queue>();

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <numbers>
+#include <span>
 #include <vector>
 
 #include "fcmi/beam_recursion.hpp"
@@ -16,7 +17,9 @@ inline constexpr double kFullCircle = 2.0 * std::numbers::pi;
 // exact per-pose query of the public API.
 class PoseEvaluator {
  public:
-  PoseEvaluator(const OccupancyGrid& grid, const MiParams& params);
+  // `information_weights`: empty, or one per cell (see SurfaceOptions::information_weights).
+  PoseEvaluator(const OccupancyGrid& grid, const MiParams& params,
+                std::span<const float> information_weights = {});
 
   // MI density of one beam (d1, before multiplying by the beam width).
   [[nodiscard]] double BeamDensity(GridPoint start, double theta) const;
@@ -38,6 +41,7 @@ class PoseEvaluator {
   GridGeometry geometry_;
   MiParams params_;
   std::vector<CellRate<double>> rates_;
+  std::vector<float> weights_;  // empty: all 1
 };
 
 // Whether beam angle theta (radians) lies in [heading - fov/2, heading + fov/2) modulo 2 pi.

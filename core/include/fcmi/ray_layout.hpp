@@ -49,8 +49,8 @@ struct AngleLayout {
 
 // Where on its crossing a ray samples a cell.
 enum class SampleRule {
-  kNearestToCentre,    // the ray point nearest the cell centre, kept inside the cell
-  kCentreLine,         // where the ray crosses the cell's centre line across the major axis
+  kNearestToCentre,  // the ray point nearest the cell centre, kept inside the cell
+  kCentreLine,       // where the ray crosses the cell's centre line across the major axis
 };
 
 [[nodiscard]] bool IsXMajor(double theta);

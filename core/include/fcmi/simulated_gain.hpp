@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <span>
 
 #include "fcmi/grid.hpp"
 #include "fcmi/params.hpp"
@@ -19,5 +20,12 @@ struct SimulationOptions {
 // observed. Averaged over samples. Per-cell semantics.
 [[nodiscard]] double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& params,
                                               GridPoint start, const SimulationOptions& options);
+
+// The joint gain of 360 degree scans from all of `starts` in one drawn world: a cell that
+// several scans observe counts once. This is what a fleet's viewpoints gain together.
+[[nodiscard]] double SimulatedJointInformationGain(const OccupancyGrid& grid,
+                                                   const MiParams& params,
+                                                   std::span<const GridPoint> starts,
+                                                   const SimulationOptions& options);
 
 }  // namespace fcmi

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <functional>
+#include <span>
 #include <string_view>
 #include <vector>
 
@@ -26,7 +27,13 @@ struct SurfaceOptions {
   ThreadPool* pool = nullptr;
   // Called from the calling thread with the fraction of work done, in [0, 1].
   std::function<void(double)> progress;
+  // Empty, or one information weight in [0, 1] per cell, row-major: the probability that the
+  // cell has not been measured yet (conditioning, see docs/definition.md). Must outlive the call.
+  std::span<const float> information_weights;
 };
+
+// Throws std::invalid_argument unless `weights` is empty or holds one value in [0, 1] per cell.
+void ValidateInformationWeights(std::span<const float> weights, const GridGeometry& geometry);
 
 // The MI of a 360 degree scan from the centre of every cell, row-major like the grid.
 template <typename T>

@@ -1,0 +1,200 @@
+// Conditioned, greedy viewpoint selection for several robots.
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <utility>
+
+#include "fcmi/cell_rates.hpp"
+#include "fcmi/field_of_view.hpp"
+#include "fcmi/map_state.hpp"
+#include "fcmi/ray_trace.hpp"
+#include "fcmi/viewpoints.hpp"
+#include "viewpoint_selection.hpp"
+
+namespace fcmi {
+
+namespace {
+
+// Below this transmittance a beam measures nothing more worth conditioning on.
+constexpr double kNegligibleReach = 1e-6;
+
+// The original map's per-cell rates and, per cell, the probability that no chosen scan has
+// measured it: the information weight of the conditioned map.
+class MeasurementBelief {
+ public:
+  MeasurementBelief(const OccupancyGrid& grid, const MiParams& params)
+      : grid_(grid),
+        lambda_(grid.geometry().CellCount()),
+        not_measured_(grid.geometry().CellCount(), 1.0),
+        reach_(grid.geometry().CellCount(), 0.0) {
+    const double resolution = grid.geometry().resolution;
+    for (std::size_t i = 0; i < lambda_.size(); ++i) {
+      lambda_[i] = CellLambda(grid.cells()[i], params, resolution);
+    }
+  }
+
+  // Takes in a scan along `thetas` (grid frame) from `start`: a cell is measured with the
+  // largest probability that one of the beams reaches it. Returns the new weights of the
+  // cells it touched.
+  std::vector<CellValue> Scan(GridPoint start, std::span<const double> thetas) {
+    std::vector<std::size_t> touched;
+    for (const double theta : thetas) {
+      double transmittance = 1.0;
+      TraceRay(grid_.geometry(), start, theta, [&](std::size_t cell, double length) {
+        if (transmittance < kNegligibleReach) return;
+        if (reach_[cell] == 0.0) touched.push_back(cell);
+        reach_[cell] = std::max(reach_[cell], transmittance);
+        transmittance *= std::exp(-lambda_[cell] * length);
+      });
+    }
+    std::vector<CellValue> weights;
+    const auto width = static_cast<std::size_t>(grid_.width());
+    for (const std::size_t cell : touched) {
+      not_measured_[cell] *= 1.0 - reach_[cell];
+      reach_[cell] = 0.0;
+      weights.push_back({static_cast<int>(cell % width), static_cast<int>(cell / width),
+                         static_cast<float>(not_measured_[cell])});
+    }
+    return weights;
+  }
+
+ private:
+  const OccupancyGrid& grid_;
+  std::vector<double> lambda_;
+  std::vector<double> not_measured_;
+  std::vector<double> reach_;  // of the scan being taken in, 0 elsewhere
+};
+
+// The beam angles (grid frame) of a scan with the given field of view at a grid heading.
+std::vector<double> ScanAngles(int beams, double fov, double grid_heading) {
+  const double dtheta = kFullCircle / beams;
+  const BeamWindow window = FieldOfViewWindow(beams, fov);
+  const int heading = fov >= kFullCircle ? 0 : NearestHeadingIndex(beams, grid_heading);
+  std::vector<double> thetas;
+  for (int t = 0; t < window.count; ++t) {
+    const int j = ((heading + window.first + t) % beams + beams) % beams;
+    thetas.push_back(j * dtheta);
+  }
+  return thetas;
+}
+
+// The best allowed cell of a surface, or none.
+template <typename T>
+std::optional<std::size_t> BestCandidate(std::span<const T> mi,
+                                         const std::vector<std::uint8_t>& mask,
+                                         const GridGeometry& geometry,
+                                         std::span<const GridPoint> taken, double separation) {
+  std::optional<std::size_t> best;
+  for (std::size_t i = 0; i < mi.size(); ++i) {
+    if (mask[i] == 0 || !(mi[i] > T(0)) || (best && mi[i] <= mi[*best])) continue;
+    const int x = static_cast<int>(i % static_cast<std::size_t>(geometry.width));
+    const int y = static_cast<int>(i / static_cast<std::size_t>(geometry.width));
+    if (detail::FarEnough(geometry, x, y, taken, separation)) best = i;
+  }
+  return best;
+}
+
+void ValidateFleet(const FleetOptions& fleet, const MiParams& params) {
+  (void)FieldOfViewWindow(params.beams, fleet.fov);
+  if (fleet.heading_step < 1 || fleet.heading_step > params.beams) {
+    throw std::invalid_argument("heading step must be in 1.." + std::to_string(params.beams));
+  }
+  for (std::size_t i = 0; i < fleet.claimed.size(); ++i) {
+    const ClaimedPose& c = fleet.claimed[i];
+    if (!std::isfinite(c.position.x) || !std::isfinite(c.position.y) ||
+        (c.heading && !std::isfinite(*c.heading))) {
+      throw std::invalid_argument("claimed pose " + std::to_string(i) + " is not finite");
+    }
+    if (fleet.fov < kFullCircle && !c.heading) {
+      throw std::invalid_argument("claimed pose " + std::to_string(i) +
+                                  " needs a heading when the field of view is limited");
+    }
+  }
+}
+
+}  // namespace
+
+namespace {
+
+// `state` is used, and needed, only with 360 degree sensors.
+std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiParams& params,
+                                         const MapState* state, const ViewpointQuery& query,
+                                         const FleetOptions& fleet) {
+  const GridGeometry& geometry = grid.geometry();
+  detail::ValidateQuery(grid, query);
+  ValidateFleet(fleet, params);
+  const std::vector<std::uint8_t> mask = CandidateMask(grid, query.candidates);
+  const bool limited = fleet.fov < kFullCircle;
+  MeasurementBelief belief(grid, params);
+  std::vector<GridPoint> taken;
+  std::vector<CellValue> pending;
+  auto take_in = [&](GridPoint start, double grid_heading) {
+    std::vector<CellValue> changed =
+        belief.Scan(start, ScanAngles(params.beams, fleet.fov, grid_heading));
+    pending.insert(pending.end(), changed.begin(), changed.end());
+    taken.push_back(start);
+  };
+  for (const ClaimedPose& claim : fleet.claimed) {
+    take_in(grid.WorldToGrid(claim.position), claim.heading.value_or(0.0) - geometry.origin.yaw);
+  }
+  // 360 degrees: a private copy of the map state, kept current incrementally. A limited field
+  // of view: the best-heading sweep redone with the weights before each pick.
+  std::optional<MapState> conditioned;
+  std::vector<float> weights;
+  if (!limited) {
+    conditioned.emplace(state != nullptr ? state->Clone() : MapState(grid, params));
+  } else {
+    weights.assign(geometry.CellCount(), 1.0F);
+  }
+  std::vector<Viewpoint> picked;
+  while (static_cast<int>(picked.size()) < query.k) {
+    std::optional<std::size_t> best;
+    std::optional<double> grid_heading;
+    if (!limited) {
+      conditioned->SubmitInformationWeights(std::exchange(pending, {}));
+      conditioned->Refresh();
+      best = BestCandidate<double>(conditioned->surface().mi, mask, geometry, taken,
+                                   query.min_separation_m);
+      if (!best) break;
+      picked.push_back({});
+      picked.back().mi = conditioned->surface().mi[*best];
+    } else {
+      for (const CellValue& c : std::exchange(pending, {})) {
+        weights[geometry.Index(c.x, c.y)] = c.value;
+      }
+      SurfaceOptions options;
+      options.information_weights = weights;
+      const BestHeadingSurface surface =
+          ComputeBestHeading(grid, params, fleet.fov, fleet.heading_step, options);
+      best = BestCandidate<float>(surface.mi, mask, geometry, taken, query.min_separation_m);
+      if (!best) break;
+      picked.push_back({});
+      picked.back().mi = surface.mi[*best];
+      grid_heading = surface.heading_index[*best] * kFullCircle / params.beams;
+      picked.back().heading = detail::WorldHeading(geometry, *grid_heading);
+    }
+    Viewpoint& v = picked.back();
+    v.cell_x = static_cast<int>(*best % static_cast<std::size_t>(geometry.width));
+    v.cell_y = static_cast<int>(*best / static_cast<std::size_t>(geometry.width));
+    v.world = grid.CellCentreWorld(v.cell_x, v.cell_y);
+    take_in({v.cell_x + 0.5, v.cell_y + 0.5}, grid_heading.value_or(0.0));
+  }
+  return picked;
+}
+
+}  // namespace
+
+std::vector<Viewpoint> ConditionedViewpoints(const MapState& state, const ViewpointQuery& query,
+                                             const FleetOptions& fleet) {
+  return SelectConditioned(state.grid(), state.params(), &state, query, fleet);
+}
+
+std::vector<Viewpoint> ConditionedViewpoints(const OccupancyGrid& grid, const MiParams& params,
+                                             const ViewpointQuery& query,
+                                             const FleetOptions& fleet) {
+  Validate(params);
+  return SelectConditioned(grid, params, nullptr, query, fleet);
+}
+
+}  // namespace fcmi

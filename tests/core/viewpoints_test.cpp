@@ -1,0 +1,286 @@
+#include "fcmi/viewpoints.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <numbers>
+#include <random>
+
+#include "error_figures.hpp"
+#include "fcmi/distance_transform.hpp"
+#include "fcmi/map_state.hpp"
+#include "fcmi/simulated_gain.hpp"
+#include "fcmi/thread_pool.hpp"
+#include "test_maps.hpp"
+
+namespace fcmi {
+namespace {
+
+TEST(DistanceTransform, MatchesBruteForceOnRandomMasks) {
+  std::mt19937_64 rng(5);
+  for (int trial = 0; trial < 20; ++trial) {
+    const GridGeometry g{
+        static_cast<int>(1 + rng() % 30), static_cast<int>(1 + rng() % 30), 1.0, {}};
+    std::vector<std::uint8_t> obstacle(g.CellCount());
+    for (auto& o : obstacle) o = rng() % 7 == 0;
+    const std::vector<float> d = DistanceToObstacles(g, obstacle);
+    for (int y = 0; y < g.height; ++y) {
+      for (int x = 0; x < g.width; ++x) {
+        // Outside the grid counts as obstacle: the ring one cell beyond each edge.
+        double best = std::min({x + 1.0, y + 1.0, g.width - x + 0.0, g.height - y + 0.0});
+        for (int oy = 0; oy < g.height; ++oy) {
+          for (int ox = 0; ox < g.width; ++ox) {
+            if (obstacle[g.Index(ox, oy)] == 0) continue;
+            best = std::min(best, std::hypot(ox - x, oy - y));
+          }
+        }
+        ASSERT_NEAR(d[g.Index(x, y)], best, 1e-5) << trial << " (" << x << ", " << y << ")";
+      }
+    }
+  }
+}
+
+OccupancyGrid Room() {
+  // 40 x 30 free room, 0.1 m cells, walls on the border, an unknown block inside.
+  std::vector<float> cells(40 * 30, 0.0F);
+  for (int y = 0; y < 30; ++y) {
+    for (int x = 0; x < 40; ++x) {
+      float& c = cells[static_cast<std::size_t>(y) * 40 + x];
+      if (x == 0 || y == 0 || x == 39 || y == 29) c = 1.0F;
+      if (x >= 25 && x < 30 && y >= 10 && y < 15) c = OccupancyGrid::kUnknown;
+      if (x == 10 && y == 10) c = 0.5F;  // uncertain: neither free nor an obstacle
+    }
+  }
+  return {GridGeometry{40, 30, 0.1, {1.0, 2.0, 0.0}}, std::move(cells)};
+}
+
+TEST(CandidateMask, KnownFreeCellsWithClearance) {
+  const OccupancyGrid grid = Room();
+  CandidateOptions options;
+  std::vector<std::uint8_t> mask = CandidateMask(grid, options);
+  EXPECT_EQ(mask[grid.geometry().Index(0, 0)], 0);    // wall
+  EXPECT_EQ(mask[grid.geometry().Index(27, 12)], 0);  // unknown
+  EXPECT_EQ(mask[grid.geometry().Index(10, 10)], 0);  // uncertain
+  EXPECT_EQ(mask[grid.geometry().Index(1, 1)], 1);
+  options.clearance_m = 0.25;  // 2.5 cells: centre distance at least 3 cells
+  mask = CandidateMask(grid, options);
+  EXPECT_EQ(mask[grid.geometry().Index(2, 5)], 0);    // 2 cells from the wall
+  EXPECT_EQ(mask[grid.geometry().Index(3, 5)], 1);    // 3 cells
+  EXPECT_EQ(mask[grid.geometry().Index(23, 12)], 0);  // 2 cells from the unknown block
+  EXPECT_EQ(mask[grid.geometry().Index(22, 12)], 1);
+  EXPECT_EQ(mask[grid.geometry().Index(10, 10)], 0);
+  EXPECT_EQ(mask[grid.geometry().Index(10, 11)], 1);  // uncertain cells are no obstacles
+  options.region = CellRect{5, 5, 10, 10};
+  mask = CandidateMask(grid, options);
+  EXPECT_EQ(mask[grid.geometry().Index(4, 7)], 0);
+  EXPECT_EQ(mask[grid.geometry().Index(5, 7)], 1);
+  EXPECT_EQ(mask[grid.geometry().Index(15, 7)], 0);
+  options.mask.assign(grid.geometry().CellCount(), 1);
+  options.mask[grid.geometry().Index(6, 7)] = 0;
+  mask = CandidateMask(grid, options);
+  EXPECT_EQ(mask[grid.geometry().Index(6, 7)], 0);
+  EXPECT_EQ(mask[grid.geometry().Index(7, 7)], 1);
+  options = {};
+  options.require_known_free = false;
+  mask = CandidateMask(grid, options);
+  EXPECT_EQ(mask[grid.geometry().Index(0, 0)], 1);
+}
+
+TEST(CandidateMask, RejectsBadOptions) {
+  const OccupancyGrid grid = Room();
+  auto rejects = [&](const CandidateOptions& o) {
+    EXPECT_THROW((void)CandidateMask(grid, o), std::invalid_argument);
+  };
+  CandidateOptions o;
+  o.mask.assign(5, 1);
+  rejects(o);
+  o = {};
+  o.region = CellRect{35, 0, 10, 5};
+  rejects(o);
+  o.region = CellRect{0, 0, 0, 5};
+  rejects(o);
+  o = {};
+  o.clearance_m = -1.0;
+  rejects(o);
+  o.clearance_m = std::numeric_limits<double>::quiet_NaN();
+  rejects(o);
+  o = {};
+  o.free_threshold = 0.8F;
+  rejects(o);
+}
+
+TEST(TopViewpoints, GreedyBestFirstWithSeparation) {
+  const OccupancyGrid grid = testing::RandomRooms(120, 90, 21);
+  const Surface<float> surface = ComputeSurface(grid, MiParams{});
+  ViewpointQuery query;
+  query.k = 12;
+  query.min_separation_m = 0.4;  // 8 cells
+  const std::vector<Viewpoint> top = TopViewpoints(surface, grid, query);
+  ASSERT_EQ(top.size(), 12U);
+  const std::vector<std::uint8_t> mask = CandidateMask(grid, query.candidates);
+  for (std::size_t i = 0; i < top.size(); ++i) {
+    EXPECT_EQ(mask[grid.geometry().Index(top[i].cell_x, top[i].cell_y)], 1);
+    EXPECT_FALSE(top[i].heading.has_value());
+    if (i > 0) EXPECT_LE(top[i].mi, top[i - 1].mi);
+    for (std::size_t j = 0; j < i; ++j) {
+      EXPECT_GE(std::hypot(top[i].world.x - top[j].world.x, top[i].world.y - top[j].world.y),
+                0.4 - 1e-9);
+    }
+  }
+  // The first is the best candidate of all.
+  float best = 0.0F;
+  for (std::size_t i = 0; i < mask.size(); ++i) {
+    if (mask[i] != 0) best = std::max(best, surface.mi[i]);
+  }
+  EXPECT_EQ(top[0].mi, best);
+  EXPECT_THROW((void)TopViewpoints(surface, grid, ViewpointQuery{.k = -1}), std::invalid_argument);
+}
+
+TEST(TopViewpoints, CarryTheBestHeadingInTheWorldFrame) {
+  OccupancyGrid base = testing::RandomRooms(60, 50, 2);
+  GridGeometry g = base.geometry();
+  g.origin.yaw = 0.5;
+  const OccupancyGrid grid(g, std::vector<float>(base.cells().begin(), base.cells().end()));
+  const MiParams params{.beams = 40};
+  const BestHeadingSurface best = ComputeBestHeading(grid, params, std::numbers::pi / 2);
+  const std::vector<Viewpoint> top = TopViewpoints(best, grid, ViewpointQuery{.k = 3});
+  ASSERT_EQ(top.size(), 3U);
+  for (const Viewpoint& v : top) {
+    ASSERT_TRUE(v.heading.has_value());
+    const double expected = best.HeadingAt(v.cell_x, v.cell_y) + 0.5;
+    EXPECT_NEAR(std::remainder(*v.heading - expected, kFullCircle), 0.0, 1e-9);
+  }
+}
+
+// Information weights (conditioning) in the fast pass against the oracle with the same
+// weights: the weighted recursion is the definition's, scaled per cell.
+TEST(InformationWeights, FastPassFollowsTheWeightedDefinition) {
+  const OccupancyGrid grid = testing::ShippedMap("classroom_incomplete_small");
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<float> unit(0.0F, 1.0F);
+  std::vector<float> weights(grid.geometry().CellCount());
+  for (float& w : weights) w = unit(rng);
+  const MiParams params;
+  SurfaceOptions options;
+  options.information_weights = weights;
+  const Surface<float> fast = ComputeSurface(grid, params, options);
+  const PoseEvaluator oracle(grid, params, weights);
+  std::vector<double> estimate;
+  std::vector<double> truth;
+  for (int i = 0; i < 300; ++i) {
+    const int x = static_cast<int>(rng() % grid.width());
+    const int y = static_cast<int>(rng() % grid.height());
+    estimate.push_back(fast.at(x, y));
+    truth.push_back(oracle.EvaluateCell(x, y, 10 * params.beams));
+  }
+  const testing::ErrorFigures f = testing::Figures(estimate, truth);
+  std::printf("[weighted] fast L1 %.2f%% p95 %.2f%%\n", 100 * f.relative_l1, 100 * f.p95);
+  EXPECT_LE(f.relative_l1, 0.035);
+  EXPECT_LE(f.p95, 0.2);
+  // All ones is the unweighted pass, bit for bit; all zeros leaves no information.
+  std::vector<float> ones(weights.size(), 1.0F);
+  options.information_weights = ones;
+  EXPECT_EQ(ComputeSurface(grid, params, options).mi, ComputeSurface(grid, params).mi);
+  std::vector<float> zeros(weights.size(), 0.0F);
+  options.information_weights = zeros;
+  const Surface<float> none = ComputeSurface(grid, params, options);
+  const float peak = *std::max_element(fast.mi.begin(), fast.mi.end());
+  EXPECT_LT(*std::max_element(none.mi.begin(), none.mi.end()), 1e-6F * peak);
+}
+
+TEST(InformationWeights, IncrementalEqualsFullRecompute) {
+  const OccupancyGrid grid = testing::RandomRooms(150, 120, 6);
+  const MiParams params;
+  MapState state(grid, params);
+  std::mt19937_64 rng(8);
+  std::vector<float> weights(grid.geometry().CellCount(), 1.0F);
+  for (int round = 0; round < 5; ++round) {
+    std::vector<CellValue> changed;
+    const int cx = static_cast<int>(rng() % 120) + 15;
+    const int cy = static_cast<int>(rng() % 90) + 15;
+    for (int y = cy - 12; y < cy + 12; ++y) {
+      for (int x = cx - 12; x < cx + 12; ++x) {
+        const float w = static_cast<float>(rng() % 1000) / 1000.0F;
+        changed.push_back({x, y, w});
+        weights[grid.geometry().Index(x, y)] = w;
+      }
+    }
+    state.SubmitInformationWeights(changed);
+    EXPECT_FALSE(state.Refresh().full);
+  }
+  SurfaceOptions options;
+  options.information_weights = weights;
+  const Surface<double> full = ComputeSurfaceF64(grid, params, options);
+  const double peak = *std::max_element(full.mi.begin(), full.mi.end());
+  for (std::size_t i = 0; i < full.mi.size(); ++i) {
+    if (full.mi[i] < 0.01 * peak) continue;
+    ASSERT_NEAR(state.surface().mi[i], full.mi[i], 1e-6 * full.mi[i]) << i;
+  }
+  EXPECT_THROW(state.SubmitInformationWeights({{0, 0, 1.5F}}), std::invalid_argument);
+  EXPECT_THROW(state.SubmitInformationWeights({{150, 0, 0.5F}}), std::invalid_argument);
+}
+
+std::vector<GridPoint> Centres(const std::vector<Viewpoint>& picks) {
+  std::vector<GridPoint> points;
+  for (const Viewpoint& v : picks) points.push_back({v.cell_x + 0.5, v.cell_y + 0.5});
+  return points;
+}
+
+// A fleet's joint gain, by Monte Carlo simulation of all its scans in shared worlds: picks
+// conditioned on one another beat the plain top-k, which crowd around one peak.
+TEST(ConditionedViewpoints, GainMoreJointInformationThanPlainTopK) {
+  const OccupancyGrid grid = testing::ShippedMap("classroom_incomplete_small");
+  const MiParams params;
+  ViewpointQuery query;
+  query.k = 4;
+  query.min_separation_m = 3.0;
+  query.candidates.free_threshold = 0.5F;
+  const MapState state(grid, params);
+  const std::vector<Viewpoint> plain = TopViewpoints(state.surface(), grid, query);
+  const std::vector<Viewpoint> conditioned = ConditionedViewpoints(state, query);
+  ASSERT_EQ(plain.size(), 4U);
+  ASSERT_EQ(conditioned.size(), 4U);
+  EXPECT_EQ(conditioned[0].cell_x, plain[0].cell_x);
+  EXPECT_EQ(conditioned[0].cell_y, plain[0].cell_y);
+  for (std::size_t i = 1; i < conditioned.size(); ++i) {
+    // Each pick is worth less once the others have looked.
+    EXPECT_LT(conditioned[i].mi, plain[0].mi);
+  }
+  SimulationOptions sim;
+  sim.samples = 300;
+  sim.seed = 17;
+  const double plain_gain = SimulatedJointInformationGain(grid, params, Centres(plain), sim);
+  const double conditioned_gain =
+      SimulatedJointInformationGain(grid, params, Centres(conditioned), sim);
+  std::printf("[fleet] joint simulated gain of 4 viewpoints: plain %.2f nats, conditioned %.2f\n",
+              plain_gain, conditioned_gain);
+  EXPECT_GT(conditioned_gain, 1.05 * plain_gain);
+}
+
+TEST(ConditionedViewpoints, ClaimedPosesConditionTheFirstPick) {
+  const OccupancyGrid grid = testing::ShippedMap("classroom_incomplete_small");
+  ViewpointQuery query;
+  query.k = 1;
+  query.candidates.free_threshold = 0.5F;
+  const MapState state(grid, MiParams{});
+  const Viewpoint first = ConditionedViewpoints(state, query).at(0);
+  FleetOptions fleet;
+  fleet.claimed.push_back({first.world, std::nullopt});
+  const Viewpoint next = ConditionedViewpoints(state, query, fleet).at(0);
+  EXPECT_FALSE(next.cell_x == first.cell_x && next.cell_y == first.cell_y);
+  EXPECT_LT(next.mi, first.mi);
+  // With a limited field of view, every pick has a heading, and claims need one.
+  fleet.fov = std::numbers::pi / 2;
+  EXPECT_THROW((void)ConditionedViewpoints(state, query, fleet), std::invalid_argument);
+  fleet.claimed[0].heading = 0.0;
+  query.k = 2;
+  const std::vector<Viewpoint> limited = ConditionedViewpoints(state, query, fleet);
+  ASSERT_EQ(limited.size(), 2U);
+  EXPECT_TRUE(limited[0].heading.has_value());
+  EXPECT_TRUE(limited[1].heading.has_value());
+}
+
+}  // namespace
+}  // namespace fcmi
