@@ -108,5 +108,4 @@ BENCHMARK(fcmi::BM_Incremental)
     ->ArgsProduct({{500, 2000}, {0, 1, 2}, {0}})
     ->Args({2000, 2, 1})
     ->Unit(benchmark::kMillisecond)
-    ->UseRealTime()
-    ->MinTime(2.0);
+    ->UseRealTime();

@@ -117,12 +117,10 @@ BENCHMARK(fcmi::BM_PerPose)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations
 BENCHMARK(fcmi::BM_Fcmi<Precision::kFloat32>)
     ->ArgsProduct({{100, 250, 500, 1000, 2000}, {1, 0}})
     ->Unit(benchmark::kMillisecond)
-    ->MinTime(1.0)
     ->UseRealTime();
 BENCHMARK(fcmi::BM_Fcmi<Precision::kFloat64>)
     ->ArgsProduct({{250, 1000}, {1, 0}})
     ->Unit(benchmark::kMillisecond)
-    ->MinTime(1.0)
     ->UseRealTime();
 BENCHMARK_CAPTURE(BM_ShippedMap, classroom_incomplete, "classroom_incomplete")
     ->Unit(benchmark::kMillisecond);

@@ -125,6 +125,13 @@ TEST_F(CliTest, HelpDocumentsEveryOption) {
                            "--png",
                            "--top",
                            "--min-separation",
+                           "--clearance",
+                           "--candidates",
+                           "--conditioned",
+                           "--fov",
+                           "--heading",
+                           "--heading-step",
+                           "--best-heading-out",
                            "--json",
                            "=200",
                            "=0.5",
@@ -196,6 +203,84 @@ TEST_F(CliTest, JsonSummary) {
   EXPECT_EQ(run.out.find("\"rank\": 3"), std::string::npos);
 }
 
+// Values of "key": numbers in a JSON summary, in order.
+std::vector<double> JsonNumbers(const std::string& json, const std::string& key) {
+  std::vector<double> values;
+  const std::string needle = "\"" + key + "\": ";
+  for (std::size_t at = json.find(needle); at != std::string::npos;
+       at = json.find(needle, at + 1)) {
+    values.push_back(std::strtod(json.c_str() + at + needle.size(), nullptr));
+  }
+  return values;
+}
+
+TEST_F(CliTest, FieldOfViewBestHeadingAndItsPicture) {
+  const fs::path surface = dir_ / "s.npy";
+  const fs::path headings = dir_ / "h.npy";
+  const fs::path png = dir_ / "fov.png";
+  const RunResult run = Fcmi({"compute", (kMaps / "classroom_incomplete_small.yaml").string(),
+                              "--fov", "90", "--best-heading-out", headings.string(), "--out",
+                              surface.string(), "--png", png.string(), "--top", "3", "--json"});
+  ASSERT_EQ(run.status, 0) << run.err;
+  ExpectValidSurface(surface, 90, 90);
+  const testing::SimpleNpy h = testing::ParseNpyFloat32(testing::ReadFile(headings));
+  ASSERT_EQ(h.shape, (std::vector<std::size_t>{90, 90}));
+  for (const float v : h.values) {
+    ASSERT_GE(v, -3.1416F);
+    ASSERT_LE(v, 3.1416F);
+  }
+  EXPECT_EQ(DecodedPngSize(png).width > 90, true);
+  EXPECT_NE(run.out.find("\"fov_deg\": 90"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("\"heading_deg\": null"), std::string::npos) << run.out;
+  const std::vector<double> top_headings = JsonNumbers(run.out, "heading");
+  ASSERT_EQ(top_headings.size(), 3U) << run.out;
+  // Each viewpoint's heading is its cell's entry in the heading array.
+  const std::vector<double> xs = JsonNumbers(run.out, "cell_x");
+  const std::vector<double> ys = JsonNumbers(run.out, "cell_y");
+  for (std::size_t i = 0; i < 3; ++i) {
+    const auto index = static_cast<std::size_t>(ys[i]) * 90 + static_cast<std::size_t>(xs[i]);
+    EXPECT_NEAR(top_headings[i], h.values[index], 1e-5);
+  }
+}
+
+TEST_F(CliTest, FixedHeadingIsRoundedToTheBeamSpacing) {
+  const RunResult run = Fcmi({"compute", (kMaps / "bucket.yaml").string(), "--fov", "120",
+                              "--heading", "44", "--top", "2", "--json"});
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.out.find("\"heading_deg\": 44"), std::string::npos) << run.out;
+  // 200 beams: headings every 1.8 degrees, so 44 becomes 43.2.
+  for (const double heading : JsonNumbers(run.out, "heading")) {
+    EXPECT_NEAR(heading, 43.2 * std::acos(-1.0) / 180, 1e-9);
+  }
+}
+
+TEST_F(CliTest, ConditionedViewpointsForAFleet) {
+  const std::string map = (kMaps / "classroom_incomplete_small.yaml").string();
+  const RunResult plain = Fcmi({"compute", map, "--top", "4", "--json"});
+  const RunResult fleet = Fcmi({"compute", map, "--top", "4", "--conditioned", "--json"});
+  ASSERT_EQ(plain.status, 0) << plain.err;
+  ASSERT_EQ(fleet.status, 0) << fleet.err;
+  EXPECT_NE(fleet.out.find("\"conditioned\": true"), std::string::npos);
+  const std::vector<double> plain_mi = JsonNumbers(plain.out, "mi");
+  const std::vector<double> fleet_mi = JsonNumbers(fleet.out, "mi");
+  ASSERT_EQ(plain_mi.size(), 4U);
+  ASSERT_EQ(fleet_mi.size(), 4U);
+  // The first pick is the same; later ones are worth less once the first has looked.
+  EXPECT_NEAR(fleet_mi[0], plain_mi[0], 1e-3 * plain_mi[0]);
+  EXPECT_LT(fleet_mi[1], plain_mi[1]);
+  const RunResult table = Fcmi({"compute", map, "--top", "2", "--conditioned", "--fov", "180"});
+  ASSERT_EQ(table.status, 0) << table.err;
+  EXPECT_NE(table.out.find("heading (deg)"), std::string::npos) << table.out;
+  EXPECT_NE(table.out.find("conditioned"), std::string::npos) << table.out;
+}
+
+TEST_F(CliTest, ClearanceKeepsViewpointsAwayFromObstacles) {
+  const std::string map = (kMaps / "depot.yaml").string();
+  const RunResult none = Fcmi({"compute", map, "--top", "3", "--clearance", "1000", "--json"});
+  ASSERT_EQ(none.status, 0) << none.err;
+  EXPECT_NE(none.out.find("\"top\": []"), std::string::npos) << none.out;
+}
+
 TEST_F(CliTest, NpyInputWithResolution) {
   std::vector<float> cells(std::size_t{20} * 30, 0.0F);
   for (int x = 0; x < 30; ++x) {
@@ -247,21 +332,44 @@ TEST_F(CliTest, UnwritableOutputFailsWithOneLine) {
 TEST_F(CliTest, BadOptionValuesAreUsageErrors) {
   const std::string map = (kMaps / "bucket.yaml").string();
   const std::vector<std::vector<std::string>> cases = {
-      {"--beams", "0"},           {"--beams", "100001"},
-      {"--beams", "abc"},         {"--threads", "-1"},
-      {"--unknown-prior", "1.5"}, {"--unknown-prior", "nan"},
-      {"--ln-lambda", "0"},       {"--ln-lambda", "700.5"},
-      {"--ln-lambda", "-3"},      {"--top", "-1"},
-      {"--semantics", "furlong"}, {"--precision", "f16"},
-      {"--rays-per-cell", "0"},   {"--resolution", "0"},
-      {"--resolution", "-2"},     {"--min-separation", "-1"},
-      {"--frobnicate"},           {"--beams"},
+      {"--beams", "0"},
+      {"--beams", "100001"},
+      {"--beams", "abc"},
+      {"--threads", "-1"},
+      {"--unknown-prior", "1.5"},
+      {"--unknown-prior", "nan"},
+      {"--ln-lambda", "0"},
+      {"--ln-lambda", "700.5"},
+      {"--ln-lambda", "-3"},
+      {"--top", "-1"},
+      {"--semantics", "furlong"},
+      {"--precision", "f16"},
+      {"--rays-per-cell", "0"},
+      {"--resolution", "0"},
+      {"--resolution", "-2"},
+      {"--min-separation", "-1"},
+      {"--frobnicate"},
+      {"--beams"},
+      {"--fov", "0"},
+      {"--fov", "361"},
+      {"--fov", "nan"},
+      {"--clearance", "-1"},
+      {"--candidates", "walls"},
+      {"--heading-step", "0"},
+      {"--heading", "400"},
   };
   for (const std::vector<std::string>& options : cases) {
     std::vector<std::string> args = {"compute", map};
     args.insert(args.end(), options.begin(), options.end());
     ExpectError(args, 2);
   }
+  // Options that parse but do not fit together.
+  ExpectError({"compute", map, "--heading", "10"}, 2, "--fov");
+  ExpectError({"compute", map, "--fov", "90", "--heading", "10", "--conditioned"}, 2,
+              "--conditioned");
+  ExpectError({"compute", map, "--best-heading-out", (dir_ / "h.npy").string()}, 2, "--fov");
+  ExpectError({"compute", map, "--fov", "90", "--precision", "f64"}, 2, "f64");
+  ExpectError({"compute", map, "--beams", "16", "--heading-step", "17"}, 2, "--heading-step");
   ExpectError({"compute"}, 2, "input");
   ExpectError({"explode"}, 2);
 }
