@@ -62,7 +62,7 @@ class DepthWalker {
       const LayoutStep& step = layout_.phases[static_cast<std::size_t>(p)].steps[s];
       const T* line = rates_.lambda + static_cast<std::ptrdiff_t>(step.major) * rates_.stride;
       for (int k = 0; k < kVectorRays; ++k) {
-        double& depth = depth_[static_cast<std::size_t>(p * kVectorRays + k)];
+        double& depth = depth_[static_cast<std::size_t>(p) * kVectorRays + k];
         if (depth >= kForgetDepth) continue;
         const int ray = ray0_ + k;
         // Outside the grid the ray is blocked: nothing behind it counts.

@@ -19,7 +19,9 @@ namespace fcmi {
 namespace {
 
 std::string CellName(int x, int y) {
-  return "(" + std::to_string(x) + ", " + std::to_string(y) + ")";
+  std::string name = "(";
+  name.append(std::to_string(x)).append(", ").append(std::to_string(y)).append(")");
+  return name;
 }
 
 void ValidatePatch(const CellPatch& patch, std::size_t index, const GridGeometry& geometry) {

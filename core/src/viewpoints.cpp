@@ -55,7 +55,9 @@ std::vector<std::uint8_t> CandidateMask(const OccupancyGrid& grid,
   if (options.clearance_m > 0.0) {
     std::vector<std::uint8_t> obstacle(cells.size());
     for (std::size_t i = 0; i < cells.size(); ++i) {
-      obstacle[i] = OccupancyGrid::IsUnknown(cells[i]) || cells[i] >= options.occupied_threshold;
+      const bool blocks =
+          OccupancyGrid::IsUnknown(cells[i]) || cells[i] >= options.occupied_threshold;
+      obstacle[i] = blocks ? 1 : 0;
     }
     clearance = DistanceToObstacles(geometry, obstacle);
   }
@@ -66,9 +68,11 @@ std::vector<std::uint8_t> CandidateMask(const OccupancyGrid& grid,
       const std::size_t i = geometry.Index(x, y);
       const float value = cells[i];
       const bool free = !OccupancyGrid::IsUnknown(value) && value < options.free_threshold;
-      mask[i] = (!options.require_known_free || free) && InRegion(options.region, x, y) &&
-                (options.mask.empty() || options.mask[i] != 0) &&
-                (clearance.empty() || clearance[i] >= needed_cells);
+      const bool candidate = (!options.require_known_free || free) &&
+                             InRegion(options.region, x, y) &&
+                             (options.mask.empty() || options.mask[i] != 0) &&
+                             (clearance.empty() || clearance[i] >= needed_cells);
+      mask[i] = candidate ? 1 : 0;
     }
   }
   return mask;

@@ -123,7 +123,9 @@ TEST(TopViewpoints, GreedyBestFirstWithSeparation) {
   for (std::size_t i = 0; i < top.size(); ++i) {
     EXPECT_EQ(mask[grid.geometry().Index(top[i].cell_x, top[i].cell_y)], 1);
     EXPECT_FALSE(top[i].heading.has_value());
-    if (i > 0) EXPECT_LE(top[i].mi, top[i - 1].mi);
+    if (i > 0) {
+      EXPECT_LE(top[i].mi, top[i - 1].mi);
+    }
     for (std::size_t j = 0; j < i; ++j) {
       EXPECT_GE(std::hypot(top[i].world.x - top[j].world.x, top[i].world.y - top[j].world.y),
                 0.4 - 1e-9);

@@ -82,8 +82,8 @@ class MapState {
   // Computes the first surface. Throws std::invalid_argument for invalid parameters.
   MapState(OccupancyGrid grid, const MiParams& params, const MapStateOptions& options = {});
   ~MapState();
-  MapState(MapState&&) noexcept;
-  MapState& operator=(MapState&&) noexcept;
+  MapState(MapState&& other) noexcept;
+  MapState& operator=(MapState&& other) noexcept;
   MapState(const MapState&) = delete;
   MapState& operator=(const MapState&) = delete;
 
