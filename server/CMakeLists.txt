@@ -1,2 +1,29 @@
-# The gRPC server (fcmi-server) adapts core/ to the fcmi.v1 protocol. It is
-# built on top of the engine in a later milestone.
+# fcmi-server adapts core/ to the fcmi.v1 protocol: handlers, map registry, compute thread and
+# the durable store.
+find_package(SQLite3 REQUIRED)
+add_library(fcmi_server_lib STATIC
+  src/convert.cpp
+  src/compute_scheduler.cpp
+  src/map_registry.cpp
+  src/store.cpp
+  src/fcmi_server.cpp
+  src/handlers/common.cpp
+  src/handlers/apply_update.cpp
+  src/handlers/create_map.cpp
+  src/handlers/get_map.cpp
+  src/handlers/list_maps.cpp
+  src/handlers/delete_map.cpp
+  src/handlers/update_map.cpp
+  src/handlers/stream_updates.cpp
+  src/handlers/get_surface.cpp
+  src/handlers/get_viewpoints.cpp
+  src/handlers/evaluate_poses.cpp
+  src/handlers/watch.cpp
+)
+target_include_directories(fcmi_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src
+  ${CMAKE_CURRENT_SOURCE_DIR}/src/handlers)
+target_link_libraries(fcmi_server_lib PUBLIC fcmi_core fcmi_proto gRPC::grpc++
+  gRPC::grpc++_reflection spdlog::spdlog SQLite::SQLite3)
+
+add_executable(fcmi-server src/main.cpp)
+target_link_libraries(fcmi-server PRIVATE fcmi_server_lib CLI11::CLI11)

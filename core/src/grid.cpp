@@ -1,6 +1,7 @@
 #include "fcmi/grid.hpp"
 
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 
 namespace fcmi {
@@ -51,20 +52,30 @@ OccupancyGrid OccupancyGrid::Unknown(GridGeometry geometry) {
   return {geometry, std::vector<float>(geometry.CellCount(), kUnknown)};
 }
 
+std::optional<float> OccupancyFromRosInt8(std::int8_t value) {
+  if (value == -1) return OccupancyGrid::kUnknown;
+  if (value >= 0 && value <= 100) return static_cast<float>(value) / 100.0F;
+  return std::nullopt;
+}
+
+float OccupancyFromLogOdds(float log_odds) {
+  const double l = log_odds;
+  // p = 1 / (1 + e^-l), written so that neither tail overflows.
+  return static_cast<float>(l >= 0.0 ? 1.0 / (1.0 + std::exp(-l))
+                                     : std::exp(l) / (1.0 + std::exp(l)));
+}
+
 OccupancyGrid OccupancyGrid::FromRosInt8(GridGeometry geometry,
                                          std::span<const std::int8_t> values) {
   ValidateGeometry(geometry);
   std::vector<float> cells(values.size());
   for (std::size_t i = 0; i < values.size(); ++i) {
-    const std::int8_t v = values[i];
-    if (v == -1) {
-      cells[i] = kUnknown;
-    } else if (v >= 0 && v <= 100) {
-      cells[i] = static_cast<float>(v) / 100.0F;
-    } else {
-      throw std::invalid_argument("ROS occupancy value " + std::to_string(v) + " at cell " +
-                                  std::to_string(i) + " is outside -1..100");
+    const std::optional<float> p = OccupancyFromRosInt8(values[i]);
+    if (!p) {
+      throw std::invalid_argument("ROS occupancy value " + std::to_string(values[i]) +
+                                  " at cell " + std::to_string(i) + " is outside -1..100");
     }
+    cells[i] = *p;
   }
   return {geometry, std::move(cells)};
 }
@@ -73,13 +84,10 @@ OccupancyGrid OccupancyGrid::FromLogOdds(GridGeometry geometry, std::span<const 
   ValidateGeometry(geometry);
   std::vector<float> cells(log_odds.size());
   for (std::size_t i = 0; i < log_odds.size(); ++i) {
-    const double l = log_odds[i];
-    if (std::isnan(l)) {
+    if (std::isnan(log_odds[i])) {
       throw std::invalid_argument("log-odds value at cell " + std::to_string(i) + " is NaN");
     }
-    // p = 1 / (1 + e^-l), written so that neither tail overflows.
-    const double p = l >= 0.0 ? 1.0 / (1.0 + std::exp(-l)) : std::exp(l) / (1.0 + std::exp(l));
-    cells[i] = static_cast<float>(p);
+    cells[i] = OccupancyFromLogOdds(log_odds[i]);
   }
   return {geometry, std::move(cells)};
 }

@@ -76,6 +76,17 @@ void ValidateUpdate(const MapUpdate& update, const GridGeometry& geometry) {
   }
 }
 
+void ApplyUpdate(const MapUpdate& update, OccupancyGrid& grid) {
+  for (const CellPatch& p : update.patches) {
+    for (int row = 0; row < p.height; ++row) {
+      for (int col = 0; col < p.width; ++col) {
+        grid.Set(p.x + col, p.y + row, p.values[static_cast<std::size_t>(row) * p.width + col]);
+      }
+    }
+  }
+  for (const CellValue& c : update.cells) grid.Set(c.x, c.y, c.value);
+}
+
 struct MapState::Engine {
   Engine(const OccupancyGrid& grid, const MiParams& params, const MapStateOptions& options)
       : pool(options.pool != nullptr ? options.pool : &own_pool.emplace(options.threads)),

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string>
 #include <vector>
@@ -93,6 +94,11 @@ class OccupancyGrid {
 
 // Throws std::invalid_argument with a message naming the problem.
 void ValidateGeometry(const GridGeometry& geometry);
+
+// One ROS int8 value (-1 unknown, 0..100 percent) as an occupancy; nullopt outside -1..100.
+[[nodiscard]] std::optional<float> OccupancyFromRosInt8(std::int8_t value);
+// One log-odds value (+-inf allowed) as an occupancy probability; NaN stays NaN.
+[[nodiscard]] float OccupancyFromLogOdds(float log_odds);
 [[nodiscard]] bool IsValidOccupancy(float value);
 
 }  // namespace fcmi

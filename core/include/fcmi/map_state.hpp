@@ -42,6 +42,9 @@ struct MapUpdate {
 // the wrong number of values or holds a value that is neither a probability nor kUnknown.
 void ValidateUpdate(const MapUpdate& update, const GridGeometry& geometry);
 
+// Writes a validated update into a grid: patches, then cells, in order.
+void ApplyUpdate(const MapUpdate& update, OccupancyGrid& grid);
+
 struct MapStateOptions {
   // Worker threads when no pool is given; <= 0 means one per core.
   int threads = 0;

@@ -1,0 +1,43 @@
+#include "compute_scheduler.hpp"
+
+namespace fcmi::server {
+
+ComputeScheduler::ComputeScheduler(int threads) : pool_(threads), thread_([this] { Loop(); }) {}
+
+ComputeScheduler::~ComputeScheduler() {
+  {
+    const std::scoped_lock lock(mutex_);
+    stopping_ = true;
+  }
+  wake_.notify_all();
+  thread_.join();
+}
+
+std::size_t ComputeScheduler::queued() const {
+  const std::scoped_lock lock(mutex_);
+  return tasks_.size();
+}
+
+void ComputeScheduler::Post(std::function<void()> task) {
+  {
+    const std::scoped_lock lock(mutex_);
+    tasks_.push_back(std::move(task));
+  }
+  wake_.notify_one();
+}
+
+void ComputeScheduler::Loop() {
+  while (true) {
+    std::function<void()> task;
+    {
+      std::unique_lock lock(mutex_);
+      wake_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
+      if (tasks_.empty()) return;  // stopping, and nothing left
+      task = std::move(tasks_.front());
+      tasks_.pop_front();
+    }
+    task();
+  }
+}
+
+}  // namespace fcmi::server

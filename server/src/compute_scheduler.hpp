@@ -1,0 +1,77 @@
+#pragma once
+
+#include <atomic>
+#include <condition_variable>
+#include <deque>
+#include <functional>
+#include <future>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "fcmi/thread_pool.hpp"
+
+namespace fcmi::server {
+
+// Thrown inside a task that noticed its request was cancelled.
+struct TaskCancelled : std::exception {
+  [[nodiscard]] const char* what() const noexcept override { return "cancelled"; }
+};
+
+using CancelFlag = std::shared_ptr<std::atomic<bool>>;
+
+// One compute thread that runs tasks in the order they were posted, each with the whole
+// thread pool: map refreshes (at most one queued per map) and request jobs take turns, so
+// computation is fair across maps and one surface uses every core.
+class ComputeScheduler {
+ public:
+  explicit ComputeScheduler(int threads);
+  ~ComputeScheduler();
+  ComputeScheduler(const ComputeScheduler&) = delete;
+  ComputeScheduler& operator=(const ComputeScheduler&) = delete;
+
+  // The pool, for use inside tasks only.
+  [[nodiscard]] ThreadPool& pool() { return pool_; }
+  [[nodiscard]] std::size_t queued() const;
+
+  void Post(std::function<void()> task);
+
+  // Runs job(flag) on the compute thread and waits for it. While waiting, `cancelled` is
+  // polled; once it returns true the flag is set, and the job is skipped if it has not
+  // started. A running job should check the flag and throw TaskCancelled. Rethrows what the
+  // job threw.
+  template <typename R>
+  R Run(std::function<R(const std::atomic<bool>&)> job, const std::function<bool()>& cancelled);
+
+ private:
+  void Loop();
+
+  ThreadPool pool_;
+  mutable std::mutex mutex_;
+  std::condition_variable wake_;
+  std::deque<std::function<void()>> tasks_;
+  bool stopping_ = false;
+  std::thread thread_;
+};
+
+template <typename R>
+R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
+                        const std::function<bool()>& cancelled) {
+  auto flag = std::make_shared<std::atomic<bool>>(false);
+  auto promise = std::make_shared<std::promise<R>>();
+  std::future<R> result = promise->get_future();
+  Post([job = std::move(job), flag, promise] {
+    try {
+      if (flag->load()) throw TaskCancelled();
+      promise->set_value(job(*flag));
+    } catch (...) {
+      promise->set_exception(std::current_exception());
+    }
+  });
+  while (result.wait_for(std::chrono::milliseconds(20)) != std::future_status::ready) {
+    if (cancelled && cancelled()) flag->store(true);
+  }
+  return result.get();
+}
+
+}  // namespace fcmi::server

@@ -1,0 +1,285 @@
+#include "convert.hpp"
+
+#include <cmath>
+#include <limits>
+
+namespace fcmi::server {
+
+namespace {
+using grpc::StatusCode;
+
+constexpr std::size_t kMaxIdLength = 64;
+
+std::string Str(std::uint64_t v) { return std::to_string(v); }
+
+float OccupancyOrUnknown(float value) {
+  return std::isnan(value) || value == -1.0F ? OccupancyGrid::kUnknown : value;
+}
+
+}  // namespace
+
+void Fail(grpc::StatusCode code, const std::string& message) { throw RpcError(code, message); }
+
+void ValidateMapId(const std::string& id) {
+  Require(!id.empty() && id.size() <= kMaxIdLength, StatusCode::INVALID_ARGUMENT,
+          "map_id must be 1 to 64 characters, got " + Str(id.size()));
+  for (const char c : id) {
+    const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
+                    c == '.' || c == '_' || c == '-';
+    Require(ok, StatusCode::INVALID_ARGUMENT,
+            "map_id may only hold letters, digits, '.', '_' and '-'");
+  }
+  Require(id.front() != '.' && id.front() != '-', StatusCode::INVALID_ARGUMENT,
+          "map_id must not start with '.' or '-'");
+}
+
+GridGeometry ToGeometry(const v1::GridGeometry& g, const ServerLimits& limits) {
+  Require(g.width() > 0 && g.height() > 0, StatusCode::INVALID_ARGUMENT,
+          "geometry.width and geometry.height must be positive");
+  const std::uint64_t cells = std::uint64_t{g.width()} * g.height();
+  Require(cells <= limits.max_cells_per_map, StatusCode::RESOURCE_EXHAUSTED,
+          "geometry: " + Str(cells) + " cells exceed the limit of " +
+              Str(limits.max_cells_per_map) + " per map");
+  Require(std::isfinite(g.resolution()) && g.resolution() > 0.0, StatusCode::INVALID_ARGUMENT,
+          "geometry.resolution must be a positive number of metres");
+  Require(std::isfinite(g.origin().x()) && std::isfinite(g.origin().y()) &&
+              std::isfinite(g.origin().yaw()),
+          StatusCode::INVALID_ARGUMENT, "geometry.origin must be finite");
+  GridGeometry geometry{static_cast<int>(g.width()),
+                        static_cast<int>(g.height()),
+                        g.resolution(),
+                        {g.origin().x(), g.origin().y(), g.origin().yaw()}};
+  try {
+    ValidateGeometry(geometry);
+  } catch (const std::invalid_argument& e) {
+    Fail(StatusCode::INVALID_ARGUMENT, std::string("geometry: ") + e.what());
+  }
+  return geometry;
+}
+
+MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limits) {
+  Require(request.has_geometry(), StatusCode::INVALID_ARGUMENT, "geometry is required");
+  MapConfig config;
+  config.geometry = ToGeometry(request.geometry(), limits);
+  const v1::MapSettings& s = request.settings();
+  if (s.has_unknown_prior()) config.params.p_unknown = s.unknown_prior();
+  config.params.semantics =
+      s.semantics() == v1::SEMANTICS_PER_METRE ? Semantics::kPerMetre : Semantics::kPerCell;
+  Require(v1::Semantics_IsValid(s.semantics()), StatusCode::INVALID_ARGUMENT,
+          "settings.semantics is not a known value");
+  const v1::SensorSettings& sensor = s.sensor();
+  if (sensor.beams() != 0) {
+    Require(sensor.beams() <= limits.max_beams, StatusCode::INVALID_ARGUMENT,
+            "settings.sensor.beams " + Str(sensor.beams()) + " exceeds the limit of " +
+                Str(limits.max_beams));
+    config.params.beams = static_cast<int>(sensor.beams());
+  }
+  if (sensor.ln_lambda() != 0.0) config.params.ln_lambda = sensor.ln_lambda();
+  try {
+    Validate(config.params);
+  } catch (const std::invalid_argument& e) {
+    Fail(StatusCode::INVALID_ARGUMENT, std::string("settings: ") + e.what());
+  }
+  if (sensor.fov() != 0.0) {
+    Require(sensor.fov() > 0.0 && sensor.fov() <= kFullCircle + 1e-9, StatusCode::INVALID_ARGUMENT,
+            "settings.sensor.fov must be in (0, 2 pi] radians");
+    config.fov = std::min(sensor.fov(), kFullCircle);
+  }
+  return config;
+}
+
+void FillGeometry(const GridGeometry& geometry, v1::GridGeometry* out) {
+  out->set_width(static_cast<std::uint32_t>(geometry.width));
+  out->set_height(static_cast<std::uint32_t>(geometry.height));
+  out->set_resolution(geometry.resolution);
+  out->mutable_origin()->set_x(geometry.origin.x);
+  out->mutable_origin()->set_y(geometry.origin.y);
+  out->mutable_origin()->set_yaw(geometry.origin.yaw);
+}
+
+void FillSettings(const MapConfig& config, v1::MapSettings* settings) {
+  settings->set_unknown_prior(config.params.p_unknown);
+  settings->set_semantics(config.params.semantics == Semantics::kPerMetre ? v1::SEMANTICS_PER_METRE
+                                                                          : v1::SEMANTICS_PER_CELL);
+  settings->mutable_sensor()->set_beams(static_cast<std::uint32_t>(config.params.beams));
+  settings->mutable_sensor()->set_ln_lambda(config.params.ln_lambda);
+  settings->mutable_sensor()->set_fov(config.fov);
+}
+
+std::vector<float> ToOccupancy(const v1::CellValues& cells, std::size_t count,
+                               const std::string& field) {
+  std::vector<float> out(count);
+  auto expect_count = [&](std::size_t got) {
+    Require(got == count, StatusCode::INVALID_ARGUMENT,
+            field + " has " + Str(got) + " values, expected " + Str(count));
+  };
+  switch (cells.encoding_case()) {
+    case v1::CellValues::kOccupancy: {
+      const auto& values = cells.occupancy().values();
+      expect_count(static_cast<std::size_t>(values.size()));
+      for (std::size_t i = 0; i < count; ++i) {
+        const float v = OccupancyOrUnknown(values[static_cast<int>(i)]);
+        Require(IsValidOccupancy(v), StatusCode::INVALID_ARGUMENT,
+                field + ".occupancy[" + Str(i) +
+                    "] = " + std::to_string(values[static_cast<int>(i)]) +
+                    " is neither in [0, 1] nor unknown (NaN or -1)");
+        out[i] = v;
+      }
+      break;
+    }
+    case v1::CellValues::kRosInt8: {
+      const std::string& bytes = cells.ros_int8();
+      expect_count(bytes.size());
+      for (std::size_t i = 0; i < count; ++i) {
+        const auto raw = static_cast<std::int8_t>(bytes[i]);
+        const std::optional<float> p = OccupancyFromRosInt8(raw);
+        Require(
+            p.has_value(), StatusCode::INVALID_ARGUMENT,
+            field + ".ros_int8[" + Str(i) + "] = " + std::to_string(raw) + " is outside -1..100");
+        out[i] = *p;
+      }
+      break;
+    }
+    case v1::CellValues::kLogOdds: {
+      const auto& values = cells.log_odds().values();
+      expect_count(static_cast<std::size_t>(values.size()));
+      for (std::size_t i = 0; i < count; ++i) {
+        const float l = values[static_cast<int>(i)];
+        out[i] = std::isnan(l) ? OccupancyGrid::kUnknown : OccupancyFromLogOdds(l);
+      }
+      break;
+    }
+    case v1::CellValues::ENCODING_NOT_SET:
+      Fail(StatusCode::INVALID_ARGUMENT, field + " holds no values (set one encoding)");
+  }
+  return out;
+}
+
+MapUpdate ToUpdate(const v1::UpdateMapRequest& request, const GridGeometry& geometry,
+                   const ServerLimits& limits) {
+  MapUpdate update;
+  for (int i = 0; i < request.patches_size(); ++i) {
+    const v1::Patch& p = request.patches(i);
+    const std::string name = "patches[" + std::to_string(i) + "]";
+    Require(p.width() > 0 && p.height() > 0, StatusCode::INVALID_ARGUMENT,
+            name + ": width and height must be positive");
+    const std::uint64_t cells = std::uint64_t{p.width()} * p.height();
+    Require(cells <= limits.max_patch_cells, StatusCode::RESOURCE_EXHAUSTED,
+            name + ": " + Str(cells) + " cells exceed the patch limit of " +
+                Str(limits.max_patch_cells));
+    Require(std::uint64_t{p.x()} + p.width() <= static_cast<std::uint64_t>(geometry.width) &&
+                std::uint64_t{p.y()} + p.height() <= static_cast<std::uint64_t>(geometry.height),
+            StatusCode::INVALID_ARGUMENT,
+            name + ": " + Str(p.width()) + " x " + Str(p.height()) + " at (" + Str(p.x()) + ", " +
+                Str(p.y()) + ") does not fit in the " + Str(geometry.width) + " x " +
+                Str(geometry.height) + " map");
+    update.patches.push_back({static_cast<int>(p.x()), static_cast<int>(p.y()),
+                              static_cast<int>(p.width()), static_cast<int>(p.height()),
+                              ToOccupancy(p.cells(), cells, name + ".cells")});
+  }
+  if (request.has_cells()) {
+    const v1::SparseCells& sparse = request.cells();
+    Require(sparse.x_size() == sparse.y_size(), StatusCode::INVALID_ARGUMENT,
+            "cells: x has " + Str(sparse.x_size()) + " entries and y " + Str(sparse.y_size()));
+    const auto count = static_cast<std::size_t>(sparse.x_size());
+    Require(count <= limits.max_patch_cells, StatusCode::RESOURCE_EXHAUSTED,
+            "cells: " + Str(count) + " cells exceed the limit of " + Str(limits.max_patch_cells));
+    const std::vector<float> values = ToOccupancy(sparse.cells(), count, "cells.cells");
+    for (std::size_t i = 0; i < count; ++i) {
+      const auto x = sparse.x(static_cast<int>(i));
+      const auto y = sparse.y(static_cast<int>(i));
+      Require(x < static_cast<std::uint32_t>(geometry.width) &&
+                  y < static_cast<std::uint32_t>(geometry.height),
+              StatusCode::INVALID_ARGUMENT,
+              "cells[" + Str(i) + "] = (" + Str(x) + ", " + Str(y) + ") lies outside the " +
+                  Str(geometry.width) + " x " + Str(geometry.height) + " map");
+      update.cells.push_back({static_cast<int>(x), static_cast<int>(y), values[i]});
+    }
+  }
+  return update;
+}
+
+CellRect ToRegion(const v1::Region& region, bool present, const GridGeometry& geometry,
+                  const std::string& field) {
+  if (!present) return {0, 0, geometry.width, geometry.height};
+  Require(region.width() > 0 && region.height() > 0, StatusCode::INVALID_ARGUMENT,
+          field + ": width and height must be positive");
+  Require(
+      std::uint64_t{region.x()} + region.width() <= static_cast<std::uint64_t>(geometry.width) &&
+          std::uint64_t{region.y()} + region.height() <=
+              static_cast<std::uint64_t>(geometry.height),
+      StatusCode::INVALID_ARGUMENT,
+      field + ": " + Str(region.width()) + " x " + Str(region.height()) + " at (" +
+          Str(region.x()) + ", " + Str(region.y()) + ") leaves the map");
+  return {static_cast<int>(region.x()), static_cast<int>(region.y()),
+          static_cast<int>(region.width()), static_cast<int>(region.height())};
+}
+
+FieldOfViewRequest ToFieldOfView(const v1::FieldOfView& fov, bool present, const MapConfig& config,
+                                 const std::string& field) {
+  FieldOfViewRequest out;
+  out.fov = config.fov;
+  if (present && fov.fov() != 0.0) {
+    Require(fov.fov() > 0.0 && fov.fov() <= kFullCircle + 1e-9, StatusCode::INVALID_ARGUMENT,
+            field + ".fov must be in (0, 2 pi] radians");
+    out.fov = std::min(fov.fov(), kFullCircle);
+  }
+  if (present && fov.heading_case() == v1::FieldOfView::kHeadingRad) {
+    Require(std::isfinite(fov.heading_rad()), StatusCode::INVALID_ARGUMENT,
+            field + ".heading_rad must be finite");
+    Require(out.fov < kFullCircle, StatusCode::INVALID_ARGUMENT,
+            field + ".heading_rad needs a field of view below 2 pi");
+    out.heading = fov.heading_rad();
+  }
+  return out;
+}
+
+ViewpointQuery ToViewpointQuery(const v1::GetViewpointsRequest& request,
+                                const GridGeometry& geometry, const ServerLimits& limits) {
+  Require(request.k() >= 1 && request.k() <= limits.max_viewpoints, StatusCode::INVALID_ARGUMENT,
+          "k must be in 1.." + Str(limits.max_viewpoints));
+  Require(std::isfinite(request.min_separation_m()) && request.min_separation_m() >= 0.0,
+          StatusCode::INVALID_ARGUMENT, "min_separation_m must be a non-negative number");
+  Require(std::isfinite(request.clearance_m()) && request.clearance_m() >= 0.0,
+          StatusCode::INVALID_ARGUMENT, "clearance_m must be a non-negative number");
+  ViewpointQuery query;
+  query.k = static_cast<int>(request.k());
+  query.min_separation_m = request.min_separation_m();
+  query.candidates.clearance_m = request.clearance_m();
+  query.candidates.require_known_free = !request.any_cell();
+  if (request.has_region()) {
+    query.candidates.region = ToRegion(request.region(), true, geometry, "region");
+  }
+  if (!request.mask().empty()) {
+    Require(request.mask().size() == geometry.CellCount(), StatusCode::INVALID_ARGUMENT,
+            "mask has " + Str(request.mask().size()) + " bytes, expected one per cell (" +
+                Str(geometry.CellCount()) + ")");
+    query.candidates.mask.assign(request.mask().begin(), request.mask().end());
+  }
+  return query;
+}
+
+std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request) {
+  std::vector<ClaimedPose> claims;
+  for (int i = 0; i < request.claimed_size(); ++i) {
+    const v1::Pose& p = request.claimed(i);
+    Require(std::isfinite(p.x()) && std::isfinite(p.y()) &&
+                (!p.has_heading() || std::isfinite(p.heading())),
+            StatusCode::INVALID_ARGUMENT, "claimed[" + std::to_string(i) + "] is not finite");
+    ClaimedPose claim{{p.x(), p.y()}, std::nullopt};
+    if (p.has_heading()) claim.heading = p.heading();
+    claims.push_back(claim);
+  }
+  return claims;
+}
+
+void FillViewpoint(const Viewpoint& v, v1::Viewpoint* out) {
+  out->set_x(v.world.x);
+  out->set_y(v.world.y);
+  if (v.heading) out->set_heading(*v.heading);
+  out->set_mi(v.mi);
+  out->set_cell_x(static_cast<std::uint32_t>(v.cell_x));
+  out->set_cell_y(static_cast<std::uint32_t>(v.cell_y));
+}
+
+}  // namespace fcmi::server

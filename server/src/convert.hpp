@@ -1,0 +1,84 @@
+#pragma once
+
+// Translation between the fcmi.v1 messages and the engine's types, with the validation that
+// turns bad requests into statuses that name the field.
+
+#include <grpcpp/grpcpp.h>
+
+#include <string>
+#include <vector>
+
+#include "fcmi/field_of_view.hpp"
+#include "fcmi/grid.hpp"
+#include "fcmi/map_state.hpp"
+#include "fcmi/params.hpp"
+#include "fcmi/v1/fcmi.pb.h"
+#include "fcmi/viewpoints.hpp"
+#include "server_options.hpp"
+
+namespace fcmi::server {
+
+// A status to return, carried as an exception through the conversion helpers.
+class RpcError : public std::exception {
+ public:
+  RpcError(grpc::StatusCode code, std::string message) : status_(code, std::move(message)) {}
+  [[nodiscard]] const grpc::Status& status() const { return status_; }
+  [[nodiscard]] const char* what() const noexcept override {
+    return status_.error_message().c_str();
+  }
+
+ private:
+  grpc::Status status_;
+};
+
+[[noreturn]] void Fail(grpc::StatusCode code, const std::string& message);
+inline void Require(bool condition, grpc::StatusCode code, const std::string& message) {
+  if (!condition) Fail(code, message);
+}
+
+// A map's fixed settings, with the defaults filled in.
+struct MapConfig {
+  GridGeometry geometry;
+  MiParams params;
+  double fov = kFullCircle;
+  std::int64_t created_unix_ms = 0;
+};
+
+// INVALID_ARGUMENT unless the ID is 1-64 characters of [A-Za-z0-9._-], not starting with '.'
+// or '-'.
+void ValidateMapId(const std::string& id);
+
+[[nodiscard]] GridGeometry ToGeometry(const v1::GridGeometry& g, const ServerLimits& limits);
+[[nodiscard]] MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limits);
+void FillSettings(const MapConfig& config, v1::MapSettings* settings);
+void FillGeometry(const GridGeometry& geometry, v1::GridGeometry* out);
+
+// `count` occupancy values (kUnknown for unknown) from any encoding; `field` names the
+// message field in errors.
+[[nodiscard]] std::vector<float> ToOccupancy(const v1::CellValues& cells, std::size_t count,
+                                             const std::string& field);
+
+// An update in the engine's terms; INVALID_ARGUMENT for anything outside the map or malformed,
+// RESOURCE_EXHAUSTED for a patch above the limit.
+[[nodiscard]] MapUpdate ToUpdate(const v1::UpdateMapRequest& request, const GridGeometry& geometry,
+                                 const ServerLimits& limits);
+
+// A region inside the map; unset means the whole map.
+[[nodiscard]] CellRect ToRegion(const v1::Region& region, bool present,
+                                const GridGeometry& geometry, const std::string& field);
+
+// The field of view of a request: radians, and whether a fixed heading was asked for.
+struct FieldOfViewRequest {
+  double fov = kFullCircle;
+  std::optional<double> heading;  // world frame
+};
+[[nodiscard]] FieldOfViewRequest ToFieldOfView(const v1::FieldOfView& fov, bool present,
+                                               const MapConfig& config, const std::string& field);
+
+[[nodiscard]] ViewpointQuery ToViewpointQuery(const v1::GetViewpointsRequest& request,
+                                              const GridGeometry& geometry,
+                                              const ServerLimits& limits);
+[[nodiscard]] std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request);
+void FillViewpoint(const Viewpoint& v, v1::Viewpoint* out);
+
+}  // namespace fcmi::server

@@ -1,0 +1,61 @@
+#include "fcmi_server.hpp"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/health_check_service_interface.h>
+#include <spdlog/spdlog.h>
+
+#include <stdexcept>
+
+#include "compute_scheduler.hpp"
+#include "fcmi_service.hpp"
+#include "map_registry.hpp"
+#include "store.hpp"
+
+namespace fcmi::server {
+
+FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
+  if (!options_.in_memory) store_ = Store::Open(options_.data_dir);
+  scheduler_ = std::make_unique<ComputeScheduler>(options_.worker_threads);
+  registry_ = std::make_unique<MapRegistry>(options_.limits, *scheduler_, store_.get());
+  if (store_) {
+    store_->LoadAll([&](const std::string& id, const MapConfig& config, OccupancyGrid grid,
+                        std::uint64_t version) {
+      registry_->Restore(id, config, std::move(grid), version);
+      ++restored_;
+    });
+  }
+  service_ =
+      std::make_unique<FcmiService>(ServiceContext{*registry_, *scheduler_, options_.limits});
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(options_.listen_address, grpc::InsecureServerCredentials(), &port_);
+  builder.SetMaxReceiveMessageSize(static_cast<int>(options_.limits.max_message_bytes));
+  builder.SetMaxSendMessageSize(static_cast<int>(options_.limits.max_message_bytes));
+  builder.RegisterService(service_.get());
+  server_ = builder.BuildAndStart();
+  if (!server_ || port_ == 0) {
+    throw std::runtime_error("cannot listen on " + options_.listen_address);
+  }
+  spdlog::info("fcmi-server listening on {} (port {}), {} maps restored, store {}",
+               options_.listen_address, port_, restored_,
+               store_ ? options_.data_dir : std::string("in memory"));
+}
+
+FcmiServer::~FcmiServer() {
+  Shutdown();
+  // The compute thread's tasks refer to the registry: finish them before it goes.
+  scheduler_.reset();
+}
+
+void FcmiServer::Shutdown(std::chrono::milliseconds grace) {
+  if (shut_down_) return;
+  shut_down_ = true;
+  server_->Shutdown(std::chrono::system_clock::now() + grace);
+  server_->Wait();
+  spdlog::info("fcmi-server stopped");
+}
+
+void FcmiServer::Wait() { server_->Wait(); }
+
+}  // namespace fcmi::server

@@ -1,0 +1,48 @@
+#pragma once
+
+#include <grpcpp/grpcpp.h>
+
+#include <memory>
+#include <string>
+
+#include "server_options.hpp"
+
+namespace fcmi::server {
+
+class ComputeScheduler;
+class FcmiService;
+class MapRegistry;
+class Store;
+
+// The whole server: store, registry, compute thread, and the gRPC server with the fcmi.v1
+// service, grpc.health.v1 health checking and server reflection. Used by fcmi-server and by
+// in-process tests.
+class FcmiServer {
+ public:
+  // Opens the store, restores its maps, and starts listening. Throws std::runtime_error when
+  // the store cannot be opened or the address cannot be bound.
+  explicit FcmiServer(const ServerOptions& options);
+  ~FcmiServer();
+  FcmiServer(const FcmiServer&) = delete;
+  FcmiServer& operator=(const FcmiServer&) = delete;
+
+  // The port actually bound (useful with port 0).
+  [[nodiscard]] int port() const { return port_; }
+  [[nodiscard]] std::size_t restored_maps() const { return restored_; }
+  // Stops accepting calls, ends the ones in flight within `grace`, and flushes the store.
+  void Shutdown(std::chrono::milliseconds grace = std::chrono::seconds(5));
+  void Wait();
+
+ private:
+  ServerOptions options_;
+  std::unique_ptr<Store> store_;
+  std::unique_ptr<ComputeScheduler> scheduler_;
+  std::unique_ptr<MapRegistry> registry_;
+  std::unique_ptr<FcmiService> service_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+  std::size_t restored_ = 0;
+  bool shut_down_ = false;
+};
+
+}  // namespace fcmi::server

@@ -1,0 +1,66 @@
+#pragma once
+
+// Helpers the handlers share.
+
+#include <grpcpp/grpcpp.h>
+
+#include <chrono>
+#include <memory>
+
+#include "convert.hpp"
+#include "handlers.hpp"
+#include "map_registry.hpp"
+
+namespace fcmi::server {
+
+// Runs body and turns what it throws into a status: RpcError as given, a cancelled task as
+// CANCELLED, anything else INTERNAL.
+template <typename Body>
+grpc::Status Guarded(Body&& body) {
+  try {
+    body();
+    return grpc::Status::OK;
+  } catch (const RpcError& e) {
+    return e.status();
+  } catch (const TaskCancelled&) {
+    return {grpc::StatusCode::CANCELLED, "the request was cancelled"};
+  } catch (const std::invalid_argument& e) {
+    return {grpc::StatusCode::INVALID_ARGUMENT, e.what()};
+  } catch (const std::bad_alloc&) {
+    return {grpc::StatusCode::RESOURCE_EXHAUSTED, "the server ran out of memory"};
+  } catch (const std::exception& e) {
+    return {grpc::StatusCode::INTERNAL, e.what()};
+  }
+}
+
+// The entry's first snapshot, waiting while the first surface is computed. Throws RpcError
+// CANCELLED or DEADLINE_EXCEEDED when the call ends first, NOT_FOUND when the map goes.
+std::shared_ptr<const MapSnapshot> AwaitSnapshot(MapEntry& entry, grpc::ServerContext& context);
+
+// Fills MapInfo from an entry.
+void FillInfo(const MapEntry& entry, v1::MapInfo* info);
+
+// Whether the call has ended (cancelled, deadline passed or client gone).
+inline bool Ended(grpc::ServerContext& context) { return context.IsCancelled(); }
+
+// The field-of-view surface or viewpoints a request asks for, computed for one snapshot.
+struct SurfaceResult {
+  std::uint64_t version = 0;
+  CellRect region;
+  std::vector<float> mi;            // region, row-major
+  std::vector<float> best_heading;  // region, row-major; empty unless best-heading
+};
+SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext& context,
+                                   MapEntry& entry, const MapSnapshot& snapshot,
+                                   const v1::GetSurfaceRequest& request);
+// Sends a result as chunks of at most 1 MiB; false if the stream broke.
+template <typename Send>
+bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding, Send&& send);
+
+void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, MapEntry& entry,
+                       const MapSnapshot& snapshot, const v1::GetViewpointsRequest& request,
+                       v1::GetViewpointsResponse* reply);
+
+}  // namespace fcmi::server
+
+#include "surface_chunks.inl"

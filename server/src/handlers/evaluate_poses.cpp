@@ -1,0 +1,41 @@
+#include <cmath>
+
+#include "common.hpp"
+#include "fcmi/oracle.hpp"
+
+namespace fcmi::server {
+
+grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context,
+                           const v1::EvaluatePosesRequest& request,
+                           v1::EvaluatePosesResponse* reply) {
+  return Guarded([&] {
+    ValidateMapId(request.map_id());
+    Require(static_cast<std::size_t>(request.poses_size()) <= service.limits.max_poses,
+            grpc::StatusCode::INVALID_ARGUMENT,
+            "poses: " + std::to_string(request.poses_size()) + " exceed the limit of " +
+                std::to_string(service.limits.max_poses));
+    const auto entry = service.registry.Find(request.map_id());
+    const MapConfig& config = entry->config();
+    v1::FieldOfView fov_message;
+    fov_message.set_fov(request.fov());
+    const double fov = ToFieldOfView(fov_message, true, config, "fov").fov;
+    for (int i = 0; i < request.poses_size(); ++i) {
+      const v1::Pose& p = request.poses(i);
+      Require(std::isfinite(p.x()) && std::isfinite(p.y()) &&
+                  (!p.has_heading() || std::isfinite(p.heading())),
+              grpc::StatusCode::INVALID_ARGUMENT, "poses[" + std::to_string(i) + "] is not finite");
+      Require(fov >= kFullCircle || p.has_heading(), grpc::StatusCode::INVALID_ARGUMENT,
+              "poses[" + std::to_string(i) + "] needs a heading with a limited field of view");
+    }
+    const auto snapshot = AwaitSnapshot(*entry, context);
+    const PoseEvaluator oracle(snapshot->grid, config.params);
+    reply->set_version(snapshot->version);
+    for (int i = 0; i < request.poses_size(); ++i) {
+      Require(!Ended(context), grpc::StatusCode::CANCELLED, "the call was cancelled");
+      const v1::Pose& p = request.poses(i);
+      reply->add_mi(oracle.EvaluateWorld({p.x(), p.y()}, p.has_heading() ? p.heading() : 0.0, fov));
+    }
+  });
+}
+
+}  // namespace fcmi::server

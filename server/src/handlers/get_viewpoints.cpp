@@ -1,0 +1,16 @@
+#include "common.hpp"
+
+namespace fcmi::server {
+
+grpc::Status GetViewpoints(ServiceContext& service, grpc::ServerContext& context,
+                           const v1::GetViewpointsRequest& request,
+                           v1::GetViewpointsResponse* reply) {
+  return Guarded([&] {
+    ValidateMapId(request.map_id());
+    const auto entry = service.registry.Find(request.map_id());
+    const auto snapshot = AwaitSnapshot(*entry, context);
+    ComputeViewpoints(service, context, *entry, *snapshot, request, reply);
+  });
+}
+
+}  // namespace fcmi::server

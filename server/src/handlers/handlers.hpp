@@ -1,0 +1,46 @@
+#pragma once
+
+// One function per RPC, each small: validate, call the registry or the compute thread,
+// reply. FcmiService forwards to them.
+
+#include <grpcpp/grpcpp.h>
+
+#include "compute_scheduler.hpp"
+#include "fcmi/v1/fcmi.grpc.pb.h"
+#include "map_registry.hpp"
+#include "server_options.hpp"
+
+namespace fcmi::server {
+
+// The state every handler shares.
+struct ServiceContext {
+  MapRegistry& registry;
+  ComputeScheduler& scheduler;
+  ServerLimits limits;
+};
+
+grpc::Status CreateMap(ServiceContext& service, const v1::CreateMapRequest& request,
+                       v1::MapInfo* reply);
+grpc::Status GetMap(ServiceContext& service, const v1::GetMapRequest& request,
+                    v1::GetMapResponse* reply);
+grpc::Status ListMaps(ServiceContext& service, const v1::ListMapsRequest& request,
+                      v1::ListMapsResponse* reply);
+grpc::Status DeleteMap(ServiceContext& service, const v1::DeleteMapRequest& request);
+grpc::Status UpdateMap(ServiceContext& service, const v1::UpdateMapRequest& request,
+                       v1::UpdateMapResponse* reply);
+grpc::Status StreamUpdates(ServiceContext& service, grpc::ServerContext& context,
+                           grpc::ServerReader<v1::UpdateMapRequest>& reader,
+                           v1::StreamUpdatesResponse* reply);
+grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
+                        const v1::GetSurfaceRequest& request,
+                        grpc::ServerWriter<v1::SurfaceChunk>& writer);
+grpc::Status GetViewpoints(ServiceContext& service, grpc::ServerContext& context,
+                           const v1::GetViewpointsRequest& request,
+                           v1::GetViewpointsResponse* reply);
+grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context,
+                           const v1::EvaluatePosesRequest& request,
+                           v1::EvaluatePosesResponse* reply);
+grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
+                   const v1::WatchRequest& request, grpc::ServerWriter<v1::WatchEvent>& writer);
+
+}  // namespace fcmi::server

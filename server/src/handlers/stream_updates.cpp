@@ -1,0 +1,26 @@
+#include "apply_update.hpp"
+
+namespace fcmi::server {
+
+grpc::Status StreamUpdates(ServiceContext& service, grpc::ServerContext& context,
+                           grpc::ServerReader<v1::UpdateMapRequest>& reader,
+                           v1::StreamUpdatesResponse* reply) {
+  return Guarded([&] {
+    v1::UpdateMapRequest request;
+    std::uint64_t applied = 0;
+    while (reader.Read(&request)) {
+      try {
+        reply->set_version(ApplyUpdate(service, request));
+      } catch (const RpcError& e) {
+        // Say which update failed; the ones before it stay applied.
+        Fail(e.status().error_code(),
+             "update " + std::to_string(applied) + ": " + e.status().error_message());
+      }
+      reply->set_updates(++applied);
+    }
+    Require(!context.IsCancelled(), grpc::StatusCode::CANCELLED,
+            "the stream was cancelled after " + std::to_string(applied) + " updates");
+  });
+}
+
+}  // namespace fcmi::server

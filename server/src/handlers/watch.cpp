@@ -1,0 +1,51 @@
+#include "common.hpp"
+
+namespace fcmi::server {
+
+namespace {
+constexpr std::chrono::milliseconds kPoll{50};
+}  // namespace
+
+// Each round computes the result for the newest snapshot, so a slow reader skips the
+// versions it was too slow for: latest wins, nothing queues up.
+grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
+                   const v1::WatchRequest& request, grpc::ServerWriter<v1::WatchEvent>& writer) {
+  return Guarded([&] {
+    Require(request.result_case() != v1::WatchRequest::RESULT_NOT_SET,
+            grpc::StatusCode::INVALID_ARGUMENT, "say what to watch: viewpoints or surface");
+    const bool viewpoints = request.result_case() == v1::WatchRequest::kViewpoints;
+    const std::string& id = viewpoints ? request.viewpoints().map_id() : request.surface().map_id();
+    ValidateMapId(id);
+    const auto entry = service.registry.Find(id);
+    std::optional<std::uint64_t> sent;
+    while (!Ended(context)) {
+      const auto snapshot = entry->WaitNewer(sent, kPoll);
+      if (!snapshot) {
+        Require(!entry->deleted(), grpc::StatusCode::NOT_FOUND, "map " + id + " was deleted");
+        continue;
+      }
+      bool ok = true;
+      if (viewpoints) {
+        v1::WatchEvent event;
+        ComputeViewpoints(service, context, *entry, *snapshot, request.viewpoints(),
+                          event.mutable_viewpoints());
+        event.set_version(event.viewpoints().version());
+        ok = writer.Write(event);
+      } else {
+        const SurfaceResult result =
+            ComputeSurfaceResult(service, context, *entry, *snapshot, request.surface());
+        ok = SendSurfaceChunks(result, request.surface().encoding(), [&](v1::SurfaceChunk chunk) {
+          v1::WatchEvent event;
+          event.set_version(chunk.version());
+          *event.mutable_surface_chunk() = std::move(chunk);
+          return !Ended(context) && writer.Write(event);
+        });
+      }
+      if (!ok) break;
+      sent = snapshot->version;
+    }
+    return;
+  });
+}
+
+}  // namespace fcmi::server

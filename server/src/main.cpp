@@ -1,0 +1,95 @@
+// fcmi-server: the fcmi.v1 gRPC service.
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <cstdio>
+#include <thread>
+
+#include "fcmi_server.hpp"
+
+namespace {
+
+volatile std::sig_atomic_t stop_requested = 0;
+
+void RequestStop(int /*signal*/) { stop_requested = 1; }
+
+void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_level) {
+  app.add_option("--listen", o.listen_address, "Address to serve gRPC on")
+      ->envname("FCMI_LISTEN")
+      ->capture_default_str();
+  app.add_option("--data-dir", o.data_dir, "Directory of the durable store")
+      ->envname("FCMI_DATA_DIR")
+      ->capture_default_str();
+  app.add_flag("--in-memory", o.in_memory, "Keep maps in memory only, without a store")
+      ->envname("FCMI_IN_MEMORY");
+  app.add_option("--threads", o.worker_threads, "Compute threads; 0 uses every core")
+      ->envname("FCMI_THREADS")
+      ->check(CLI::Range(0, 4096))
+      ->capture_default_str();
+  app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
+      ->envname("FCMI_LOG_LEVEL")
+      ->check(CLI::IsMember({"trace", "debug", "info", "warn", "error", "off"}))
+      ->capture_default_str();
+  auto& l = o.limits;
+  app.add_option("--max-maps", l.max_maps, "Most maps the server holds")
+      ->envname("FCMI_MAX_MAPS")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-cells-per-map", l.max_cells_per_map, "Most cells in one map")
+      ->envname("FCMI_MAX_CELLS_PER_MAP")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-total-cells", l.max_total_cells, "Most cells over all maps")
+      ->envname("FCMI_MAX_TOTAL_CELLS")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-beams", l.max_beams, "Most beams a map's sensor may have")
+      ->envname("FCMI_MAX_BEAMS")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-patch-cells", l.max_patch_cells, "Most cells in one patch or cell list")
+      ->envname("FCMI_MAX_PATCH_CELLS")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-message-bytes", l.max_message_bytes, "Largest gRPC message accepted")
+      ->envname("FCMI_MAX_MESSAGE_BYTES")
+      ->check(CLI::Range(1024, 1 << 30))
+      ->capture_default_str();
+  app.add_option("--max-viewpoints", l.max_viewpoints, "Largest k of a viewpoint request")
+      ->envname("FCMI_MAX_VIEWPOINTS")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+  app.add_option("--max-poses", l.max_poses, "Most poses in one evaluation request")
+      ->envname("FCMI_MAX_POSES")
+      ->check(CLI::PositiveNumber)
+      ->capture_default_str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"fcmi-server: mutual-information surfaces and viewpoints over gRPC (fcmi.v1).",
+               "fcmi-server"};
+  fcmi::server::ServerOptions options;
+  std::string log_level = "info";
+  AddOptions(app, options, log_level);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  spdlog::set_level(spdlog::level::from_str(log_level));
+  std::signal(SIGTERM, RequestStop);
+  std::signal(SIGINT, RequestStop);
+  try {
+    fcmi::server::FcmiServer server(options);
+    while (stop_requested == 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    spdlog::info("shutting down");
+    server.Shutdown();
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fcmi-server: error: %s\n", e.what());
+    return 1;
+  }
+  return 0;
+}

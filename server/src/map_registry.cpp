@@ -1,0 +1,198 @@
+#include "map_registry.hpp"
+
+#include <algorithm>
+
+#include "store.hpp"
+
+namespace fcmi::server {
+
+namespace {
+using grpc::StatusCode;
+
+Surface<float> ToFloat(const Surface<double>& surface) {
+  return {surface.geometry, std::vector<float>(surface.mi.begin(), surface.mi.end())};
+}
+
+// Runs a store operation; its failure refuses the request, and nothing is applied.
+template <typename Operation>
+void Stored(Operation&& operation) {
+  try {
+    operation();
+  } catch (const std::exception& e) {
+    Fail(StatusCode::UNAVAILABLE, std::string("the store could not record this: ") + e.what());
+  }
+}
+
+// Updates between compactions of a map's stored snapshot.
+constexpr std::uint64_t kCompactEvery = 256;
+}  // namespace
+
+std::shared_ptr<const MapSnapshot> MapEntry::Snapshot() const {
+  const std::scoped_lock lock(mutex_);
+  return snapshot_;
+}
+
+std::shared_ptr<const MapSnapshot> MapEntry::WaitNewer(std::optional<std::uint64_t> after,
+                                                       std::chrono::milliseconds timeout) {
+  std::unique_lock lock(mutex_);
+  auto ready = [&] { return deleted_ || (snapshot_ && (!after || snapshot_->version > *after)); };
+  changed_.wait_for(lock, timeout, ready);
+  if (deleted_ || !ready()) return nullptr;
+  return snapshot_;
+}
+
+std::uint64_t MapEntry::version() const {
+  const std::scoped_lock lock(mutex_);
+  return version_;
+}
+
+bool MapEntry::deleted() const {
+  const std::scoped_lock lock(mutex_);
+  return deleted_;
+}
+
+std::pair<OccupancyGrid, std::uint64_t> MapEntry::LatestGrid() const {
+  const std::scoped_lock lock(mutex_);
+  return {latest_, version_};
+}
+
+MapRegistry::MapRegistry(const ServerLimits& limits, ComputeScheduler& scheduler, Store* store)
+    : limits_(limits), scheduler_(scheduler), store_(store) {}
+
+std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapConfig& config,
+                                              OccupancyGrid grid) {
+  const std::uint64_t cells = config.geometry.CellCount();
+  std::shared_ptr<MapEntry> entry;
+  {
+    const std::scoped_lock lock(mutex_);
+    Require(!maps_.contains(id), StatusCode::ALREADY_EXISTS, "map " + id + " already exists");
+    Require(maps_.size() < limits_.max_maps, StatusCode::RESOURCE_EXHAUSTED,
+            "the server already holds the limit of " + std::to_string(limits_.max_maps) + " maps");
+    Require(total_cells_ + cells <= limits_.max_total_cells, StatusCode::RESOURCE_EXHAUSTED,
+            "map " + id + " would take the server past its budget of " +
+                std::to_string(limits_.max_total_cells) + " cells");
+    if (store_ != nullptr) Stored([&] { store_->PutMap(id, config, grid, 0); });
+    entry = std::make_shared<MapEntry>(id, config, std::move(grid));
+    maps_.emplace(id, entry);
+    total_cells_ += cells;
+  }
+  ScheduleRefresh(entry);
+  return entry;
+}
+
+void MapRegistry::Restore(const std::string& id, const MapConfig& config, OccupancyGrid grid,
+                          std::uint64_t version) {
+  auto entry = std::make_shared<MapEntry>(id, config, std::move(grid));
+  entry->version_ = version;
+  {
+    const std::scoped_lock lock(mutex_);
+    maps_.emplace(id, entry);
+    total_cells_ += config.geometry.CellCount();
+  }
+  ScheduleRefresh(entry);
+}
+
+std::shared_ptr<MapEntry> MapRegistry::Find(const std::string& id) const {
+  const std::scoped_lock lock(mutex_);
+  const auto it = maps_.find(id);
+  Require(it != maps_.end(), StatusCode::NOT_FOUND, "no map " + id);
+  return it->second;
+}
+
+void MapRegistry::Delete(const std::string& id) {
+  std::shared_ptr<MapEntry> entry;
+  {
+    const std::scoped_lock lock(mutex_);
+    const auto it = maps_.find(id);
+    Require(it != maps_.end(), StatusCode::NOT_FOUND, "no map " + id);
+    if (store_ != nullptr) Stored([&] { store_->DeleteMap(id); });
+    entry = it->second;
+    maps_.erase(it);
+    total_cells_ -= entry->config().geometry.CellCount();
+  }
+  {
+    const std::scoped_lock lock(entry->mutex_);
+    entry->deleted_ = true;
+  }
+  entry->changed_.notify_all();
+}
+
+std::vector<std::shared_ptr<MapEntry>> MapRegistry::List(const std::string& after,
+                                                         std::size_t limit) const {
+  const std::scoped_lock lock(mutex_);
+  std::vector<std::shared_ptr<MapEntry>> out;
+  for (auto it = maps_.upper_bound(after); it != maps_.end() && out.size() < limit; ++it) {
+    out.push_back(it->second);
+  }
+  return out;
+}
+
+std::size_t MapRegistry::size() const {
+  const std::scoped_lock lock(mutex_);
+  return maps_.size();
+}
+
+std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& shared, MapUpdate update,
+                                  std::optional<std::uint64_t> expected_version) {
+  MapEntry& entry = *shared;
+  std::uint64_t version = 0;
+  {
+    const std::scoped_lock lock(entry.mutex_);
+    Require(!entry.deleted_, StatusCode::NOT_FOUND, "no map " + entry.id());
+    Require(
+        !expected_version || *expected_version == entry.version_, StatusCode::FAILED_PRECONDITION,
+        "expected_version " + std::to_string(expected_version.value_or(0)) +
+            " does not match map " + entry.id() + " at version " + std::to_string(entry.version_));
+    version = entry.version_ + 1;
+    // Durable before it is visible: a crash after this line replays it.
+    if (store_ != nullptr) Stored([&] { store_->AppendUpdate(entry.id(), version, update); });
+    ApplyUpdate(update, entry.latest_);
+    entry.version_ = version;
+    entry.pending_.push_back(std::move(update));
+    if (store_ != nullptr && version % kCompactEvery == 0) {
+      Stored([&] { store_->Compact(entry.id(), entry.latest_, version); });
+    }
+  }
+  ScheduleRefresh(shared);
+  return version;
+}
+
+void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {
+  {
+    const std::scoped_lock lock(entry->mutex_);
+    if (entry->refresh_queued_) return;
+    entry->refresh_queued_ = true;
+  }
+  scheduler_.Post([this, entry] { Refresh(*entry); });
+}
+
+void MapRegistry::Refresh(MapEntry& entry) {
+  std::vector<MapUpdate> pending;
+  std::uint64_t version = 0;
+  std::optional<OccupancyGrid> initial;
+  {
+    const std::scoped_lock lock(entry.mutex_);
+    entry.refresh_queued_ = false;
+    if (entry.deleted_) return;
+    pending.swap(entry.pending_);
+    version = entry.version_;
+    if (!entry.state_) initial = entry.latest_;
+  }
+  MapStateOptions options;
+  options.pool = &scheduler_.pool();
+  if (initial) {
+    entry.state_ = std::make_unique<MapState>(std::move(*initial), entry.config().params, options);
+  } else {
+    for (const MapUpdate& update : pending) entry.state_->Submit(update);
+    entry.state_->Refresh();
+  }
+  auto snapshot = std::make_shared<MapSnapshot>(
+      MapSnapshot{version, entry.state_->grid(), ToFloat(entry.state_->surface())});
+  {
+    const std::scoped_lock lock(entry.mutex_);
+    entry.snapshot_ = std::move(snapshot);
+  }
+  entry.changed_.notify_all();
+}
+
+}  // namespace fcmi::server

@@ -1,0 +1,29 @@
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+namespace fcmi::server {
+
+// Limits on what clients may ask for; every one is a flag of fcmi-server.
+struct ServerLimits {
+  std::size_t max_maps = 64;
+  std::uint64_t max_cells_per_map = std::uint64_t{4096} * 4096;
+  std::uint64_t max_total_cells = std::uint64_t{64} << 20;
+  std::uint32_t max_beams = 3600;
+  std::uint64_t max_patch_cells = std::uint64_t{4096} * 4096;
+  std::size_t max_message_bytes = std::size_t{64} << 20;
+  std::uint32_t max_viewpoints = 1000;
+  std::size_t max_poses = 10000;
+};
+
+struct ServerOptions {
+  std::string listen_address = "127.0.0.1:50051";
+  std::string data_dir = "fcmi-data";
+  bool in_memory = false;  // no store: maps live only as long as the process
+  int worker_threads = 0;  // compute threads; 0 means one per core
+  ServerLimits limits;
+};
+
+}  // namespace fcmi::server
