@@ -1,0 +1,558 @@
+// The real server, in process on 127.0.0.1, driven over gRPC: every RPC and its error paths.
+#include <grpcpp/generic/generic_stub.h>
+
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include "../core/test_maps.hpp"
+#include "fcmi/field_of_view.hpp"
+#include "fcmi/oracle.hpp"
+#include "fcmi/surface.hpp"
+#include "fcmi/viewpoints.hpp"
+#include "server_fixture.hpp"
+
+namespace fcmi::server {
+namespace {
+
+using grpc::StatusCode;
+using testing::ServerTest;
+
+struct SurfaceRead {
+  grpc::Status status;
+  std::uint64_t version = 0;
+  std::vector<float> values;
+  std::vector<float> headings;
+  int chunks = 0;
+  std::size_t largest_chunk = 0;
+};
+
+SurfaceRead ReadSurface(v1::Fcmi::Stub& stub, const v1::GetSurfaceRequest& request,
+                        std::chrono::milliseconds deadline = std::chrono::seconds(60)) {
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + deadline);
+  auto reader = stub.GetSurface(&context, request);
+  SurfaceRead read;
+  v1::SurfaceChunk chunk;
+  while (reader->Read(&chunk)) {
+    ++read.chunks;
+    read.largest_chunk = std::max(read.largest_chunk, chunk.ByteSizeLong());
+    read.version = chunk.version();
+    if (chunk.uint16_le().empty()) {
+      read.values.insert(read.values.end(), chunk.values().begin(), chunk.values().end());
+    } else {
+      const std::string& codes = chunk.uint16_le();
+      for (std::size_t i = 0; i + 1 < codes.size(); i += 2) {
+        const auto code = static_cast<std::uint16_t>(
+            static_cast<unsigned char>(codes[i]) | (static_cast<unsigned char>(codes[i + 1]) << 8));
+        read.values.push_back(static_cast<float>(code * chunk.scale()));
+      }
+    }
+    read.headings.insert(read.headings.end(), chunk.best_heading().begin(),
+                         chunk.best_heading().end());
+  }
+  read.status = reader->Finish();
+  return read;
+}
+
+v1::UpdateMapRequest PatchUpdate(const std::string& id, std::uint32_t x, std::uint32_t y,
+                                 std::uint32_t w, std::uint32_t h, float value) {
+  v1::UpdateMapRequest request;
+  request.set_map_id(id);
+  v1::Patch* patch = request.add_patches();
+  patch->set_x(x);
+  patch->set_y(y);
+  patch->set_width(w);
+  patch->set_height(h);
+  for (std::uint32_t i = 0; i < w * h; ++i)
+    patch->mutable_cells()->mutable_occupancy()->add_values(value);
+  return request;
+}
+
+class Server : public ServerTest {
+ protected:
+  grpc::Status Update(const v1::UpdateMapRequest& request, std::uint64_t* version = nullptr) {
+    grpc::ClientContext context;
+    v1::UpdateMapResponse reply;
+    const grpc::Status status = stub_->UpdateMap(&context, request, &reply);
+    if (version != nullptr) *version = reply.version();
+    return status;
+  }
+  v1::MapInfo Info(const std::string& id) {
+    grpc::ClientContext context;
+    v1::GetMapRequest request;
+    request.set_map_id(id);
+    v1::GetMapResponse reply;
+    EXPECT_TRUE(stub_->GetMap(&context, request, &reply).ok());
+    return reply.info();
+  }
+  // Waits until the map's surface has caught up with `version`.
+  void AwaitSurface(const std::string& id, std::uint64_t version) {
+    for (int i = 0; i < 2000 && Info(id).surface_version() < version; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    ASSERT_GE(Info(id).surface_version(), version);
+  }
+  v1::GetSurfaceRequest SurfaceOf(const std::string& id) {
+    v1::GetSurfaceRequest request;
+    request.set_map_id(id);
+    return request;
+  }
+};
+
+TEST_F(Server, AnswersHealthChecks) {
+  grpc::GenericStub generic(channel_);
+  grpc::ClientContext context;
+  grpc::ByteBuffer response;
+  // An empty HealthCheckRequest asks about the whole server.
+  grpc::Slice empty(std::string{});
+  grpc::ByteBuffer request(&empty, 1);
+  grpc::Status status;
+  std::atomic<bool> done{false};
+  grpc::CompletionQueue queue;
+  auto call = generic.PrepareUnaryCall(&context, "/grpc.health.v1.Health/Check", request, &queue);
+  call->StartCall();
+  call->Finish(&response, &status, reinterpret_cast<void*>(1));
+  void* tag = nullptr;
+  bool ok = false;
+  ASSERT_TRUE(queue.Next(&tag, &ok));
+  ASSERT_TRUE(status.ok()) << status.error_code() << " " << status.error_message();
+  std::vector<grpc::Slice> slices;
+  ASSERT_TRUE(response.Dump(&slices).ok());
+  std::string bytes;
+  for (const auto& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
+  EXPECT_EQ(bytes, std::string("\x08\x01", 2));  // status: SERVING
+}
+
+TEST_F(Server, CreateGetListDelete) {
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(40, 30, 1);
+  v1::MapInfo info;
+  ASSERT_TRUE(Create(MapRequest("lab", grid), &info).ok());
+  EXPECT_EQ(info.map_id(), "lab");
+  EXPECT_EQ(info.version(), 0U);
+  EXPECT_EQ(info.geometry().width(), 40U);
+  EXPECT_EQ(info.settings().sensor().beams(), 64U);
+  EXPECT_NEAR(info.settings().unknown_prior(), 0.5, 0);
+  v1::CreateMapRequest generated = MapRequest("", grid);
+  ASSERT_TRUE(Create(generated, &info).ok());
+  EXPECT_EQ(info.map_id().rfind("map-", 0), 0U);
+  for (int i = 0; i < 5; ++i) ASSERT_TRUE(Create(MapRequest("m" + std::to_string(i), grid)).ok());
+
+  grpc::ClientContext get_context;
+  v1::GetMapRequest get;
+  get.set_map_id("lab");
+  get.set_include_cells(true);
+  v1::GetMapResponse got;
+  ASSERT_TRUE(stub_->GetMap(&get_context, get, &got).ok());
+  ASSERT_EQ(got.cells().values_size(), 1200);
+  for (int i = 0; i < 1200; ++i) {
+    const float expected = grid.cells()[static_cast<std::size_t>(i)];
+    if (OccupancyGrid::IsUnknown(expected)) {
+      EXPECT_TRUE(std::isnan(got.cells().values(i)));
+    } else {
+      EXPECT_EQ(got.cells().values(i), expected);
+    }
+  }
+
+  std::vector<std::string> ids;
+  std::string token;
+  do {
+    grpc::ClientContext context;
+    v1::ListMapsRequest list;
+    list.set_page_size(3);
+    list.set_page_token(token);
+    v1::ListMapsResponse page;
+    ASSERT_TRUE(stub_->ListMaps(&context, list, &page).ok());
+    EXPECT_LE(page.maps_size(), 3);
+    for (const auto& m : page.maps()) ids.push_back(m.map_id());
+    token = page.next_page_token();
+  } while (!token.empty());
+  ASSERT_EQ(ids.size(), 7U);
+  EXPECT_TRUE(std::is_sorted(ids.begin(), ids.end()));
+
+  grpc::ClientContext delete_context;
+  v1::DeleteMapRequest del;
+  del.set_map_id("lab");
+  v1::DeleteMapResponse deleted;
+  ASSERT_TRUE(stub_->DeleteMap(&delete_context, del, &deleted).ok());
+  grpc::ClientContext again;
+  EXPECT_EQ(stub_->DeleteMap(&again, del, &deleted).error_code(), StatusCode::NOT_FOUND);
+}
+
+TEST_F(Server, RejectsBadMapsWithTheFieldNamed) {
+  const OccupancyGrid grid = fcmi::testing::RandomMap(10, 10, 2);
+  struct Case {
+    std::string id;
+    StatusCode code;
+    std::string fragment;
+  };
+  for (const Case& c : {Case{"../x", StatusCode::INVALID_ARGUMENT, "map_id"},
+                        Case{std::string(65, 'a'), StatusCode::INVALID_ARGUMENT, "64"},
+                        Case{".hidden", StatusCode::INVALID_ARGUMENT, "start"},
+                        Case{"a/b", StatusCode::INVALID_ARGUMENT, "map_id"}}) {
+    const grpc::Status s = Create(MapRequest(c.id, grid));
+    EXPECT_EQ(s.error_code(), c.code) << c.id;
+    EXPECT_NE(s.error_message().find(c.fragment), std::string::npos) << s.error_message();
+  }
+  ASSERT_TRUE(Create(MapRequest("taken", grid)).ok());
+  EXPECT_EQ(Create(MapRequest("taken", grid)).error_code(), StatusCode::ALREADY_EXISTS);
+
+  v1::CreateMapRequest r = MapRequest("bad", grid);
+  r.mutable_cells()->mutable_occupancy()->set_values(3, std::numeric_limits<float>::infinity());
+  grpc::Status s = Create(r);
+  EXPECT_EQ(s.error_code(), StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("cells.occupancy[3]"), std::string::npos) << s.error_message();
+  r = MapRequest("bad", grid);
+  r.mutable_cells()->mutable_occupancy()->add_values(0.5F);
+  EXPECT_NE(Create(r).error_message().find("expected 100"), std::string::npos);
+  r = MapRequest("bad", grid);
+  r.mutable_geometry()->set_resolution(std::nan(""));
+  EXPECT_EQ(Create(r).error_code(), StatusCode::INVALID_ARGUMENT);
+  r = MapRequest("bad", grid);
+  r.mutable_geometry()->set_width(100000);
+  r.mutable_geometry()->set_height(100000);
+  EXPECT_EQ(Create(r).error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  r = MapRequest("bad", grid, 100000);
+  EXPECT_NE(Create(r).error_message().find("beams"), std::string::npos);
+  r = MapRequest("bad", grid);
+  r.mutable_cells()->set_ros_int8(std::string(100, static_cast<char>(101)));
+  EXPECT_NE(Create(r).error_message().find("ros_int8[0]"), std::string::npos);
+  r.mutable_cells()->set_ros_int8(std::string(100, static_cast<char>(-1)));
+  EXPECT_TRUE(Create(r).ok());  // all unknown
+
+  grpc::ClientContext context;
+  v1::GetMapRequest get;
+  get.set_map_id("nope");
+  v1::GetMapResponse reply;
+  const grpc::Status missing = stub_->GetMap(&context, get, &reply);
+  EXPECT_EQ(missing.error_code(), StatusCode::NOT_FOUND);
+  EXPECT_NE(missing.error_message().find("nope"), std::string::npos);
+}
+
+TEST_F(Server, MapCountAndCellBudgetsAreEnforced) {
+  options_.limits.max_maps = 2;
+  options_.limits.max_total_cells = 250;
+  Start();
+  const OccupancyGrid grid = fcmi::testing::RandomMap(10, 10, 3);
+  ASSERT_TRUE(Create(MapRequest("a", grid)).ok());
+  ASSERT_TRUE(Create(MapRequest("b", grid)).ok());
+  EXPECT_EQ(Create(MapRequest("c", grid)).error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  options_.limits.max_maps = 10;
+  Start();
+  ASSERT_TRUE(Create(MapRequest("a", grid)).ok());
+  ASSERT_TRUE(Create(MapRequest("b", grid)).ok());
+  const grpc::Status s = Create(MapRequest("c", grid));
+  EXPECT_EQ(s.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(s.error_message().find("budget"), std::string::npos);
+}
+
+TEST_F(Server, UpdatesCountVersionsAndCheckThem) {
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(60, 40, 4))).ok());
+  std::uint64_t version = 0;
+  ASSERT_TRUE(Update(PatchUpdate("m", 2, 3, 5, 4, 0.9F), &version).ok());
+  EXPECT_EQ(version, 1U);
+  v1::UpdateMapRequest checked = PatchUpdate("m", 0, 0, 1, 1, 0.2F);
+  checked.set_expected_version(1);
+  ASSERT_TRUE(Update(checked, &version).ok());
+  EXPECT_EQ(version, 2U);
+  const grpc::Status stale = Update(checked);
+  EXPECT_EQ(stale.error_code(), StatusCode::FAILED_PRECONDITION);
+  EXPECT_NE(stale.error_message().find("version 2"), std::string::npos) << stale.error_message();
+  const grpc::Status outside = Update(PatchUpdate("m", 58, 0, 5, 1, 0.5F));
+  EXPECT_EQ(outside.error_code(), StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(outside.error_message().find("patches[0]"), std::string::npos);
+  v1::UpdateMapRequest sparse;
+  sparse.set_map_id("m");
+  sparse.mutable_cells()->add_x(1);
+  sparse.mutable_cells()->add_y(1);
+  sparse.mutable_cells()->mutable_cells()->mutable_log_odds()->add_values(2.0F);
+  ASSERT_TRUE(Update(sparse, &version).ok());
+  EXPECT_EQ(version, 3U);
+  sparse.mutable_cells()->add_x(1000);
+  EXPECT_EQ(Update(sparse).error_code(), StatusCode::INVALID_ARGUMENT);  // x and y differ
+  EXPECT_EQ(Info("m").version(), 3U);
+
+  // A stream applies its updates in order; a bad one ends it and keeps those before.
+  grpc::ClientContext context;
+  v1::StreamUpdatesResponse reply;
+  auto writer = stub_->StreamUpdates(&context, &reply);
+  for (std::uint32_t i = 0; i < 10; ++i)
+    ASSERT_TRUE(writer->Write(PatchUpdate("m", i, i, 2, 2, 0.1F * i)));
+  writer->Write(PatchUpdate("m", 100, 0, 1, 1, 0.5F));
+  writer->WritesDone();
+  const grpc::Status status = writer->Finish();
+  EXPECT_EQ(status.error_code(), StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(status.error_message().find("update 10"), std::string::npos) << status.error_message();
+  EXPECT_EQ(Info("m").version(), 13U);
+}
+
+TEST_F(Server, SurfaceMatchesTheEngineInChunksOfAtMostOneMebibyte) {
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(700, 420, 5);
+  ASSERT_TRUE(Create(MapRequest("big", grid, 32)).ok());
+  const SurfaceRead read = ReadSurface(*stub_, SurfaceOf("big"));
+  ASSERT_TRUE(read.status.ok()) << read.status.error_message();
+  EXPECT_GE(read.chunks, 2);
+  EXPECT_LE(read.largest_chunk, std::size_t{1} << 20);
+  const Surface<double> expected = ComputeSurfaceF64(grid, MiParams{.beams = 32});
+  ASSERT_EQ(read.values.size(), expected.mi.size());
+  const double peak = *std::max_element(expected.mi.begin(), expected.mi.end());
+  for (std::size_t i = 0; i < read.values.size(); ++i) {
+    ASSERT_NEAR(read.values[i], expected.mi[i], 1e-6 * peak) << i;
+  }
+  // A region, as uint16 codes.
+  v1::GetSurfaceRequest region = SurfaceOf("big");
+  region.mutable_region()->set_x(100);
+  region.mutable_region()->set_y(50);
+  region.mutable_region()->set_width(30);
+  region.mutable_region()->set_height(20);
+  region.set_encoding(v1::SURFACE_ENCODING_UINT16);
+  const SurfaceRead part = ReadSurface(*stub_, region);
+  ASSERT_TRUE(part.status.ok());
+  ASSERT_EQ(part.values.size(), 600U);
+  for (int y = 0; y < 20; ++y) {
+    for (int x = 0; x < 30; ++x) {
+      const double want = expected.at(100 + x, 50 + y);
+      ASSERT_NEAR(part.values[static_cast<std::size_t>(y) * 30 + x], want,
+                  2e-5 * peak + 1e-3 * want);
+    }
+  }
+  region.mutable_region()->set_x(690);
+  EXPECT_EQ(ReadSurface(*stub_, region).status.error_code(), StatusCode::INVALID_ARGUMENT);
+}
+
+TEST_F(Server, SurfaceFollowsUpdatesAndCarriesTheirVersion) {
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(80, 60, 6);
+  ASSERT_TRUE(Create(MapRequest("m", grid)).ok());
+  std::uint64_t version = 0;
+  ASSERT_TRUE(Update(PatchUpdate("m", 10, 10, 20, 20, 0.5F), &version).ok());
+  AwaitSurface("m", version);
+  const SurfaceRead read = ReadSurface(*stub_, SurfaceOf("m"));
+  EXPECT_EQ(read.version, version);
+  OccupancyGrid updated = grid;
+  for (int y = 10; y < 30; ++y) {
+    for (int x = 10; x < 30; ++x) updated.Set(x, y, 0.5F);
+  }
+  const Surface<double> expected = ComputeSurfaceF64(updated, MiParams{.beams = 64});
+  const double peak = *std::max_element(expected.mi.begin(), expected.mi.end());
+  for (std::size_t i = 0; i < expected.mi.size(); ++i) {
+    ASSERT_NEAR(read.values[i], expected.mi[i], 1e-5 * peak) << i;
+  }
+}
+
+TEST_F(Server, FieldOfViewSurfacesAndViewpoints) {
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(70, 50, 7);
+  ASSERT_TRUE(Create(MapRequest("m", grid, 40)).ok());
+  v1::GetSurfaceRequest request = SurfaceOf("m");
+  request.mutable_field_of_view()->set_fov(std::numbers::pi / 2);
+  request.mutable_field_of_view()->set_best_heading(true);
+  const SurfaceRead best = ReadSurface(*stub_, request);
+  ASSERT_TRUE(best.status.ok()) << best.status.error_message();
+  const BestHeadingSurface expected =
+      ComputeBestHeading(grid, MiParams{.beams = 40}, std::numbers::pi / 2);
+  ASSERT_EQ(best.values, expected.mi);
+  ASSERT_EQ(best.headings.size(), expected.mi.size());
+
+  grpc::ClientContext context;
+  v1::GetViewpointsRequest vp;
+  vp.set_map_id("m");
+  vp.set_k(3);
+  vp.mutable_field_of_view()->set_fov(std::numbers::pi / 2);
+  v1::GetViewpointsResponse reply;
+  ASSERT_TRUE(stub_->GetViewpoints(&context, vp, &reply).ok());
+  ASSERT_EQ(reply.viewpoints_size(), 3);
+  const std::vector<Viewpoint> top = TopViewpoints(expected, grid, ViewpointQuery{.k = 3});
+  for (int i = 0; i < 3; ++i) {
+    EXPECT_EQ(reply.viewpoints(i).cell_x(), static_cast<std::uint32_t>(top[i].cell_x));
+    EXPECT_TRUE(reply.viewpoints(i).has_heading());
+  }
+}
+
+TEST_F(Server, ViewpointsPlainAndConditioned) {
+  const OccupancyGrid grid = fcmi::testing::ShippedMap("classroom_incomplete_small");
+  ASSERT_TRUE(Create(MapRequest("m", grid, 200)).ok());
+  auto ask = [&](bool conditioned, std::vector<v1::Pose> claimed = {}) {
+    grpc::ClientContext context;
+    v1::GetViewpointsRequest request;
+    request.set_map_id("m");
+    request.set_k(4);
+    request.set_min_separation_m(3.0);
+    request.set_conditioned(conditioned);
+    for (const auto& c : claimed) *request.add_claimed() = c;
+    v1::GetViewpointsResponse reply;
+    EXPECT_TRUE(stub_->GetViewpoints(&context, request, &reply).ok());
+    return reply;
+  };
+  const v1::GetViewpointsResponse plain = ask(false);
+  const v1::GetViewpointsResponse fleet = ask(true);
+  ASSERT_EQ(plain.viewpoints_size(), 4);
+  ASSERT_EQ(fleet.viewpoints_size(), 4);
+  EXPECT_EQ(plain.viewpoints(0).cell_x(), fleet.viewpoints(0).cell_x());
+  EXPECT_LT(fleet.viewpoints(1).mi(), plain.viewpoints(1).mi());
+  v1::Pose claim;
+  claim.set_x(plain.viewpoints(0).x());
+  claim.set_y(plain.viewpoints(0).y());
+  const v1::GetViewpointsResponse claimed = ask(true, {claim});
+  EXPECT_LT(claimed.viewpoints(0).mi(), plain.viewpoints(0).mi());
+
+  grpc::ClientContext context;
+  v1::GetViewpointsRequest bad;
+  bad.set_map_id("m");
+  bad.set_k(0);
+  v1::GetViewpointsResponse reply;
+  EXPECT_EQ(stub_->GetViewpoints(&context, bad, &reply).error_code(), StatusCode::INVALID_ARGUMENT);
+  grpc::ClientContext context2;
+  bad.set_k(2);
+  bad.set_mask("xyz");
+  EXPECT_EQ(stub_->GetViewpoints(&context2, bad, &reply).error_code(),
+            StatusCode::INVALID_ARGUMENT);
+}
+
+TEST_F(Server, EvaluatesPosesExactly) {
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(50, 40, 8);
+  ASSERT_TRUE(Create(MapRequest("m", grid)).ok());
+  grpc::ClientContext context;
+  v1::EvaluatePosesRequest request;
+  request.set_map_id("m");
+  for (const auto& [x, y] : {std::pair{0.3, 0.4}, std::pair{1.2, 0.9}, std::pair{-5.0, 1.0}}) {
+    v1::Pose* pose = request.add_poses();
+    pose->set_x(x);
+    pose->set_y(y);
+  }
+  v1::EvaluatePosesResponse reply;
+  ASSERT_TRUE(stub_->EvaluatePoses(&context, request, &reply).ok());
+  const PoseEvaluator oracle(grid, MiParams{.beams = 64});
+  ASSERT_EQ(reply.mi_size(), 3);
+  EXPECT_DOUBLE_EQ(reply.mi(0), oracle.EvaluateWorld({0.3, 0.4}));
+  EXPECT_DOUBLE_EQ(reply.mi(1), oracle.EvaluateWorld({1.2, 0.9}));
+  EXPECT_EQ(reply.mi(2), 0.0);
+  grpc::ClientContext context2;
+  request.set_fov(1.0);  // needs headings
+  EXPECT_EQ(stub_->EvaluatePoses(&context2, request, &reply).error_code(),
+            StatusCode::INVALID_ARGUMENT);
+}
+
+TEST_F(Server, WatchSendsEachNewVersionAndASlowReaderGetsTheLatest) {
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(60, 40, 9))).ok());
+  grpc::ClientContext context;
+  v1::WatchRequest request;
+  request.mutable_viewpoints()->set_map_id("m");
+  request.mutable_viewpoints()->set_k(2);
+  auto reader = stub_->Watch(&context, request);
+  v1::WatchEvent event;
+  ASSERT_TRUE(reader->Read(&event));
+  EXPECT_EQ(event.version(), 0U);
+  EXPECT_EQ(event.viewpoints().viewpoints_size(), 2);
+  std::uint64_t version = 0;
+  ASSERT_TRUE(Update(PatchUpdate("m", 5, 5, 10, 10, 0.5F), &version).ok());
+  ASSERT_TRUE(reader->Read(&event));
+  EXPECT_EQ(event.version(), version);
+  // Many versions while the reader is away: it catches up with the latest, not all of them.
+  for (int i = 0; i < 30; ++i)
+    ASSERT_TRUE(Update(PatchUpdate("m", 1, 1, 3, 3, 0.02F * i), &version).ok());
+  AwaitSurface("m", version);
+  int events = 0;
+  while (event.version() < version && reader->Read(&event)) ++events;
+  EXPECT_EQ(event.version(), version);
+  EXPECT_LT(events, 30);
+  context.TryCancel();
+  while (reader->Read(&event)) {
+  }
+  EXPECT_EQ(reader->Finish().error_code(), StatusCode::CANCELLED);
+}
+
+TEST_F(Server, ADeadlineStopsASlowSurface) {
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(900, 900, 10), 400)).ok());
+  AwaitSurface("m", 0);
+  v1::GetSurfaceRequest request = SurfaceOf("m");
+  request.mutable_field_of_view()->set_fov(1.0);
+  const auto start = std::chrono::steady_clock::now();
+  const SurfaceRead read = ReadSurface(*stub_, request, std::chrono::milliseconds(200));
+  EXPECT_EQ(read.status.error_code(), StatusCode::DEADLINE_EXCEEDED);
+  // The server stopped the work: the next request is served promptly.
+  const SurfaceRead next = ReadSurface(*stub_, SurfaceOf("m"));
+  EXPECT_TRUE(next.status.ok());
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(10));
+}
+
+TEST_F(Server, ReadersSeeConsistentSnapshotsWhileWritersUpdate) {
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(60, 40, 11);
+  ASSERT_TRUE(Create(MapRequest("m", grid)).ok());
+  std::vector<std::thread> writers;
+  for (int w = 0; w < 2; ++w) {
+    writers.emplace_back([&, w] {
+      for (int i = 0; i < 40; ++i) {
+        Update(PatchUpdate("m", static_cast<std::uint32_t>(w * 20), 0, 10, 40, 0.02F * i));
+      }
+    });
+  }
+  // Each cell of the written columns holds one value per version; a snapshot's surface must be
+  // the one its own grid gives.
+  for (int r = 0; r < 5; ++r) {
+    const SurfaceRead read = ReadSurface(*stub_, SurfaceOf("m"));
+    ASSERT_TRUE(read.status.ok());
+    EXPECT_LE(read.version, Info("m").version());
+  }
+  for (auto& t : writers) t.join();
+  const std::uint64_t last = Info("m").version();
+  EXPECT_EQ(last, 80U);
+  AwaitSurface("m", last);
+  grpc::ClientContext context;
+  v1::GetMapRequest get;
+  get.set_map_id("m");
+  get.set_include_cells(true);
+  v1::GetMapResponse map;
+  ASSERT_TRUE(stub_->GetMap(&context, get, &map).ok());
+  std::vector<float> cells(map.cells().values().begin(), map.cells().values().end());
+  for (float& c : cells) c = std::isnan(c) ? OccupancyGrid::kUnknown : c;
+  const Surface<double> expected =
+      ComputeSurfaceF64(OccupancyGrid(grid.geometry(), cells), MiParams{.beams = 64});
+  const SurfaceRead read = ReadSurface(*stub_, SurfaceOf("m"));
+  EXPECT_EQ(read.version, last);
+  const double peak = *std::max_element(expected.mi.begin(), expected.mi.end());
+  for (std::size_t i = 0; i < expected.mi.size(); ++i) {
+    ASSERT_NEAR(read.values[i], expected.mi[i], 1e-5 * peak) << i;
+  }
+}
+
+TEST_F(Server, StoreBringsMapsBackAtTheirVersion) {
+  UseStore();
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(50, 30, 12);
+  ASSERT_TRUE(Create(MapRequest("kept", grid)).ok());
+  ASSERT_TRUE(Create(MapRequest("gone", grid)).ok());
+  for (std::uint32_t i = 0; i < 300; ++i) {  // past a compaction
+    ASSERT_TRUE(Update(PatchUpdate("kept", i % 40, i % 20, 3, 3, (i % 10) * 0.1F)).ok());
+  }
+  grpc::ClientContext context;
+  v1::DeleteMapRequest del;
+  del.set_map_id("gone");
+  v1::DeleteMapResponse deleted;
+  ASSERT_TRUE(stub_->DeleteMap(&context, del, &deleted).ok());
+  auto cells = [&] {
+    grpc::ClientContext c;
+    v1::GetMapRequest get;
+    get.set_map_id("kept");
+    get.set_include_cells(true);
+    v1::GetMapResponse reply;
+    EXPECT_TRUE(stub_->GetMap(&c, get, &reply).ok());
+    return reply;
+  };
+  const v1::GetMapResponse before = cells();
+  Start();  // a new server on the same store
+  EXPECT_EQ(server_->restored_maps(), 1U);
+  const v1::GetMapResponse after = cells();
+  EXPECT_EQ(after.info().version(), 300U);
+  ASSERT_EQ(after.cells().values_size(), before.cells().values_size());
+  for (int i = 0; i < after.cells().values_size(); ++i) {
+    const float a = after.cells().values(i);
+    const float b = before.cells().values(i);
+    ASSERT_TRUE((std::isnan(a) && std::isnan(b)) || a == b) << i;
+  }
+  grpc::ClientContext gone_context;
+  v1::GetMapRequest gone;
+  gone.set_map_id("gone");
+  v1::GetMapResponse gone_reply;
+  EXPECT_EQ(stub_->GetMap(&gone_context, gone, &gone_reply).error_code(), StatusCode::NOT_FOUND);
+}
+
+}  // namespace
+}  // namespace fcmi::server
