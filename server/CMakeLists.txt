@@ -1,12 +1,14 @@
 # fcmi-server adapts core/ to the fcmi.v1 protocol: handlers, map registry, compute thread and
 # the durable store.
 find_package(SQLite3 REQUIRED)
+find_package(prometheus-cpp CONFIG REQUIRED)
 add_library(fcmi_server_lib STATIC
   src/convert.cpp
   src/compute_scheduler.cpp
   src/map_registry.cpp
   src/store.cpp
   src/fcmi_server.cpp
+  src/metrics.cpp
   src/handlers/common.cpp
   src/handlers/apply_update.cpp
   src/handlers/create_map.cpp
@@ -23,7 +25,7 @@ add_library(fcmi_server_lib STATIC
 target_include_directories(fcmi_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src
   ${CMAKE_CURRENT_SOURCE_DIR}/src/handlers)
 target_link_libraries(fcmi_server_lib PUBLIC fcmi_core fcmi_proto gRPC::grpc++
-  gRPC::grpc++_reflection spdlog::spdlog SQLite::SQLite3)
+  gRPC::grpc++_reflection spdlog::spdlog SQLite::SQLite3 prometheus-cpp::pull)
 
 add_executable(fcmi-server src/main.cpp)
 target_link_libraries(fcmi-server PRIVATE fcmi_server_lib CLI11::CLI11)

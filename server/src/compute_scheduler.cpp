@@ -1,5 +1,7 @@
 #include "compute_scheduler.hpp"
 
+#include <chrono>
+
 namespace fcmi::server {
 
 ComputeScheduler::ComputeScheduler(int threads) : pool_(threads), thread_([this] { Loop(); }) {}
@@ -26,17 +28,28 @@ void ComputeScheduler::Post(std::function<void()> task) {
   wake_.notify_one();
 }
 
+void ComputeScheduler::SetObserver(std::function<void(double)> observer) {
+  const std::scoped_lock lock(mutex_);
+  observer_ = std::move(observer);
+}
+
 void ComputeScheduler::Loop() {
   while (true) {
     std::function<void()> task;
+    std::function<void(double)> observer;
     {
       std::unique_lock lock(mutex_);
       wake_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
       if (tasks_.empty()) return;  // stopping, and nothing left
       task = std::move(tasks_.front());
       tasks_.pop_front();
+      observer = observer_;
     }
+    const auto start = std::chrono::steady_clock::now();
     task();
+    if (observer) {
+      observer(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
+    }
   }
 }
 

@@ -35,6 +35,8 @@ class ComputeScheduler {
   [[nodiscard]] std::size_t queued() const;
 
   void Post(std::function<void()> task);
+  // Called on the compute thread with each task's duration in seconds.
+  void SetObserver(std::function<void(double)> observer);
 
   // Runs job(flag) on the compute thread and waits for it. While waiting, `cancelled` is
   // polled; once it returns true the flag is set, and the job is skipped if it has not
@@ -50,6 +52,7 @@ class ComputeScheduler {
   mutable std::mutex mutex_;
   std::condition_variable wake_;
   std::deque<std::function<void()>> tasks_;
+  std::function<void(double)> observer_;
   bool stopping_ = false;
   std::thread thread_;
 };

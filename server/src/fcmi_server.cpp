@@ -4,11 +4,13 @@
 #include <grpcpp/health_check_service_interface.h>
 #include <spdlog/spdlog.h>
 
+#include <filesystem>
 #include <stdexcept>
 
 #include "compute_scheduler.hpp"
 #include "fcmi_service.hpp"
 #include "map_registry.hpp"
+#include "metrics.hpp"
 #include "store.hpp"
 
 namespace fcmi::server {
@@ -24,8 +26,10 @@ FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
       ++restored_;
     });
   }
+  if (!options_.metrics_address.empty()) StartMetrics();
   service_ =
-      std::make_unique<FcmiService>(ServiceContext{*registry_, *scheduler_, options_.limits});
+      std::make_unique<FcmiService>(ServiceContext{*registry_, *scheduler_, options_.limits},
+                                    metrics_.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -42,10 +46,34 @@ FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
                store_ ? options_.data_dir : std::string("in memory"));
 }
 
+void FcmiServer::StartMetrics() {
+  const std::string dir = options_.data_dir;
+  const bool stored = store_ != nullptr;
+  metrics_ = std::make_unique<Metrics>(options_.metrics_address, [this, dir, stored] {
+    MetricSamples s;
+    s.maps = static_cast<double>(registry_->size());
+    s.queue_depth = static_cast<double>(scheduler_->queued());
+    if (stored) {
+      std::error_code error;
+      for (const char* name : {"/fcmi.sqlite3", "/fcmi.sqlite3-wal"}) {
+        const auto size = std::filesystem::file_size(dir + name, error);
+        if (!error) s.bytes_stored += static_cast<double>(size);
+      }
+    }
+    return s;
+  });
+  Metrics* metrics = metrics_.get();
+  scheduler_->SetObserver([metrics](double seconds) { metrics->ObserveCompute(seconds); });
+  spdlog::info("metrics on {} (port {})", options_.metrics_address, metrics_->port());
+}
+
+int FcmiServer::metrics_port() const { return metrics_ ? metrics_->port() : 0; }
+
 FcmiServer::~FcmiServer() {
   Shutdown();
   // The compute thread's tasks refer to the registry: finish them before it goes.
   scheduler_.reset();
+  metrics_.reset();
 }
 
 void FcmiServer::Shutdown(std::chrono::milliseconds grace) {

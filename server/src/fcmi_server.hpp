@@ -11,6 +11,7 @@ namespace fcmi::server {
 
 class ComputeScheduler;
 class FcmiService;
+class Metrics;
 class MapRegistry;
 class Store;
 
@@ -29,15 +30,20 @@ class FcmiServer {
   // The port actually bound (useful with port 0).
   [[nodiscard]] int port() const { return port_; }
   [[nodiscard]] std::size_t restored_maps() const { return restored_; }
+  // The metrics port, or 0 without metrics.
+  [[nodiscard]] int metrics_port() const;
   // Stops accepting calls, ends the ones in flight within `grace`, and flushes the store.
   void Shutdown(std::chrono::milliseconds grace = std::chrono::seconds(5));
   void Wait();
 
  private:
+  void StartMetrics();
+
   ServerOptions options_;
   std::unique_ptr<Store> store_;
   std::unique_ptr<ComputeScheduler> scheduler_;
   std::unique_ptr<MapRegistry> registry_;
+  std::unique_ptr<Metrics> metrics_;
   std::unique_ptr<FcmiService> service_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;

@@ -23,6 +23,9 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->capture_default_str();
   app.add_flag("--in-memory", o.in_memory, "Keep maps in memory only, without a store")
       ->envname("FCMI_IN_MEMORY");
+  app.add_option("--metrics", o.metrics_address,
+                 "host:port to serve Prometheus metrics on (/metrics); empty for none")
+      ->envname("FCMI_METRICS");
   app.add_option("--threads", o.worker_threads, "Compute threads; 0 uses every core")
       ->envname("FCMI_THREADS")
       ->check(CLI::Range(0, 4096))

@@ -1,5 +1,9 @@
 // The real server, in process on 127.0.0.1, driven over gRPC: every RPC and its error paths.
+#include <arpa/inet.h>
 #include <grpcpp/generic/generic_stub.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <atomic>
 #include <cmath>
@@ -552,6 +556,44 @@ TEST_F(Server, StoreBringsMapsBackAtTheirVersion) {
   gone.set_map_id("gone");
   v1::GetMapResponse gone_reply;
   EXPECT_EQ(stub_->GetMap(&gone_context, gone, &gone_reply).error_code(), StatusCode::NOT_FOUND);
+}
+
+// GET http://127.0.0.1:port/path, the whole response.
+std::string HttpGet(int port, const std::string& path) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_port = htons(static_cast<std::uint16_t>(port));
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0) {
+    close(fd);
+    return "";
+  }
+  const std::string request = "GET " + path + " HTTP/1.0\r\nHost: localhost\r\n\r\n";
+  (void)write(fd, request.data(), request.size());
+  std::string response;
+  char buffer[4096];
+  for (ssize_t n = 0; (n = read(fd, buffer, sizeof(buffer))) > 0;) response.append(buffer, n);
+  close(fd);
+  return response;
+}
+
+TEST_F(Server, ServesPrometheusMetrics) {
+  options_.metrics_address = "127.0.0.1:0";
+  Start();
+  ASSERT_GT(server_->metrics_port(), 0);
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(20, 20, 1))).ok());
+  EXPECT_EQ(Create(MapRequest("m", fcmi::testing::RandomMap(20, 20, 1))).error_code(),
+            StatusCode::ALREADY_EXISTS);
+  std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // one sampling period
+  const std::string text = HttpGet(server_->metrics_port(), "/metrics");
+  for (const char* line : {"fcmi_requests_total{code=\"0\",method=\"CreateMap\"} 1",
+                           "fcmi_requests_total{code=\"6\",method=\"CreateMap\"} 1",
+                           "fcmi_request_seconds_count{method=\"CreateMap\"} 2", "fcmi_maps 1",
+                           "fcmi_compute_seconds_count", "fcmi_compute_queue_depth",
+                           "fcmi_store_bytes"}) {
+    EXPECT_NE(text.find(line), std::string::npos) << line << "\n" << text.substr(0, 2000);
+  }
 }
 
 }  // namespace
