@@ -120,12 +120,21 @@ std::vector<Viewpoint> SortedTop(std::span<const T> mi, const OccupancyGrid& gri
   for (std::size_t i = 0; i < mi.size(); ++i) {
     if (mask[i] != 0 && mi[i] > T(0)) order.push_back(i);
   }
-  std::stable_sort(order.begin(), order.end(),
-                   [&](std::size_t a, std::size_t b) { return mi[a] > mi[b]; });
+  // Best first, ties by lower index. The picks nearly always come from the top few thousand
+  // candidates, so those are sorted first and the rest only if they run out.
+  auto better = [&](std::size_t a, std::size_t b) {
+    return mi[a] > mi[b] || (mi[a] == mi[b] && a < b);
+  };
+  const std::size_t head =
+      std::min(order.size(), std::size_t{4096} + 256 * static_cast<std::size_t>(query.k));
+  std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(head), order.end(),
+                    better);
   std::vector<Viewpoint> picked;
   std::vector<GridPoint> taken;
-  for (const std::size_t index : order) {
+  for (std::size_t n = 0; n < order.size(); ++n) {
     if (static_cast<int>(picked.size()) >= query.k) break;
+    if (n == head) std::sort(order.begin() + static_cast<std::ptrdiff_t>(n), order.end(), better);
+    const std::size_t index = order[n];
     const int x = static_cast<int>(index % static_cast<std::size_t>(geometry.width));
     const int y = static_cast<int>(index / static_cast<std::size_t>(geometry.width));
     if (!detail::FarEnough(geometry, x, y, taken, query.min_separation_m)) continue;

@@ -27,9 +27,8 @@ FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
     });
   }
   if (!options_.metrics_address.empty()) StartMetrics();
-  service_ =
-      std::make_unique<FcmiService>(ServiceContext{*registry_, *scheduler_, options_.limits},
-                                    metrics_.get());
+  service_ = std::make_unique<FcmiService>(ServiceContext{*registry_, *scheduler_, options_.limits},
+                                           metrics_.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;

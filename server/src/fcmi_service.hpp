@@ -36,19 +36,23 @@ class FcmiService final : public v1::Fcmi::Service {
   grpc::Status StreamUpdates(grpc::ServerContext* context,
                              grpc::ServerReader<v1::UpdateMapRequest>* reader,
                              v1::StreamUpdatesResponse* reply) override {
-    return Timed("StreamUpdates", [&] { return server::StreamUpdates(context_, *context, *reader, reply); });
+    return Timed("StreamUpdates",
+                 [&] { return server::StreamUpdates(context_, *context, *reader, reply); });
   }
   grpc::Status GetSurface(grpc::ServerContext* context, const v1::GetSurfaceRequest* request,
                           grpc::ServerWriter<v1::SurfaceChunk>* writer) override {
-    return Timed("GetSurface", [&] { return server::GetSurface(context_, *context, *request, *writer); });
+    return Timed("GetSurface",
+                 [&] { return server::GetSurface(context_, *context, *request, *writer); });
   }
   grpc::Status GetViewpoints(grpc::ServerContext* context, const v1::GetViewpointsRequest* request,
                              v1::GetViewpointsResponse* reply) override {
-    return Timed("GetViewpoints", [&] { return server::GetViewpoints(context_, *context, *request, reply); });
+    return Timed("GetViewpoints",
+                 [&] { return server::GetViewpoints(context_, *context, *request, reply); });
   }
   grpc::Status EvaluatePoses(grpc::ServerContext* context, const v1::EvaluatePosesRequest* request,
                              v1::EvaluatePosesResponse* reply) override {
-    return Timed("EvaluatePoses", [&] { return server::EvaluatePoses(context_, *context, *request, reply); });
+    return Timed("EvaluatePoses",
+                 [&] { return server::EvaluatePoses(context_, *context, *request, reply); });
   }
   grpc::Status Watch(grpc::ServerContext* context, const v1::WatchRequest* request,
                      grpc::ServerWriter<v1::WatchEvent>* writer) override {
@@ -61,9 +65,9 @@ class FcmiService final : public v1::Fcmi::Service {
     const auto start = std::chrono::steady_clock::now();
     grpc::Status status = call();
     if (metrics_ != nullptr) {
-      metrics_->ObserveRpc(method, status.error_code(),
-                           std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
-                               .count());
+      metrics_->ObserveRpc(
+          method, status.error_code(),
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     }
     return status;
   }

@@ -32,7 +32,11 @@ Metrics::Metrics(const std::string& address, std::function<MetricSamples()> samp
                     .Help("Time of each computation on the compute thread")
                     .Register(*registry_)
                     .Add({}, LatencyBuckets())),
-      maps_(&prometheus::BuildGauge().Name("fcmi_maps").Help("Maps held").Register(*registry_).Add({})),
+      maps_(&prometheus::BuildGauge()
+                 .Name("fcmi_maps")
+                 .Help("Maps held")
+                 .Register(*registry_)
+                 .Add({})),
       queue_(&prometheus::BuildGauge()
                   .Name("fcmi_compute_queue_depth")
                   .Help("Computations waiting for the compute thread")
@@ -64,7 +68,8 @@ Metrics::~Metrics() {
 }
 
 void Metrics::ObserveRpc(const std::string& method, grpc::StatusCode code, double seconds) {
-  requests_->Add({{"method", method}, {"code", std::to_string(static_cast<int>(code))}}).Increment();
+  requests_->Add({{"method", method}, {"code", std::to_string(static_cast<int>(code))}})
+      .Increment();
   latency_->Add({{"method", method}}, LatencyBuckets()).Observe(seconds);
 }
 

@@ -21,8 +21,8 @@ struct ServerLimits {
 struct ServerOptions {
   std::string listen_address = "127.0.0.1:50051";
   std::string data_dir = "fcmi-data";
-  bool in_memory = false;  // no store: maps live only as long as the process
-  int worker_threads = 0;  // compute threads; 0 means one per core
+  bool in_memory = false;       // no store: maps live only as long as the process
+  int worker_threads = 0;       // compute threads; 0 means one per core
   std::string metrics_address;  // host:port for Prometheus metrics; empty for none
   ServerLimits limits;
 };

@@ -48,8 +48,8 @@ class ServerProcess {
     }
     channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port),
                                    grpc::InsecureChannelCredentials());
-    started_ = channel_->WaitForConnected(std::chrono::system_clock::now() +
-                                          std::chrono::seconds(30));
+    started_ =
+        channel_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(30));
     stub_ = v1::Fcmi::NewStub(channel_);
   }
   ~ServerProcess() {

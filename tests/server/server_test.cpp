@@ -587,11 +587,11 @@ TEST_F(Server, ServesPrometheusMetrics) {
             StatusCode::ALREADY_EXISTS);
   std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // one sampling period
   const std::string text = HttpGet(server_->metrics_port(), "/metrics");
-  for (const char* line : {"fcmi_requests_total{code=\"0\",method=\"CreateMap\"} 1",
-                           "fcmi_requests_total{code=\"6\",method=\"CreateMap\"} 1",
-                           "fcmi_request_seconds_count{method=\"CreateMap\"} 2", "fcmi_maps 1",
-                           "fcmi_compute_seconds_count", "fcmi_compute_queue_depth",
-                           "fcmi_store_bytes"}) {
+  for (const char* line :
+       {"fcmi_requests_total{code=\"0\",method=\"CreateMap\"} 1",
+        "fcmi_requests_total{code=\"6\",method=\"CreateMap\"} 1",
+        "fcmi_request_seconds_count{method=\"CreateMap\"} 2", "fcmi_maps 1",
+        "fcmi_compute_seconds_count", "fcmi_compute_queue_depth", "fcmi_store_bytes"}) {
     EXPECT_NE(text.find(line), std::string::npos) << line << "\n" << text.substr(0, 2000);
   }
 }
