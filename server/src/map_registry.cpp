@@ -132,9 +132,9 @@ std::size_t MapRegistry::size() const {
   return maps_.size();
 }
 
-std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& shared, MapUpdate update,
+std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, MapUpdate update,
                                   std::optional<std::uint64_t> expected_version) {
-  MapEntry& entry = *shared;
+  MapEntry& entry = *entry_ptr;
   std::uint64_t version = 0;
   {
     const std::scoped_lock lock(entry.mutex_);
@@ -153,7 +153,7 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& shared, MapUp
       Stored([&] { store_->Compact(entry.id(), entry.latest_, version); });
     }
   }
-  ScheduleRefresh(shared);
+  ScheduleRefresh(entry_ptr);
   return version;
 }
 

@@ -82,7 +82,7 @@ class MapRegistry {
 
   // Applies a validated update (after storing it) and returns the new version. Throws
   // RpcError FAILED_PRECONDITION when expected_version is given and differs.
-  std::uint64_t Update(const std::shared_ptr<MapEntry>& entry, MapUpdate update,
+  std::uint64_t Update(const std::shared_ptr<MapEntry>& entry_ptr, MapUpdate update,
                        std::optional<std::uint64_t> expected_version);
 
   // Restores a map and its version from the store, without storing it again.

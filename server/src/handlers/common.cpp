@@ -76,7 +76,7 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
     std::vector<float> mi;
     std::vector<float> headings;
   };
-  const Computed computed = service.scheduler.Run<Computed>(
+  const auto computed = service.scheduler.Run<Computed>(
       [&](const std::atomic<bool>& cancelled) {
         SurfaceOptions options;
         options.pool = &service.scheduler.pool();
