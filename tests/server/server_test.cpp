@@ -500,6 +500,34 @@ TEST_F(Server, WatchSendsEachNewVersionAndASlowReaderGetsTheLatest) {
   EXPECT_EQ(reader->Finish().error_code(), StatusCode::CANCELLED);
 }
 
+TEST_F(Server, WatchesASurfaceRegionAndEndsWhenTheMapGoes) {
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(60, 40, 13))).ok());
+  grpc::ClientContext context;
+  v1::WatchRequest request;
+  request.mutable_surface()->set_map_id("m");
+  request.mutable_surface()->mutable_region()->set_width(20);
+  request.mutable_surface()->mutable_region()->set_height(10);
+  auto reader = stub_->Watch(&context, request);
+  v1::WatchEvent event;
+  ASSERT_TRUE(reader->Read(&event));
+  ASSERT_TRUE(event.has_surface_chunk());
+  EXPECT_TRUE(event.surface_chunk().last());
+  EXPECT_EQ(event.surface_chunk().values_size(), 200);
+  std::uint64_t version = 0;
+  ASSERT_TRUE(Update(PatchUpdate("m", 0, 0, 4, 4, 1.0F), &version).ok());
+  ASSERT_TRUE(reader->Read(&event));
+  EXPECT_EQ(event.version(), version);
+  EXPECT_EQ(event.surface_chunk().version(), version);
+  grpc::ClientContext delete_context;
+  v1::DeleteMapRequest del;
+  del.set_map_id("m");
+  v1::DeleteMapResponse deleted;
+  ASSERT_TRUE(stub_->DeleteMap(&delete_context, del, &deleted).ok());
+  while (reader->Read(&event)) {
+  }
+  EXPECT_EQ(reader->Finish().error_code(), StatusCode::NOT_FOUND);
+}
+
 TEST_F(Server, ADeadlineStopsASlowSurface) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(900, 900, 10), 400)).ok());
   AwaitSurface("m", 0);

@@ -25,10 +25,13 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
         continue;
       }
       bool ok = true;
+      std::uint64_t version = snapshot->version;
       if (viewpoints) {
         v1::WatchEvent event;
         ComputeViewpoints(service, context, *entry, *snapshot, request.viewpoints(),
                           event.mutable_viewpoints());
+        // Conditioned picks start from the newest state, which may be newer still.
+        version = std::max(version, event.viewpoints().version());
         event.set_version(event.viewpoints().version());
         ok = writer.Write(event);
       } else {
@@ -42,7 +45,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
         });
       }
       if (!ok) break;
-      sent = snapshot->version;
+      sent = version;
     }
     return;
   });
