@@ -1,4 +1,4 @@
-# The fcmi command-line tool: offline computation now, server subcommands later.
+# The fcmi command-line tool: subcommands against a server, and offline computation.
 add_executable(fcmi
   src/compute_command.cpp
   src/json_writer.cpp
@@ -6,8 +6,21 @@ add_executable(fcmi
   src/progress_bar.cpp
   src/report.cpp
   src/validators.cpp
+  src/remote.cpp
+  src/remote_format.cpp
+  src/upload.cpp
+  src/surface_fetch.cpp
+  src/viewpoint_request.cpp
+  src/health_command.cpp
+  src/map_commands.cpp
+  src/create_command.cpp
+  src/update_command.cpp
+  src/surface_command.cpp
+  src/viewpoints_command.cpp
+  src/eval_command.cpp
+  src/watch_command.cpp
 )
-target_link_libraries(fcmi PRIVATE fcmi_io fcmi_core)
+target_link_libraries(fcmi PRIVATE fcmi_io fcmi_core fcmi_proto)
 if(TARGET CLI11::CLI11)
   target_link_libraries(fcmi PRIVATE CLI11::CLI11)
 endif()

@@ -1,5 +1,7 @@
 # The versioned public API, fcmi.v1: C++ messages and gRPC stubs generated from the .proto.
-set(FCMI_PROTO_FILES ${CMAKE_CURRENT_SOURCE_DIR}/fcmi/v1/fcmi.proto)
+# grpc/health/v1/health.proto gives clients the standard health check's stubs.
+set(FCMI_PROTO_FILES ${CMAKE_CURRENT_SOURCE_DIR}/fcmi/v1/fcmi.proto
+  ${CMAKE_CURRENT_SOURCE_DIR}/grpc/health/v1/health.proto)
 add_library(fcmi_proto STATIC ${FCMI_PROTO_FILES})
 protobuf_generate(TARGET fcmi_proto LANGUAGE cpp
   IMPORT_DIRS ${CMAKE_CURRENT_SOURCE_DIR}

@@ -5,14 +5,28 @@
 #include <exception>
 #include <new>
 #include <string>
+#include <vector>
 
 #include "compute_command.hpp"
+#include "remote.hpp"
+#include "remote_commands.hpp"
 #include "validators.hpp"
 
 namespace {
 
-constexpr int kRuntimeError = 1;
-constexpr int kUsageError = 2;
+constexpr int kRuntimeError = fcmi::cli::kFailed;
+constexpr int kUsageError = fcmi::cli::kUsage;
+
+// `compute` as a command like the others.
+class ComputeAdapter final : public fcmi::cli::Command {
+ public:
+  explicit ComputeAdapter(CLI::App& app) : compute_(app) {}
+  [[nodiscard]] bool selected() const override { return compute_.selected(); }
+  int Run() override { return compute_.Run(); }
+
+ private:
+  fcmi::cli::ComputeCommand compute_;
+};
 
 // Every failure is one line on stderr, whatever the message looked like.
 void PrintError(const std::string& message) {
@@ -49,17 +63,29 @@ int main(int argc, char** argv) {
     CLI::App app{"Mutual-information surfaces over occupancy grids for robot exploration.", "fcmi"};
     app.set_version_flag("--version", FCMI_VERSION);
     app.require_subcommand(1);
-    fcmi::cli::ComputeCommand compute(app);
+    std::vector<std::unique_ptr<fcmi::cli::Command>> commands;
+    commands.push_back(std::make_unique<ComputeAdapter>(app));
+    for (auto* make :
+         {fcmi::cli::MakeHealthCommand, fcmi::cli::MakeListCommand, fcmi::cli::MakeGetCommand,
+          fcmi::cli::MakeCreateCommand, fcmi::cli::MakeDeleteCommand, fcmi::cli::MakeUpdateCommand,
+          fcmi::cli::MakeSurfaceCommand, fcmi::cli::MakeViewpointsCommand,
+          fcmi::cli::MakeEvalCommand, fcmi::cli::MakeWatchCommand}) {
+      commands.push_back(make(app));
+    }
 
     if (const int status = Parse(app, argc, argv); status >= 0) {
       return status;
     }
-    if (compute.selected()) {
+    for (const auto& command : commands) {
+      if (!command->selected()) continue;
       try {
-        return compute.Run();
+        return command->Run();
       } catch (const fcmi::cli::UsageError& e) {
         PrintError(std::string(e.what()) + " (see --help)");
         return kUsageError;
+      } catch (const fcmi::cli::RemoteError& e) {
+        PrintError(e.what());
+        return e.status();
       }
     }
     PrintError("no command given (see --help)");

@@ -1,0 +1,138 @@
+#include <cstdio>
+
+#include "fcmi/io/map_io.hpp"
+#include "json_writer.hpp"
+#include "progress_bar.hpp"
+#include "remote.hpp"
+#include "remote_commands.hpp"
+#include "remote_format.hpp"
+#include "upload.hpp"
+#include "validators.hpp"
+
+namespace fcmi::cli {
+
+namespace {
+
+// Maps up to this many cells go in the create call itself; larger ones are streamed in row
+// bands after it, with a progress bar, each band one update.
+constexpr std::size_t kCellsPerMessage = std::size_t{1} << 20;
+
+class CreateCommand final : public Command {
+ public:
+  explicit CreateCommand(CLI::App& app)
+      : app_(app.add_subcommand("create", "Create a map on the server from a map file")) {
+    app_->add_option("id", id_, "Map ID: 1-64 of [A-Za-z0-9._-]")->required();
+    app_->add_option("map", path_, "map_server .yaml or .npy grid")->required();
+    resolution_ = app_->add_option("--resolution", resolution_m_,
+                                   "Metres per cell (sets .npy, overrides YAML)");
+    resolution_->check(Positive());
+    app_->add_option("--beams", beams_, "Beams per 360 degree scan")
+        ->check(ClosedRange(1, 100000))
+        ->capture_default_str();
+    app_->add_option("--ln-lambda", ln_lambda_, "ln of the noise rate")
+        ->check(OpenClosedRange(0, 700))
+        ->capture_default_str();
+    app_->add_option("--unknown-prior", prior_, "Occupancy of unknown cells")
+        ->check(ClosedRange(0, 1))
+        ->capture_default_str();
+    app_->add_option("--semantics", semantics_, "cell or metre")
+        ->check(CLI::IsMember({"cell", "metre"}))
+        ->capture_default_str();
+    app_->add_option("--fov", fov_deg_, "The robots' field of view in degrees")
+        ->check(OpenClosedRange(0, 360))
+        ->capture_default_str();
+    AddRemoteOptions(*app_, remote_);
+  }
+  [[nodiscard]] bool selected() const override { return app_->parsed(); }
+
+  int Run() override {
+    io::MapLoadOptions load;
+    if (resolution_->count() > 0) load.resolution_override = resolution_m_;
+    const OccupancyGrid grid = io::LoadMap(path_, load);
+    Remote remote(remote_);
+    v1::CreateMapRequest request = Request(grid);
+    const bool streamed = grid.cells().size() > kCellsPerMessage;
+    if (!streamed) FillOccupancy(grid.cells(), request.mutable_cells());
+    v1::MapInfo info;
+    auto context = remote.Context();
+    remote.Check(remote.stub().CreateMap(context.get(), request, &info), "create " + id_);
+    if (streamed) info.set_version(Upload(remote, grid));
+    if (remote_.json) {
+      JsonWriter json;
+      json.BeginObject();
+      WriteMapJson(json, info);
+      json.EndObject();
+      std::printf("%s\n", json.str().c_str());
+    } else {
+      std::printf("created %s\n", MapLine(info).c_str());
+    }
+    return kOk;
+  }
+
+ private:
+  v1::CreateMapRequest Request(const OccupancyGrid& grid) const {
+    v1::CreateMapRequest request;
+    request.set_map_id(id_);
+    auto* g = request.mutable_geometry();
+    g->set_width(static_cast<std::uint32_t>(grid.width()));
+    g->set_height(static_cast<std::uint32_t>(grid.height()));
+    g->set_resolution(grid.geometry().resolution);
+    g->mutable_origin()->set_x(grid.geometry().origin.x);
+    g->mutable_origin()->set_y(grid.geometry().origin.y);
+    g->mutable_origin()->set_yaw(grid.geometry().origin.yaw);
+    auto* s = request.mutable_settings();
+    s->set_unknown_prior(prior_);
+    s->set_semantics(semantics_ == "metre" ? v1::SEMANTICS_PER_METRE : v1::SEMANTICS_PER_CELL);
+    s->mutable_sensor()->set_beams(static_cast<std::uint32_t>(beams_));
+    s->mutable_sensor()->set_ln_lambda(ln_lambda_);
+    s->mutable_sensor()->set_fov(fov_deg_ * 3.14159265358979323846 / 180.0);
+    return request;
+  }
+
+  // Streams the cells in bands of rows; returns the version after the last band.
+  std::uint64_t Upload(Remote& remote, const OccupancyGrid& grid) const {
+    ProgressBar bar;
+    const int rows_per_band = std::max<int>(1, static_cast<int>(kCellsPerMessage) / grid.width());
+    v1::StreamUpdatesResponse reply;
+    auto context = remote.Context();
+    auto writer = remote.stub().StreamUpdates(context.get(), &reply);
+    for (int y = 0; y < grid.height(); y += rows_per_band) {
+      const int rows = std::min(rows_per_band, grid.height() - y);
+      v1::UpdateMapRequest update;
+      update.set_map_id(id_);
+      v1::Patch* patch = update.add_patches();
+      patch->set_y(static_cast<std::uint32_t>(y));
+      patch->set_width(static_cast<std::uint32_t>(grid.width()));
+      patch->set_height(static_cast<std::uint32_t>(rows));
+      FillOccupancy(grid.cells().subspan(static_cast<std::size_t>(y) * grid.width(),
+                                         static_cast<std::size_t>(rows) * grid.width()),
+                    patch->mutable_cells());
+      if (!writer->Write(update)) break;
+      if (bar.enabled()) bar.Update(static_cast<double>(y + rows) / grid.height());
+    }
+    writer->WritesDone();
+    remote.Check(writer->Finish(), "upload " + id_);
+    bar.Finish();
+    return reply.version();
+  }
+
+  CLI::App* app_;
+  RemoteOptions remote_;
+  CLI::Option* resolution_ = nullptr;
+  std::string id_;
+  std::string path_;
+  double resolution_m_ = 1.0;
+  int beams_ = 200;
+  double ln_lambda_ = 69.31471805599453;
+  double prior_ = 0.5;
+  std::string semantics_ = "cell";
+  double fov_deg_ = 360.0;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> MakeCreateCommand(CLI::App& app) {
+  return std::make_unique<CreateCommand>(app);
+}
+
+}  // namespace fcmi::cli

@@ -1,0 +1,54 @@
+#pragma once
+
+// What every command that talks to a server shares: the address, the call deadline, JSON
+// output, and turning a failed call into one line and an exit status.
+
+#include <grpcpp/grpcpp.h>
+
+#include <CLI/CLI.hpp>
+#include <memory>
+#include <stdexcept>
+#include <string>
+
+#include "command.hpp"
+#include "fcmi/v1/fcmi.grpc.pb.h"
+
+namespace fcmi::cli {
+
+struct RemoteOptions {
+  std::string server = "127.0.0.1:50051";
+  double timeout_s = 60.0;
+  bool json = false;
+};
+
+// Adds --server (or FCMI_SERVER), --timeout and --json to a subcommand.
+void AddRemoteOptions(CLI::App& command, RemoteOptions& options);
+
+// A failed call: its one-line message and the exit status it means.
+class RemoteError : public std::runtime_error {
+ public:
+  RemoteError(const std::string& message, int status)
+      : std::runtime_error(message), status_(status) {}
+  [[nodiscard]] int status() const { return status_; }
+
+ private:
+  int status_;
+};
+
+class Remote {
+ public:
+  explicit Remote(const RemoteOptions& options);
+  [[nodiscard]] v1::Fcmi::Stub& stub() { return *stub_; }
+  [[nodiscard]] const std::shared_ptr<grpc::Channel>& channel() const { return channel_; }
+  // A context with the deadline set.
+  [[nodiscard]] std::unique_ptr<grpc::ClientContext> Context() const;
+  // Throws RemoteError unless the status is OK; `what` names the call.
+  void Check(const grpc::Status& status, const std::string& what) const;
+
+ private:
+  RemoteOptions options_;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::Fcmi::Stub> stub_;
+};
+
+}  // namespace fcmi::cli

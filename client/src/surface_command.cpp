@@ -1,0 +1,104 @@
+#include <cstdio>
+
+#include "fcmi/io/npy.hpp"
+#include "remote_commands.hpp"
+#include "remote_format.hpp"
+#include "surface_fetch.hpp"
+#include "validators.hpp"
+
+namespace fcmi::cli {
+
+namespace {
+
+constexpr double kRadiansPerDegree = 3.14159265358979323846 / 180.0;
+
+class SurfaceCommand final : public Command {
+ public:
+  explicit SurfaceCommand(CLI::App& app)
+      : app_(app.add_subcommand("surface", "Fetch a map's MI surface as .npy and/or PNG")) {
+    app_->add_option("id", id_, "Map ID")->required();
+    app_->add_option("--out", out_, "Write the surface as a float32 .npy (rows of the region)");
+    app_->add_option("--png", png_, "Write a heatmap over the map, with colour bar and version");
+    app_->add_option("--roi", roi_, "Region of interest x,y,width,height in cells");
+    app_->add_option("--fov", fov_deg_, "Field of view in degrees (default: the map's)")
+        ->check(OpenClosedRange(0, 360));
+    heading_ =
+        app_->add_option("--heading", heading_deg_, "A fixed heading in degrees, world frame");
+    heading_->check(ClosedRange(-360, 360));
+    best_ = app_->add_flag("--best-heading", best_heading_, "Each cell's best heading");
+    heading_->excludes(best_);
+    app_->add_option("--encoding", encoding_, "float32 or uint16 on the wire")
+        ->check(CLI::IsMember({"float32", "uint16"}))
+        ->capture_default_str();
+    AddRemoteOptions(*app_, remote_);
+  }
+  [[nodiscard]] bool selected() const override { return app_->parsed(); }
+
+  int Run() override {
+    Remote remote(remote_);
+    v1::GetSurfaceRequest request;
+    request.set_map_id(id_);
+    if (!roi_.empty()) {
+      const std::vector<double> r = ParseNumbers(roi_, 4, 4, "--roi");
+      for (const double v : r) {
+        if (v < 0) throw UsageError("--roi must not be negative");
+      }
+      request.mutable_region()->set_x(static_cast<std::uint32_t>(r[0]));
+      request.mutable_region()->set_y(static_cast<std::uint32_t>(r[1]));
+      request.mutable_region()->set_width(static_cast<std::uint32_t>(r[2]));
+      request.mutable_region()->set_height(static_cast<std::uint32_t>(r[3]));
+    }
+    request.set_encoding(encoding_ == "uint16" ? v1::SURFACE_ENCODING_UINT16
+                                               : v1::SURFACE_ENCODING_FLOAT32);
+    if (fov_deg_ > 0) request.mutable_field_of_view()->set_fov(fov_deg_ * kRadiansPerDegree);
+    if (heading_->count() > 0) {
+      request.mutable_field_of_view()->set_heading_rad(heading_deg_ * kRadiansPerDegree);
+    } else if (best_heading_) {
+      request.mutable_field_of_view()->set_best_heading(true);
+    }
+    const FetchedSurface surface = FetchSurface(remote, request);
+    if (!out_.empty()) io::WriteNpy(out_, surface.mi, surface.region.height, surface.region.width);
+    if (!png_.empty()) {
+      WriteSurfacePng(png_, surface, FetchRegionGrid(remote, id_, surface.region), {});
+    }
+    float peak = 0.0F;
+    for (const float v : surface.mi) peak = std::max(peak, v);
+    if (remote_.json) {
+      std::printf(
+          "{\n  \"map_id\": \"%s\",\n  \"version\": %llu,\n  \"region\": [%d, %d, %d, %d],\n"
+          "  \"max_mi\": %.9g\n}\n",
+          id_.c_str(), static_cast<unsigned long long>(surface.version), surface.region.x,
+          surface.region.y, surface.region.width, surface.region.height, peak);
+    } else {
+      std::printf("%s version %llu: %d x %d cells at (%d, %d), max MI %.6g\n", id_.c_str(),
+                  static_cast<unsigned long long>(surface.version), surface.region.width,
+                  surface.region.height, surface.region.x, surface.region.y, peak);
+      for (const std::string* path : {&out_, &png_}) {
+        if (!path->empty()) std::printf("wrote %s\n", path->c_str());
+      }
+    }
+    return kOk;
+  }
+
+ private:
+  CLI::App* app_;
+  RemoteOptions remote_;
+  CLI::Option* heading_ = nullptr;
+  CLI::Option* best_ = nullptr;
+  std::string id_;
+  std::string out_;
+  std::string png_;
+  std::string roi_;
+  double fov_deg_ = 0.0;
+  double heading_deg_ = 0.0;
+  bool best_heading_ = false;
+  std::string encoding_ = "float32";
+};
+
+}  // namespace
+
+std::unique_ptr<Command> MakeSurfaceCommand(CLI::App& app) {
+  return std::make_unique<SurfaceCommand>(app);
+}
+
+}  // namespace fcmi::cli

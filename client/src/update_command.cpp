@@ -1,0 +1,154 @@
+#include <cmath>
+#include <cstdio>
+
+#include "remote.hpp"
+#include "remote_commands.hpp"
+#include "remote_format.hpp"
+#include "upload.hpp"
+#include "validators.hpp"
+
+namespace fcmi::cli {
+
+namespace {
+
+class UpdateCommand final : public Command {
+ public:
+  explicit UpdateCommand(CLI::App& app)
+      : app_(app.add_subcommand("update",
+                                "Write patches or cells into a map; prints the new version")) {
+    app_->add_option("id", id_, "Map ID")->required();
+    app_->add_option("--patch", patches_,
+                     "Patch file (.npy, map_server .yaml, or a PGM/PNG image); repeatable");
+    app_->add_option("--at", at_, "Cell x,y of the patches' corner (default 0,0)");
+    app_->add_option("--at-world", at_world_, "World x,y in metres of the patches' corner");
+    app_->add_option("--cell", cells_,
+                     "One cell x,y,p (p in [0, 1], or -1 for unknown); repeatable");
+    app_->add_flag("--stream", stream_,
+                   "Send each patch file as its own update over one stream (high rate)");
+    expected_ = app_->add_option("--expected-version", expected_version_,
+                                 "Apply only if the map is at this version");
+    AddRemoteOptions(*app_, remote_);
+  }
+  [[nodiscard]] bool selected() const override { return app_->parsed(); }
+
+  int Run() override {
+    if (patches_.empty() && cells_.empty()) throw UsageError("give --patch files or --cell values");
+    if (!at_.empty() && !at_world_.empty()) throw UsageError("give --at or --at-world, not both");
+    if (stream_ && !cells_.empty()) throw UsageError("--stream sends patch files only");
+    Remote remote(remote_);
+    const auto [x, y] = Corner(remote);
+    std::vector<v1::UpdateMapRequest> updates;
+    for (const std::string& file : patches_) {
+      const OccupancyGrid patch = LoadPatchFile(file);
+      v1::UpdateMapRequest update = NewRequest();
+      AddPatch(update, patch, x, y);
+      updates.push_back(std::move(update));
+    }
+    if (!stream_) updates = {Merged(updates)};
+    const std::uint64_t version = stream_ ? Stream(remote, updates) : Send(remote, updates[0]);
+    if (remote_.json) {
+      std::printf("{\n  \"map_id\": \"%s\",\n  \"version\": %llu\n}\n", id_.c_str(),
+                  static_cast<unsigned long long>(version));
+    } else {
+      std::printf("%s version %llu\n", id_.c_str(), static_cast<unsigned long long>(version));
+    }
+    return kOk;
+  }
+
+ private:
+  v1::UpdateMapRequest NewRequest() const {
+    v1::UpdateMapRequest request;
+    request.set_map_id(id_);
+    return request;
+  }
+
+  // All patches and the --cell values in one request.
+  v1::UpdateMapRequest Merged(const std::vector<v1::UpdateMapRequest>& patches) const {
+    v1::UpdateMapRequest request = NewRequest();
+    for (const auto& p : patches) *request.add_patches() = p.patches(0);
+    std::vector<float> values;
+    for (const std::string& cell : cells_) {
+      const std::vector<double> v = ParseNumbers(cell, 3, 3, "--cell");
+      if (v[0] < 0 || v[1] < 0 || v[0] != std::floor(v[0]) || v[1] != std::floor(v[1])) {
+        throw UsageError("--cell '" + cell + "': x and y must be non-negative integers");
+      }
+      request.mutable_cells()->add_x(static_cast<std::uint32_t>(v[0]));
+      request.mutable_cells()->add_y(static_cast<std::uint32_t>(v[1]));
+      values.push_back(v[2] == -1.0 ? OccupancyGrid::kUnknown : static_cast<float>(v[2]));
+    }
+    if (!values.empty()) FillOccupancy(values, request.mutable_cells()->mutable_cells());
+    if (expected_->count() > 0) request.set_expected_version(expected_version_);
+    return request;
+  }
+
+  static void AddPatch(v1::UpdateMapRequest& request, const OccupancyGrid& patch, int x, int y) {
+    v1::Patch* p = request.add_patches();
+    p->set_x(static_cast<std::uint32_t>(x));
+    p->set_y(static_cast<std::uint32_t>(y));
+    p->set_width(static_cast<std::uint32_t>(patch.width()));
+    p->set_height(static_cast<std::uint32_t>(patch.height()));
+    FillOccupancy(patch.cells(), p->mutable_cells());
+  }
+
+  // The patches' corner in cells: --at, or --at-world through the map's geometry.
+  std::pair<int, int> Corner(Remote& remote) const {
+    if (!at_.empty()) {
+      const std::vector<double> v = ParseNumbers(at_, 2, 2, "--at");
+      if (v[0] < 0 || v[1] < 0) throw UsageError("--at must not be negative");
+      return {static_cast<int>(v[0]), static_cast<int>(v[1])};
+    }
+    if (at_world_.empty()) return {0, 0};
+    const std::vector<double> v = ParseNumbers(at_world_, 2, 2, "--at-world");
+    v1::GetMapRequest request;
+    request.set_map_id(id_);
+    v1::GetMapResponse reply;
+    auto context = remote.Context();
+    remote.Check(remote.stub().GetMap(context.get(), request, &reply), "get " + id_);
+    const auto& g = reply.info().geometry();
+    const GridPoint p = WorldToGrid({static_cast<int>(g.width()),
+                                     static_cast<int>(g.height()),
+                                     g.resolution(),
+                                     {g.origin().x(), g.origin().y(), g.origin().yaw()}},
+                                    {v[0], v[1]});
+    if (p.x < 0 || p.y < 0) throw UsageError("--at-world lies outside the map");
+    return {static_cast<int>(std::floor(p.x)), static_cast<int>(std::floor(p.y))};
+  }
+
+  std::uint64_t Send(Remote& remote, const v1::UpdateMapRequest& request) const {
+    v1::UpdateMapResponse reply;
+    auto context = remote.Context();
+    remote.Check(remote.stub().UpdateMap(context.get(), request, &reply), "update " + id_);
+    return reply.version();
+  }
+
+  std::uint64_t Stream(Remote& remote, const std::vector<v1::UpdateMapRequest>& updates) const {
+    v1::StreamUpdatesResponse reply;
+    auto context = remote.Context();
+    auto writer = remote.stub().StreamUpdates(context.get(), &reply);
+    for (const auto& update : updates) {
+      if (!writer->Write(update)) break;
+    }
+    writer->WritesDone();
+    remote.Check(writer->Finish(), "update " + id_);
+    return reply.version();
+  }
+
+  CLI::App* app_;
+  RemoteOptions remote_;
+  CLI::Option* expected_ = nullptr;
+  std::string id_;
+  std::vector<std::string> patches_;
+  std::vector<std::string> cells_;
+  std::string at_;
+  std::string at_world_;
+  bool stream_ = false;
+  std::uint64_t expected_version_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> MakeUpdateCommand(CLI::App& app) {
+  return std::make_unique<UpdateCommand>(app);
+}
+
+}  // namespace fcmi::cli

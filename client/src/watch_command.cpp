@@ -1,0 +1,102 @@
+#include <cstdio>
+#include <filesystem>
+
+#include "json_writer.hpp"
+#include "remote.hpp"
+#include "remote_commands.hpp"
+#include "remote_format.hpp"
+#include "surface_fetch.hpp"
+#include "validators.hpp"
+#include "viewpoint_request.hpp"
+
+namespace fcmi::cli {
+
+namespace {
+
+class WatchCommand final : public Command {
+ public:
+  explicit WatchCommand(CLI::App& app)
+      : app_(app.add_subcommand("watch", "Print each new version's top viewpoints as it arrives")) {
+    app_->add_option("id", id_, "Map ID")->required();
+    AddViewpointOptions(*app_, args_);
+    app_->add_option("--png-dir", png_dir_, "Write one heatmap per version into this directory");
+    app_->add_option("--count", count_, "Stop after this many versions (0: until interrupted)")
+        ->check(AtLeast(0))
+        ->capture_default_str();
+    AddRemoteOptions(*app_, remote_);
+  }
+  [[nodiscard]] bool selected() const override { return app_->parsed(); }
+
+  int Run() override {
+    Remote remote(remote_);
+    if (!png_dir_.empty()) std::filesystem::create_directories(png_dir_);
+    v1::WatchRequest request;
+    *request.mutable_viewpoints() = ViewpointsRequest(id_, args_);
+    // A watch runs until stopped: no deadline.
+    grpc::ClientContext context;
+    auto reader = remote.stub().Watch(&context, request);
+    v1::WatchEvent event;
+    int seen = 0;
+    while (reader->Read(&event)) {
+      Print(event.viewpoints());
+      if (!png_dir_.empty()) Picture(remote, event.viewpoints());
+      std::fflush(stdout);
+      if (count_ > 0 && ++seen >= count_) {
+        context.TryCancel();
+        break;
+      }
+    }
+    const grpc::Status status = reader->Finish();
+    if (count_ > 0 && seen >= count_) return kOk;
+    remote.Check(status, "watch " + id_);
+    return kOk;
+  }
+
+ private:
+  void Print(const v1::GetViewpointsResponse& reply) const {
+    if (remote_.json) {
+      // One JSON object per line, so that a script can read the stream line by line.
+      JsonWriter json;
+      json.BeginObject();
+      json.String("map_id", id_);
+      WriteViewpointsJson(json, reply);
+      json.EndObject();
+      std::string line = json.str();
+      std::erase(line, '\n');
+      std::printf("%s\n", line.c_str());
+    } else {
+      std::printf("%s\n", ViewpointTable(reply).c_str());
+    }
+  }
+
+  void Picture(Remote& remote, const v1::GetViewpointsResponse& reply) const {
+    v1::GetSurfaceRequest request;
+    request.set_map_id(id_);
+    const FetchedSurface surface = FetchSurface(remote, request);
+    std::vector<Viewpoint> marks;
+    for (const auto& v : reply.viewpoints()) {
+      marks.push_back({static_cast<int>(v.cell_x()),
+                       static_cast<int>(v.cell_y()),
+                       {v.x(), v.y()},
+                       v.mi(),
+                       std::nullopt});
+    }
+    const std::string path = png_dir_ + "/" + id_ + "-v" + std::to_string(surface.version) + ".png";
+    WriteSurfacePng(path, surface, FetchRegionGrid(remote, id_, surface.region), marks);
+  }
+
+  CLI::App* app_;
+  RemoteOptions remote_;
+  ViewpointArgs args_;
+  std::string id_;
+  std::string png_dir_;
+  int count_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Command> MakeWatchCommand(CLI::App& app) {
+  return std::make_unique<WatchCommand>(app);
+}
+
+}  // namespace fcmi::cli
