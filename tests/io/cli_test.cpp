@@ -22,38 +22,13 @@ using testing::TempDir;
 const fs::path kMaps = FCMI_MAPS_DIR;
 const fs::path kFcmi = fs::path(FCMI_BIN_DIR) / "fcmi";
 
-struct RunResult {
-  int status = -1;
-  std::string out;
-  std::string err;
-};
-
-std::string Quote(const std::string& text) {
-  std::string quoted = "'";
-  for (const char c : text) {
-    quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  }
-  return quoted + "'";
-}
+using RunResult = testing::CommandResult;
 
 class CliTest : public ::testing::Test {
  protected:
   // Runs `fcmi <args>` with stdout and stderr captured in files.
   RunResult Fcmi(const std::vector<std::string>& args) {
-    std::string command = Quote(kFcmi.string());
-    for (const std::string& arg : args) {
-      command.append(" ").append(Quote(arg));
-    }
-    const fs::path out = dir_ / "stdout.txt";
-    const fs::path err = dir_ / "stderr.txt";
-    command.append(" >").append(Quote(out.string()));
-    command.append(" 2>").append(Quote(err.string())).append(" </dev/null");
-    const int raw = std::system(command.c_str());
-    RunResult run;
-    run.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-    run.out = testing::ReadFile(out);
-    run.err = testing::ReadFile(err);
-    return run;
+    return testing::RunCommand(kFcmi, args, dir_.path());
   }
 
   // A failure: the expected status and exactly one "fcmi: error:" line on stderr.

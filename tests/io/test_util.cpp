@@ -2,10 +2,12 @@
 
 #include <png.h>
 #include <stb/stb_image_write.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <bit>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <sstream>
@@ -177,6 +179,30 @@ ImageSize PgmHeaderSize(const fs::path& path) {
     throw std::runtime_error("not a binary PGM: " + path.string());
   }
   return size;
+}
+
+namespace {
+std::string Quote(const std::string& text) {
+  std::string quoted = "'";
+  for (const char c : text) quoted += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return quoted + "'";
+}
+}  // namespace
+
+CommandResult RunCommand(const std::filesystem::path& binary, const std::vector<std::string>& args,
+                         const std::filesystem::path& scratch) {
+  std::string command = Quote(binary.string());
+  for (const std::string& arg : args) command.append(" ").append(Quote(arg));
+  const auto out = scratch / "stdout.txt";
+  const auto err = scratch / "stderr.txt";
+  command.append(" >").append(Quote(out.string()));
+  command.append(" 2>").append(Quote(err.string())).append(" </dev/null");
+  const int raw = std::system(command.c_str());
+  CommandResult run;
+  run.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  run.out = ReadFile(out);
+  run.err = ReadFile(err);
+  return run;
 }
 
 }  // namespace fcmi::io::testing

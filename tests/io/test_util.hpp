@@ -37,6 +37,18 @@ void WritePng8(const std::filesystem::path& path, int width, int height, int cha
 // 16-bit greyscale PNG, top row first.
 void WritePng16(const std::filesystem::path& path, int width, int height,
                 const std::vector<std::uint16_t>& pixels);
+// A program's exit status (128 + signal if killed) and what it printed.
+struct CommandResult {
+  int status = -1;
+  std::string out;
+  std::string err;
+};
+// Runs `binary args...` through the shell with stdin from /dev/null, capturing stdout and
+// stderr in files under `scratch`.
+[[nodiscard]] CommandResult RunCommand(const std::filesystem::path& binary,
+                                       const std::vector<std::string>& args,
+                                       const std::filesystem::path& scratch);
+
 // Binary PGM (P5) with maxval 255 or 65535, top row first.
 void WritePgm(const std::filesystem::path& path, int width, int height, int maxval,
               const std::vector<std::uint16_t>& pixels);

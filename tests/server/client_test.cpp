@@ -1,0 +1,188 @@
+// Every server subcommand of the real fcmi binary against the real fcmi-server on 127.0.0.1:
+// structure of the output, error lines and exit statuses.
+#include <gtest/gtest.h>
+#include <stb/stb_image.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "../io/test_util.hpp"
+#include "server_process.hpp"
+
+namespace fcmi::server {
+namespace {
+
+namespace fs = std::filesystem;
+using io::testing::CommandResult;
+
+const fs::path kFcmi = fs::path(FCMI_BIN_DIR) / "fcmi";
+const fs::path kMaps = FCMI_MAPS_DIR;
+
+std::vector<double> JsonNumbers(const std::string& json, const std::string& key) {
+  std::vector<double> values;
+  const std::string needle = "\"" + key + "\": ";
+  for (std::size_t at = json.find(needle); at != std::string::npos;
+       at = json.find(needle, at + 1)) {
+    values.push_back(std::strtod(json.c_str() + at + needle.size(), nullptr));
+  }
+  return values;
+}
+
+class ClientTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    port_ = testing::FreePort();
+    server_ = std::make_unique<testing::ServerProcess>(dir_ / "data", port_);
+    ASSERT_TRUE(server_->started());
+  }
+  CommandResult Fcmi(std::vector<std::string> args) {
+    args.insert(args.begin() + 1, {"--server", "127.0.0.1:" + std::to_string(port_)});
+    return io::testing::RunCommand(kFcmi, args, dir_.path());
+  }
+  void ExpectError(const std::vector<std::string>& args, int status, const std::string& fragment) {
+    const CommandResult run = Fcmi(args);
+    EXPECT_EQ(run.status, status) << run.err;
+    EXPECT_EQ(run.err.rfind("fcmi: error: ", 0), 0U) << run.err;
+    EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+    EXPECT_NE(run.err.find(fragment), std::string::npos) << run.err;
+  }
+
+  io::testing::TempDir dir_;
+  int port_ = 0;
+  std::unique_ptr<testing::ServerProcess> server_;
+};
+
+TEST_F(ClientTest, EveryCommandHasHelp) {
+  for (const char* command : {"health", "list", "get", "delete", "create", "update", "surface",
+                              "viewpoints", "eval", "watch"}) {
+    const CommandResult run = io::testing::RunCommand(kFcmi, {command, "--help"}, dir_.path());
+    EXPECT_EQ(run.status, 0) << command;
+    EXPECT_NE(run.out.find("--server"), std::string::npos) << command;
+    EXPECT_NE(run.out.find("--json"), std::string::npos) << command;
+  }
+}
+
+TEST_F(ClientTest, AMapFromCreationToDeletion) {
+  const CommandResult health = Fcmi({"health", "--json"});
+  ASSERT_EQ(health.status, 0) << health.err;
+  EXPECT_NE(health.out.find("\"status\": \"SERVING\""), std::string::npos);
+
+  const std::string map = (kMaps / "classroom_incomplete_small.yaml").string();
+  const CommandResult created = Fcmi({"create", "room", map, "--beams", "100", "--json"});
+  ASSERT_EQ(created.status, 0) << created.err;
+  EXPECT_NE(created.out.find("\"width\": 90"), std::string::npos) << created.out;
+  EXPECT_NE(created.out.find("\"beams\": 100"), std::string::npos);
+  ExpectError({"create", "room", map}, 1, "already exists");
+  ExpectError({"create", "../bad", map}, 1, "map_id");
+
+  const CommandResult list = Fcmi({"list"});
+  ASSERT_EQ(list.status, 0);
+  EXPECT_NE(list.out.find("room"), std::string::npos);
+  EXPECT_NE(list.out.find("90 x 90"), std::string::npos) << list.out;
+
+  const CommandResult updated =
+      Fcmi({"update", "room", "--cell", "3,4,1", "--cell", "5,5,-1", "--json"});
+  ASSERT_EQ(updated.status, 0) << updated.err;
+  EXPECT_EQ(JsonNumbers(updated.out, "version"), std::vector<double>{1});
+  ExpectError({"update", "room", "--cell", "3,4,1", "--expected-version", "0"}, 1, "version");
+  ExpectError({"update", "room", "--cell", "300,4,1"}, 1, "outside");
+  ExpectError({"update", "room", "--cell", "3,x,1"}, 2, "--cell");
+  ExpectError({"update", "room"}, 2, "--patch");
+
+  const CommandResult got = Fcmi({"get", "room", "--json"});
+  ASSERT_EQ(got.status, 0);
+  EXPECT_EQ(JsonNumbers(got.out, "version"), std::vector<double>{1});
+
+  EXPECT_EQ(Fcmi({"delete", "room"}).status, 0);
+  ExpectError({"get", "room"}, 1, "no map room");
+  ExpectError({"delete", "room"}, 1, "no map room");
+}
+
+TEST_F(ClientTest, PatchesFromFilesAtCellAndWorldOffsets) {
+  ASSERT_EQ(Fcmi({"create", "m", (kMaps / "bucket.yaml").string()}).status, 0);
+  // A 2 x 3 patch of occupied cells as a float32 .npy, row-major [y][x].
+  const std::vector<float> ones(6, 1.0F);
+  const fs::path patch = dir_ / "patch.npy";
+  io::testing::WriteFile(
+      patch,
+      io::testing::NpyBytes(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (3, 2), }\n",
+                            io::testing::FloatBytes(ones)));
+  const CommandResult at = Fcmi({"update", "m", "--patch", patch.string(), "--at", "10,20"});
+  ASSERT_EQ(at.status, 0) << at.err;
+  EXPECT_NE(at.out.find("version 1"), std::string::npos);
+  const CommandResult world = Fcmi({"update", "m", "--patch", patch.string(), "--patch",
+                                    patch.string(), "--stream", "--at-world", "2.0,3.0", "--json"});
+  ASSERT_EQ(world.status, 0) << world.err;
+  EXPECT_EQ(JsonNumbers(world.out, "version"), std::vector<double>{3});
+  ExpectError({"update", "m", "--patch", (dir_ / "missing.npy").string()}, 1, "missing.npy");
+}
+
+TEST_F(ClientTest, SurfaceToNpyAndAPictureWithTheVersion) {
+  ASSERT_EQ(Fcmi({"create", "m", (kMaps / "classroom_incomplete_small.yaml").string()}).status, 0);
+  const fs::path npy = dir_ / "s.npy";
+  const fs::path png = dir_ / "s.png";
+  const CommandResult run = Fcmi({"surface", "m", "--out", npy.string(), "--png", png.string(),
+                                  "--roi", "10,5,40,30", "--encoding", "uint16", "--json"});
+  ASSERT_EQ(run.status, 0) << run.err;
+  const io::testing::SimpleNpy surface = io::testing::ParseNpyFloat32(io::testing::ReadFile(npy));
+  EXPECT_EQ(surface.shape, (std::vector<std::size_t>{30, 40}));
+  EXPECT_GT(*std::max_element(surface.values.begin(), surface.values.end()), 0.0F);
+  int w = 0;
+  int h = 0;
+  int c = 0;
+  ASSERT_EQ(stbi_info(png.c_str(), &w, &h, &c), 1);
+  EXPECT_GT(w, 40);
+  EXPECT_NE(run.out.find("\"region\": [10, 5, 40, 30]"), std::string::npos) << run.out;
+  const CommandResult best = Fcmi({"surface", "m", "--fov", "90", "--best-heading"});
+  ASSERT_EQ(best.status, 0) << best.err;
+  ExpectError({"surface", "m", "--roi", "80,80,40,40"}, 1, "region");
+  ExpectError({"surface", "m", "--heading", "10", "--best-heading"}, 2, "excludes");
+}
+
+TEST_F(ClientTest, ViewpointsEvalAndWatch) {
+  ASSERT_EQ(Fcmi({"create", "m", (kMaps / "classroom_incomplete_small.yaml").string()}).status, 0);
+  const CommandResult table = Fcmi({"viewpoints", "m", "-k", "3", "--min-separation", "2"});
+  ASSERT_EQ(table.status, 0) << table.err;
+  EXPECT_NE(table.out.find("rank"), std::string::npos);
+  EXPECT_EQ(std::count(table.out.begin(), table.out.end(), '\n'), 5) << table.out;
+  const CommandResult fleet =
+      Fcmi({"viewpoints", "m", "-k", "3", "--conditioned", "--claimed", "40,40", "--json"});
+  ASSERT_EQ(fleet.status, 0) << fleet.err;
+  const std::vector<double> xs = JsonNumbers(fleet.out, "x");
+  const std::vector<double> ys = JsonNumbers(fleet.out, "y");
+  ASSERT_EQ(xs.size(), 3U);
+  const CommandResult limited = Fcmi({"viewpoints", "m", "-k", "2", "--fov", "90", "--json"});
+  ASSERT_EQ(limited.status, 0) << limited.err;
+  EXPECT_EQ(JsonNumbers(limited.out, "heading").size(), 2U);
+
+  const CommandResult eval =
+      Fcmi({"eval", "m", "--pose", std::to_string(xs[0]) + "," + std::to_string(ys[0]), "--pose",
+            "1000,1000", "--json"});
+  ASSERT_EQ(eval.status, 0) << eval.err;
+  const std::vector<double> mi = JsonNumbers(eval.out, "mi");
+  ASSERT_EQ(mi.size(), 2U);
+  EXPECT_GT(mi[0], 0.0);
+  EXPECT_EQ(mi[1], 0.0);
+  ExpectError({"eval", "m", "--pose", "1,1", "--fov", "90"}, 1, "heading");
+
+  const fs::path pictures = dir_ / "versions";
+  const CommandResult watch =
+      Fcmi({"watch", "m", "-k", "2", "--count", "1", "--json", "--png-dir", pictures.string()});
+  ASSERT_EQ(watch.status, 0) << watch.err;
+  EXPECT_EQ(std::count(watch.out.begin(), watch.out.end(), '\n'), 1) << watch.out;
+  EXPECT_TRUE(fs::exists(pictures / "m-v0.png"));
+  ExpectError({"watch", "nope", "--count", "1"}, 1, "no map nope");
+}
+
+TEST_F(ClientTest, AnUnreachableServerIsExitStatusThree) {
+  const CommandResult run = io::testing::RunCommand(
+      kFcmi, {"list", "--server", "127.0.0.1:1", "--timeout", "2"}, dir_.path());
+  EXPECT_EQ(run.status, 3) << run.err;
+  EXPECT_NE(run.err.find("cannot reach the server at 127.0.0.1:1"), std::string::npos) << run.err;
+}
+
+}  // namespace
+}  // namespace fcmi::server

@@ -1,0 +1,76 @@
+#pragma once
+
+// The real fcmi-server binary as a child process on 127.0.0.1, for end-to-end tests.
+
+#include <grpcpp/grpcpp.h>
+#include <netinet/in.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <memory>
+#include <string>
+
+#include "fcmi/v1/fcmi.grpc.pb.h"
+
+namespace fcmi::server::testing {
+
+namespace fs = std::filesystem;
+inline const fs::path kServer = fs::path(FCMI_BIN_DIR) / "fcmi-server";
+
+inline int FreePort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address));
+  socklen_t length = sizeof(address);
+  getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length);
+  close(fd);
+  return ntohs(address.sin_port);
+}
+
+// One run of the server binary.
+class ServerProcess {
+ public:
+  ServerProcess(const fs::path& data_dir, int port) {
+    pid_ = fork();
+    if (pid_ == 0) {
+      const std::string listen = "127.0.0.1:" + std::to_string(port);
+      execl(kServer.c_str(), "fcmi-server", "--listen", listen.c_str(), "--data-dir",
+            data_dir.c_str(), "--threads", "2", "--log-level", "warn", nullptr);
+      _exit(127);
+    }
+    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port),
+                                   grpc::InsecureChannelCredentials());
+    started_ =
+        channel_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    stub_ = v1::Fcmi::NewStub(channel_);
+  }
+  ~ServerProcess() {
+    if (pid_ > 0) Signal(SIGKILL);
+  }
+  ServerProcess(const ServerProcess&) = delete;
+  ServerProcess& operator=(const ServerProcess&) = delete;
+
+  [[nodiscard]] bool started() const { return started_; }
+  v1::Fcmi::Stub& stub() { return *stub_; }
+  // Sends a signal and waits for the process; returns its wait status.
+  int Signal(int signal) {
+    kill(pid_, signal);
+    int status = 0;
+    waitpid(pid_, &status, 0);
+    pid_ = -1;
+    return status;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  bool started_ = false;
+  std::shared_ptr<grpc::Channel> channel_;
+  std::unique_ptr<v1::Fcmi::Stub> stub_;
+};
+
+}  // namespace fcmi::server::testing
