@@ -15,3 +15,18 @@ target_include_directories(fcmi_proto PUBLIC ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(fcmi_proto PUBLIC protobuf::libprotobuf gRPC::grpc++)
 # Generated code is not ours to lint or warn about.
 target_compile_options(fcmi_proto PRIVATE -w)
+
+# Python stubs for client/python, with Debian's protoc and grpc_python_plugin.
+find_program(FCMI_GRPC_PYTHON_PLUGIN grpc_python_plugin)
+if(FCMI_GRPC_PYTHON_PLUGIN)
+  set(FCMI_PYTHON_OUT ${CMAKE_BINARY_DIR}/python)
+  add_custom_command(
+    OUTPUT ${FCMI_PYTHON_OUT}/fcmi/v1/fcmi_pb2.py ${FCMI_PYTHON_OUT}/fcmi/v1/fcmi_pb2_grpc.py
+    COMMAND ${CMAKE_COMMAND} -E make_directory ${FCMI_PYTHON_OUT}
+    COMMAND protobuf::protoc -I ${CMAKE_CURRENT_SOURCE_DIR} --python_out=${FCMI_PYTHON_OUT}
+      --grpc_out=${FCMI_PYTHON_OUT} --plugin=protoc-gen-grpc=${FCMI_GRPC_PYTHON_PLUGIN}
+      ${CMAKE_CURRENT_SOURCE_DIR}/fcmi/v1/fcmi.proto
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/fcmi/v1/fcmi.proto
+    COMMENT "Python stubs for fcmi.v1")
+  add_custom_target(fcmi_python_stubs ALL DEPENDS ${FCMI_PYTHON_OUT}/fcmi/v1/fcmi_pb2.py)
+endif()

@@ -4,3 +4,15 @@ add_dependencies(end_to_end_tests fcmi-server)
 fcmi_add_test(client_tests client_test.cpp ../io/test_util.cpp LIBS fcmi_proto ${STB_LIBRARY} PNG::PNG)
 target_include_directories(client_tests PRIVATE ${STB_INCLUDE_DIR})
 add_dependencies(client_tests fcmi fcmi-server)
+
+# The Python example needs Debian's python3 with grpcio, protobuf and numpy.
+find_program(FCMI_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(FCMI_PYTHON3 AND TARGET fcmi_python_stubs)
+  fcmi_add_test(python_client_tests python_client_test.cpp ../io/test_util.cpp
+    LIBS fcmi_proto ${STB_LIBRARY} PNG::PNG)
+  target_compile_definitions(python_client_tests PRIVATE
+    FCMI_PYTHON="${FCMI_PYTHON3}"
+    FCMI_PYTHON_STUBS="${CMAKE_BINARY_DIR}/python"
+    FCMI_PYTHON_EXAMPLE="${PROJECT_SOURCE_DIR}/client/python/fcmi_example.py")
+  add_dependencies(python_client_tests fcmi-server fcmi_python_stubs)
+endif()
