@@ -1,19 +1,33 @@
-# Builds fcmi on Debian 12 and runs the offline computation by default. The service image
-# (fcmi-server) builds on the same stages.
-FROM debian:12 AS build
+# fcmi-server and the fcmi client on Debian 12 (bookworm). Build from the repository root:
+#   docker/build.sh            (or: docker build -f docker/Dockerfile -t fcmi .)
+FROM debian:bookworm-slim AS build
 WORKDIR /src
 COPY scripts/install-deps.sh scripts/install-deps.sh
 RUN scripts/install-deps.sh
 COPY . .
+# The same CMake as the README, without the tests and benchmarks.
 RUN cmake -S . -B build -G Ninja -DFCMI_BUILD_TESTS=OFF -DFCMI_BUILD_BENCH=OFF \
- && cmake --build build -j"$(nproc)" --target fcmi
+ && cmake --build build -j"$(nproc)" --target fcmi fcmi-server
+# The Debian packages that own the shared libraries the binaries load: the runtime stage
+# installs exactly those.
+RUN ldd build/bin/fcmi build/bin/fcmi-server | awk '/=> \// {print $3}' | sort -u \
+      | xargs -r dpkg -S 2>/dev/null | cut -d: -f1 | sort -u > /runtime-packages.txt
 
-FROM debian:12-slim
+FROM debian:bookworm-slim
+COPY --from=build /runtime-packages.txt /tmp/runtime-packages.txt
 RUN apt-get update -qq \
- && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-      libhwy1 libyaml-cpp0.7 libstb0 libpng16-16 \
- && rm -rf /var/lib/apt/lists/*
-COPY --from=build /src/build/bin/fcmi /usr/local/bin/fcmi
+ && xargs -a /tmp/runtime-packages.txt env DEBIAN_FRONTEND=noninteractive \
+      apt-get install -y -qq --no-install-recommends \
+ && rm -rf /var/lib/apt/lists/* /tmp/runtime-packages.txt \
+ && useradd --system --uid 10001 --home-dir /data --shell /usr/sbin/nologin fcmi \
+ && mkdir -p /data && chown fcmi:fcmi /data
+COPY --from=build /src/build/bin/fcmi /src/build/bin/fcmi-server /usr/local/bin/
 COPY data/maps /usr/share/fcmi/maps
-ENTRYPOINT ["fcmi"]
-CMD ["compute", "/usr/share/fcmi/maps/classroom_incomplete.yaml", "--top", "5"]
+USER fcmi
+VOLUME /data
+ENV FCMI_LISTEN=0.0.0.0:50051 FCMI_DATA_DIR=/data FCMI_METRICS=0.0.0.0:9090 \
+    FCMI_SERVER=127.0.0.1:50051
+EXPOSE 50051 9090
+HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
+  CMD ["fcmi", "health", "--timeout", "4"]
+ENTRYPOINT ["fcmi-server"]

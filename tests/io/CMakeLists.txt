@@ -16,3 +16,8 @@ fcmi_add_test(cli_tests
   LIBS ${STB_LIBRARY} PNG::PNG)
 target_include_directories(cli_tests PRIVATE ${STB_INCLUDE_DIR})
 add_dependencies(cli_tests fcmi)
+
+# The container files, read (no Docker engine is needed).
+fcmi_add_test(container_files_tests container_files_test.cpp test_util.cpp
+  LIBS yaml-cpp ${STB_LIBRARY} PNG::PNG)
+target_include_directories(container_files_tests PRIVATE ${STB_INCLUDE_DIR})

@@ -1,0 +1,32 @@
+# The server with its store on a named volume, and a one-shot client that loads a shipped
+# map and prints the best viewpoints:  docker compose -f docker/compose.yaml up
+services:
+  fcmi:
+    image: fcmi:latest
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+    volumes:
+      - fcmi-data:/data
+    ports:
+      - "50051:50051"
+      - "9090:9090"
+    restart: unless-stopped
+
+  demo:
+    image: fcmi:latest
+    depends_on:
+      fcmi:
+        condition: service_healthy
+    environment:
+      FCMI_SERVER: fcmi:50051
+    entrypoint: ["sh", "-c"]
+    command:
+      - >-
+        (fcmi get classroom >/dev/null 2>&1 ||
+         fcmi create classroom /usr/share/fcmi/maps/classroom_incomplete.yaml) &&
+        fcmi viewpoints classroom -k 5 --min-separation 1 --conditioned
+    restart: "no"
+
+volumes:
+  fcmi-data:

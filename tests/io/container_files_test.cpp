@@ -1,0 +1,54 @@
+// The container files, checked for what the deployment relies on. No Docker engine runs where
+// the tests run, so this reads the files; building and running the image is done by
+// docker/build.sh and `docker compose` where an engine is available.
+#include <gtest/gtest.h>
+#include <yaml-cpp/yaml.h>
+
+#include <filesystem>
+#include <string>
+
+#include "test_util.hpp"
+
+namespace fcmi::io {
+namespace {
+
+const std::filesystem::path kDocker = std::filesystem::path(FCMI_MAPS_DIR) / ".." / ".." / "docker";
+
+TEST(ContainerFiles, DockerfileIsMultiStageNonRootWithAVolumeAndAHealthCheck) {
+  const std::string file = testing::ReadFile(kDocker / "Dockerfile");
+  for (const char* line :
+       {"FROM debian:bookworm-slim AS build", "\nFROM debian:bookworm-slim\n", "\nUSER fcmi\n",
+        "\nVOLUME /data\n", "\nEXPOSE 50051 9090\n", "CMD [\"fcmi\", \"health\"",
+        "ENTRYPOINT [\"fcmi-server\"]", "--target fcmi fcmi-server", "/usr/local/bin/"}) {
+    EXPECT_NE(file.find(line), std::string::npos) << line;
+  }
+}
+
+TEST(ContainerFiles, ComposeRunsTheServerOnANamedVolumeAndAOneShotClient) {
+  const YAML::Node compose = YAML::LoadFile((kDocker / "compose.yaml").string());
+  const YAML::Node server = compose["services"]["fcmi"];
+  ASSERT_TRUE(server);
+  EXPECT_EQ(server["volumes"][0].as<std::string>(), "fcmi-data:/data");
+  const YAML::Node demo = compose["services"]["demo"];
+  ASSERT_TRUE(demo);
+  EXPECT_EQ(demo["depends_on"]["fcmi"]["condition"].as<std::string>(), "service_healthy");
+  EXPECT_NE(demo["command"][0].as<std::string>().find("fcmi viewpoints"), std::string::npos);
+  EXPECT_TRUE(compose["volumes"]["fcmi-data"].IsDefined());
+}
+
+TEST(ContainerFiles, KubernetesStatefulSetWithAVolumeClaimAndGrpcProbes) {
+  const YAML::Node set = YAML::LoadFile((kDocker / "k8s" / "statefulset.yaml").string());
+  EXPECT_EQ(set["kind"].as<std::string>(), "StatefulSet");
+  const YAML::Node container = set["spec"]["template"]["spec"]["containers"][0];
+  for (const char* probe : {"livenessProbe", "readinessProbe", "startupProbe"}) {
+    EXPECT_EQ(container[probe]["grpc"]["port"].as<int>(), 50051) << probe;
+  }
+  EXPECT_EQ(set["spec"]["volumeClaimTemplates"][0]["metadata"]["name"].as<std::string>(), "data");
+  EXPECT_EQ(container["volumeMounts"][0]["mountPath"].as<std::string>(), "/data");
+  const YAML::Node service = YAML::LoadFile((kDocker / "k8s" / "service.yaml").string());
+  EXPECT_EQ(service["kind"].as<std::string>(), "Service");
+  EXPECT_EQ(service["spec"]["ports"][0]["port"].as<int>(), 50051);
+}
+
+}  // namespace
+}  // namespace fcmi::io
