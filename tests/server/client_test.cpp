@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "../io/test_util.hpp"
+#include "fcmi/io/heatmap.hpp"
 #include "server_process.hpp"
 
 namespace fcmi::server {
@@ -173,7 +174,40 @@ TEST_F(ClientTest, ViewpointsEvalAndWatch) {
       Fcmi({"watch", "m", "-k", "2", "--count", "1", "--json", "--png-dir", pictures.string()});
   ASSERT_EQ(watch.status, 0) << watch.err;
   EXPECT_EQ(std::count(watch.out.begin(), watch.out.end(), '\n'), 1) << watch.out;
-  EXPECT_TRUE(fs::exists(pictures / "m-v0.png"));
+  ASSERT_TRUE(fs::exists(pictures / "m-v0.png"));
+  // The picture has the map's layout, and the best viewpoint is ringed in red where it is.
+  int w = 0;
+  int h = 0;
+  int channels = 0;
+  unsigned char* pixels = stbi_load((pictures / "m-v0.png").c_str(), &w, &h, &channels, 3);
+  ASSERT_NE(pixels, nullptr);
+  const io::HeatmapLayout layout =
+      io::ComputeHeatmapLayout(GridGeometry{90, 90, 1.0, {}}, io::HeatmapOptions{});
+  EXPECT_EQ(w, layout.width);
+  EXPECT_EQ(h, layout.height);
+  const std::vector<double> cx = JsonNumbers(watch.out, "cell_x");
+  const std::vector<double> cy = JsonNumbers(watch.out, "cell_y");
+  ASSERT_EQ(cx.size(), 2U);
+  auto red_near = [&](int cell_x, int cell_y) {
+    int red = 0;
+    const int left = layout.CellLeft(cell_x) - layout.scale;
+    const int top = layout.CellTop(cell_y, 90) - layout.scale;
+    for (int y = std::max(0, top); y < std::min(h, top + 3 * layout.scale); ++y) {
+      for (int x = std::max(0, left); x < std::min(w, left + 3 * layout.scale); ++x) {
+        const unsigned char* p = pixels + 3 * (static_cast<std::size_t>(y) * w + x);
+        red += p[0] == 255 && p[1] == 48 && p[2] == 48 ? 1 : 0;
+      }
+    }
+    return red;
+  };
+  EXPECT_GT(red_near(static_cast<int>(cx[0]), static_cast<int>(cy[0])), 20);
+  // Far from both viewpoints there is no ring.
+  const int far_x = cx[0] < 45 ? 85 : 4;
+  const int far_y = cy[0] < 45 ? 85 : 4;
+  if (std::abs(far_x - cx[1]) > 10 || std::abs(far_y - cy[1]) > 10) {
+    EXPECT_EQ(red_near(far_x, far_y), 0);
+  }
+  stbi_image_free(pixels);
   ExpectError({"watch", "nope", "--count", "1"}, 1, "no map nope");
 }
 
