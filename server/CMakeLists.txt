@@ -2,6 +2,7 @@
 # the durable store.
 find_package(SQLite3 REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
+find_package(ZLIB REQUIRED)
 add_library(fcmi_server_lib STATIC
   src/convert.cpp
   src/compute_scheduler.cpp
@@ -25,7 +26,8 @@ add_library(fcmi_server_lib STATIC
 target_include_directories(fcmi_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src
   ${CMAKE_CURRENT_SOURCE_DIR}/src/handlers)
 target_link_libraries(fcmi_server_lib PUBLIC fcmi_core fcmi_proto gRPC::grpc++
-  gRPC::grpc++_reflection spdlog::spdlog SQLite::SQLite3 prometheus-cpp::pull)
+  gRPC::grpc++_reflection spdlog::spdlog SQLite::SQLite3 prometheus-cpp::pull
+  ZLIB::ZLIB)
 
 add_executable(fcmi-server src/main.cpp)
 target_link_libraries(fcmi-server PRIVATE fcmi_server_lib CLI11::CLI11)

@@ -1,6 +1,7 @@
 #include "store.hpp"
 
 #include <sqlite3.h>
+#include <zlib.h>
 
 #include <cstring>
 #include <filesystem>
@@ -56,6 +57,28 @@ class Reader {
 };
 
 constexpr std::uint8_t kFormat = 1;
+
+// Every stored blob ends in the CRC-32 of what precedes it, so that a damaged record is found
+// at start-up and reported, never loaded.
+std::uint32_t Crc(std::string_view bytes) {
+  return static_cast<std::uint32_t>(
+      crc32(0L, reinterpret_cast<const Bytef*>(bytes.data()), static_cast<uInt>(bytes.size())));
+}
+
+std::string Sealed(std::string bytes) {
+  const std::uint32_t crc = Crc(bytes);
+  bytes.append(reinterpret_cast<const char*>(&crc), sizeof(crc));
+  return bytes;
+}
+
+std::string Unsealed(const std::string& blob, const std::string& what) {
+  std::uint32_t stored = 0;
+  if (blob.size() < sizeof(stored)) throw std::runtime_error(what + " is truncated");
+  const std::string_view body(blob.data(), blob.size() - sizeof(stored));
+  std::memcpy(&stored, blob.data() + body.size(), sizeof(stored));
+  if (stored != Crc(body)) throw std::runtime_error(what + " fails its checksum");
+  return std::string(body);
+}
 
 std::string EncodeConfig(const MapConfig& c) {
   Writer w;
@@ -160,6 +183,7 @@ class SqliteStore final : public Store {
       throw std::runtime_error("cannot open store " + path_ + ": " + message);
     }
     // WAL with full sync: a committed update survives a crash or power loss.
+    CheckIntegrity();
     Exec("PRAGMA journal_mode=WAL");
     Exec("PRAGMA synchronous=FULL");
     Exec(
@@ -180,8 +204,8 @@ class SqliteStore final : public Store {
     cells.PutFloats(grid.cells());
     Statement insert(db_, "INSERT INTO maps (id, config, cells, version) VALUES (?, ?, ?, ?)");
     insert.Text(1, id)
-        .Bytes(2, EncodeConfig(config))
-        .Bytes(3, cells.str())
+        .Bytes(2, Sealed(EncodeConfig(config)))
+        .Bytes(3, Sealed(cells.str()))
         .Int(4, version)
         .Run(path_);
   }
@@ -190,7 +214,7 @@ class SqliteStore final : public Store {
                     const MapUpdate& update) override {
     const std::scoped_lock lock(mutex_);
     Statement insert(db_, "INSERT INTO updates (id, version, data) VALUES (?, ?, ?)");
-    insert.Text(1, id).Int(2, version).Bytes(3, EncodeUpdate(update)).Run(path_);
+    insert.Text(1, id).Int(2, version).Bytes(3, Sealed(EncodeUpdate(update))).Run(path_);
   }
 
   void DeleteMap(const std::string& id) override {
@@ -207,7 +231,7 @@ class SqliteStore final : public Store {
     cells.PutFloats(grid.cells());
     Exec("BEGIN");
     Statement(db_, "UPDATE maps SET cells = ?, version = ? WHERE id = ?")
-        .Bytes(1, cells.str())
+        .Bytes(1, Sealed(cells.str()))
         .Int(2, version)
         .Text(3, id)
         .Run(path_);
@@ -224,8 +248,10 @@ class SqliteStore final : public Store {
     while (maps.Step(path_)) {
       const std::string id = reinterpret_cast<const char*>(sqlite3_column_text(maps.get(), 0));
       try {
-        const MapConfig config = DecodeConfig(Blob(maps.get(), 1));
-        const std::string cell_bytes = Blob(maps.get(), 2);
+        const MapConfig config = DecodeConfig(Unsealed(Blob(maps.get(), 1), "its record"));
+        ValidateGeometry(config.geometry);
+        Validate(config.params);
+        const std::string cell_bytes = Unsealed(Blob(maps.get(), 2), "its cells");
         Reader reader(cell_bytes);
         OccupancyGrid grid(config.geometry, reader.GetFloats());
         auto version = static_cast<std::uint64_t>(sqlite3_column_int64(maps.get(), 3));
@@ -238,7 +264,10 @@ class SqliteStore final : public Store {
           if (next != version + 1) {
             throw std::runtime_error("update " + std::to_string(version + 1) + " is missing");
           }
-          ApplyUpdate(DecodeUpdate(Blob(updates.get(), 1)), grid);
+          const MapUpdate update =
+              DecodeUpdate(Unsealed(Blob(updates.get(), 1), "update " + std::to_string(next)));
+          ValidateUpdate(update, config.geometry);
+          ApplyUpdate(update, grid);
           version = next;
         }
         visit(id, config, std::move(grid), version);
@@ -255,8 +284,9 @@ class SqliteStore final : public Store {
    public:
     Statement(sqlite3* db, const char* sql) : db_(db) {
       if (sqlite3_prepare_v2(db, sql, -1, &statement_, nullptr) != SQLITE_OK) {
-        throw std::runtime_error(std::string("store: cannot prepare ") + sql + ": " +
-                                 sqlite3_errmsg(db));
+        const char* file = sqlite3_db_filename(db, "main");
+        throw std::runtime_error(std::string("store ") + (file != nullptr ? file : "?") +
+                                 ": cannot run " + sql + ": " + sqlite3_errmsg(db));
       }
     }
     ~Statement() { sqlite3_finalize(statement_); }
@@ -296,6 +326,17 @@ class SqliteStore final : public Store {
     sqlite3* db_;
     sqlite3_stmt* statement_ = nullptr;
   };
+
+  // SQLite's own check of the file's structure; a damaged file is named and refused.
+  void CheckIntegrity() {
+    Statement check(db_, "PRAGMA quick_check");
+    while (check.Step(path_)) {
+      const auto* text = reinterpret_cast<const char*>(sqlite3_column_text(check.get(), 0));
+      if (text == nullptr || std::string(text) != "ok") {
+        throw std::runtime_error("store " + path_ + " is damaged: " + (text ? text : "?"));
+      }
+    }
+  }
 
   void Exec(const char* sql) {
     char* message = nullptr;

@@ -2,11 +2,13 @@
 #include <arpa/inet.h>
 #include <grpcpp/generic/generic_stub.h>
 #include <netinet/in.h>
+#include <sqlite3.h>
 #include <sys/socket.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cmath>
+#include <fstream>
 #include <thread>
 
 #include "../core/test_maps.hpp"
@@ -620,6 +622,61 @@ TEST_F(Server, StoreBringsMapsBackAtTheirVersion) {
   gone.set_map_id("gone");
   v1::GetMapResponse gone_reply;
   EXPECT_EQ(stub_->GetMap(&gone_context, gone, &gone_reply).error_code(), StatusCode::NOT_FOUND);
+}
+
+std::string StartError(const ServerOptions& options) {
+  try {
+    FcmiServer server(options);
+  } catch (const std::exception& e) {
+    return e.what();
+  }
+  return "started";
+}
+
+TEST_F(Server, ADamagedStoreRecordIsReportedByNameNotLoaded) {
+  UseStore();
+  ASSERT_TRUE(Create(MapRequest("damaged", fcmi::testing::RandomMap(20, 20, 1))).ok());
+  for (std::uint32_t i = 0; i < 3; ++i)
+    ASSERT_TRUE(Update(PatchUpdate("damaged", i, i, 2, 2, 0.5F)).ok());
+  stub_.reset();
+  server_.reset();
+  // One byte of the second update's record changes.
+  sqlite3* db = nullptr;
+  ASSERT_EQ(sqlite3_open((data_dir_ + "/fcmi.sqlite3").c_str(), &db), SQLITE_OK);
+  sqlite3_stmt* read = nullptr;
+  sqlite3_prepare_v2(db, "SELECT data FROM updates WHERE id = 'damaged' AND version = 2", -1, &read,
+                     nullptr);
+  ASSERT_EQ(sqlite3_step(read), SQLITE_ROW);
+  std::string blob(static_cast<const char*>(sqlite3_column_blob(read, 0)),
+                   static_cast<std::size_t>(sqlite3_column_bytes(read, 0)));
+  sqlite3_finalize(read);
+  blob[blob.size() / 2] = static_cast<char>(blob[blob.size() / 2] ^ 1);
+  sqlite3_stmt* write = nullptr;
+  sqlite3_prepare_v2(db, "UPDATE updates SET data = ? WHERE id = 'damaged' AND version = 2", -1,
+                     &write, nullptr);
+  sqlite3_bind_blob(write, 1, blob.data(), static_cast<int>(blob.size()), SQLITE_TRANSIENT);
+  ASSERT_EQ(sqlite3_step(write), SQLITE_DONE);
+  sqlite3_finalize(write);
+  sqlite3_close(db);
+  const std::string error = StartError(options_);
+  EXPECT_NE(error.find("fcmi.sqlite3"), std::string::npos) << error;
+  EXPECT_NE(error.find("map damaged"), std::string::npos) << error;
+  EXPECT_NE(error.find("update 2 fails its checksum"), std::string::npos) << error;
+}
+
+TEST_F(Server, AStoreFileThatIsNotADatabaseIsRefusedByName) {
+  UseStore();
+  stub_.reset();
+  server_.reset();
+  std::filesystem::remove(data_dir_ + "/fcmi.sqlite3-wal");
+  std::filesystem::remove(data_dir_ + "/fcmi.sqlite3-shm");
+  {
+    std::ofstream garbage(data_dir_ + "/fcmi.sqlite3", std::ios::binary | std::ios::trunc);
+    garbage << std::string(8192, 'x');
+  }
+  const std::string error = StartError(options_);
+  EXPECT_NE(error.find("fcmi.sqlite3"), std::string::npos) << error;
+  EXPECT_NE(error.find("not a database"), std::string::npos) << error;
 }
 
 // GET http://127.0.0.1:port/path, the whole response.
