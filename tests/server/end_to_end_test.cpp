@@ -8,7 +8,10 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <random>
 #include <string>
@@ -26,10 +29,15 @@ using testing::ServerProcess;
 
 constexpr int kWidth = 64;
 constexpr int kHeight = 48;
+constexpr int kClients = 3;
+constexpr int kKills = 20;
 
-v1::UpdateMapRequest RandomPatch(std::mt19937_64& rng, std::vector<float>& record) {
+std::string MapId(int client) { return "survivor-" + std::to_string(client); }
+
+v1::UpdateMapRequest RandomPatch(std::mt19937_64& rng, const std::string& id,
+                                 std::vector<float>& cells) {
   v1::UpdateMapRequest request;
-  request.set_map_id("survivor");
+  request.set_map_id(id);
   v1::Patch* patch = request.add_patches();
   const int w = 1 + static_cast<int>(rng() % 8);
   const int h = 1 + static_cast<int>(rng() % 8);
@@ -43,85 +51,128 @@ v1::UpdateMapRequest RandomPatch(std::mt19937_64& rng, std::vector<float>& recor
     for (int c = 0; c < w; ++c) {
       const float v = static_cast<float>(rng() % 101) / 100.0F;
       patch->mutable_cells()->mutable_occupancy()->add_values(v);
-      record[static_cast<std::size_t>(y + r) * kWidth + (x + c)] = v;
+      cells[static_cast<std::size_t>(y + r) * kWidth + (x + c)] = v;
     }
   }
   return request;
 }
 
-std::vector<float> StoredCells(v1::Fcmi::Stub& stub, std::uint64_t* version) {
+std::vector<float> StoredCells(v1::Fcmi::Stub& stub, const std::string& id,
+                               std::uint64_t* version) {
   grpc::ClientContext context;
   v1::GetMapRequest request;
-  request.set_map_id("survivor");
+  request.set_map_id(id);
   request.set_include_cells(true);
   v1::GetMapResponse reply;
-  EXPECT_TRUE(stub.GetMap(&context, request, &reply).ok());
+  EXPECT_TRUE(stub.GetMap(&context, request, &reply).ok()) << id;
   *version = reply.info().version();
   return {reply.cells().values().begin(), reply.cells().values().end()};
 }
 
-TEST(EndToEnd, AcknowledgedUpdatesSurviveSigkill) {
+// What one client knows of its map: the state after its last acknowledged update, and the
+// state the update in flight would give.
+struct ClientRecord {
+  std::vector<float> acknowledged = std::vector<float>(kWidth * kHeight, 0.5F);
+  std::uint64_t version = 0;
+  std::vector<float> in_flight;
+};
+
+std::uintmax_t StoreBytes(const fs::path& dir) {
+  std::uintmax_t bytes = 0;
+  for (const char* name : {"fcmi.sqlite3", "fcmi.sqlite3-wal"}) {
+    std::error_code error;
+    const auto size = fs::file_size(dir / name, error);
+    if (!error) bytes += size;
+  }
+  return bytes;
+}
+
+// Seeded: several clients stream updates to their own maps; the server is killed with SIGKILL
+// at random moments and restarted. After every restart each map holds exactly its client's
+// acknowledged updates (plus, at most, the one in flight, whole), and the server starts in
+// bounded time.
+TEST(EndToEnd, AcknowledgedUpdatesSurviveRepeatedSigkill) {
   const fs::path dir = fs::temp_directory_path() / ("fcmi-e2e-" + std::to_string(getpid()));
   fs::remove_all(dir);
   const int port = testing::FreePort();
   std::mt19937_64 rng(2024);
-  std::vector<float> acknowledged(kWidth * kHeight, 0.5F);
-  std::uint64_t acked_version = 0;
+  std::vector<ClientRecord> records(kClients);
   {
     ServerProcess server(dir, port);
     ASSERT_TRUE(server.started());
-    grpc::ClientContext context;
-    v1::CreateMapRequest create;
-    create.set_map_id("survivor");
-    create.mutable_geometry()->set_width(kWidth);
-    create.mutable_geometry()->set_height(kHeight);
-    create.mutable_geometry()->set_resolution(0.1);
-    for (const float v : acknowledged) create.mutable_cells()->mutable_occupancy()->add_values(v);
-    create.mutable_settings()->mutable_sensor()->set_beams(32);
-    v1::MapInfo info;
-    ASSERT_TRUE(server.stub().CreateMap(&context, create, &info).ok());
-  }
-  for (int round = 0; round < 4; ++round) {
-    ServerProcess server(dir, port);
-    ASSERT_TRUE(server.started()) << "round " << round;
-    std::uint64_t version = 0;
-    const std::vector<float> cells = StoredCells(server.stub(), &version);
-    // The update in flight at the kill may or may not have landed; nothing else may differ.
-    ASSERT_GE(version, acked_version);
-    ASSERT_LE(version, acked_version + 1);
-    if (version == acked_version) {
-      ASSERT_EQ(cells, acknowledged) << "round " << round;
-    }
-    acknowledged = cells;
-    acked_version = version;
-    // Updates from a second thread while this one kills the server at a random moment.
-    std::atomic<bool> stop{false};
-    std::vector<float> record = acknowledged;
-    std::thread client([&] {
-      std::mt19937_64 local(static_cast<std::uint64_t>(round) + 7);
-      while (!stop) {
-        std::vector<float> next = record;
-        const v1::UpdateMapRequest update = RandomPatch(local, next);
-        grpc::ClientContext context;
-        v1::UpdateMapResponse reply;
-        if (!server.stub().UpdateMap(&context, update, &reply).ok()) break;
-        record = next;
-        acked_version = reply.version();
+    for (int c = 0; c < kClients; ++c) {
+      grpc::ClientContext context;
+      v1::CreateMapRequest create;
+      create.set_map_id(MapId(c));
+      create.mutable_geometry()->set_width(kWidth);
+      create.mutable_geometry()->set_height(kHeight);
+      create.mutable_geometry()->set_resolution(0.1);
+      for (const float v : records[c].acknowledged) {
+        create.mutable_cells()->mutable_occupancy()->add_values(v);
       }
-    });
-    std::this_thread::sleep_for(std::chrono::milliseconds(100 + rng() % 300));
+      create.mutable_settings()->mutable_sensor()->set_beams(32);
+      v1::MapInfo info;
+      ASSERT_TRUE(server.stub().CreateMap(&context, create, &info).ok());
+    }
+  }
+  std::uint64_t checked = 0;
+  double slowest_start = 0.0;
+  for (int kill = 0; kill <= kKills; ++kill) {
+    const auto start = std::chrono::steady_clock::now();
+    const std::uintmax_t bytes = StoreBytes(dir);
+    ServerProcess server(dir, port);
+    ASSERT_TRUE(server.started()) << "restart " << kill;
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    slowest_start = std::max(slowest_start, seconds);
+    std::printf("[crash] restart %2d: store %8ju bytes, serving after %.3f s\n", kill, bytes,
+                seconds);
+    for (int c = 0; c < kClients; ++c) {
+      ClientRecord& record = records[static_cast<std::size_t>(c)];
+      std::uint64_t version = 0;
+      const std::vector<float> cells = StoredCells(server.stub(), MapId(c), &version);
+      if (version == record.version) {
+        ASSERT_EQ(cells, record.acknowledged) << "restart " << kill << " map " << c;
+      } else {
+        // The update in flight when the server died landed whole.
+        ASSERT_EQ(version, record.version + 1) << "restart " << kill << " map " << c;
+        ASSERT_EQ(cells, record.in_flight) << "restart " << kill << " map " << c;
+        record.acknowledged = cells;
+        record.version = version;
+      }
+      checked += record.version;
+    }
+    if (kill == kKills) break;
+    std::atomic<bool> stop{false};
+    std::vector<std::thread> clients;
+    for (int c = 0; c < kClients; ++c) {
+      clients.emplace_back([&, c] {
+        ClientRecord& record = records[static_cast<std::size_t>(c)];
+        std::mt19937_64 local(static_cast<std::uint64_t>(kill * kClients + c));
+        while (!stop) {
+          record.in_flight = record.acknowledged;
+          const v1::UpdateMapRequest update = RandomPatch(local, MapId(c), record.in_flight);
+          grpc::ClientContext context;
+          v1::UpdateMapResponse reply;
+          if (!server.stub().UpdateMap(&context, update, &reply).ok()) break;
+          record.acknowledged = record.in_flight;
+          record.version = reply.version();
+        }
+      });
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(50 + rng() % 300));
     server.Signal(SIGKILL);
     stop = true;
-    client.join();
-    acknowledged = record;
-    ASSERT_GT(acked_version, 0U);
+    for (auto& t : clients) t.join();
   }
+  std::printf(
+      "[crash] %d kills survived; %ju acknowledged map versions checked; slowest start "
+      "%.3f s\n",
+      kKills, static_cast<std::uintmax_t>(checked), slowest_start);
+  EXPECT_LT(slowest_start, 10.0);
   {
     ServerProcess server(dir, port);
     ASSERT_TRUE(server.started());
-    std::uint64_t version = 0;
-    (void)StoredCells(server.stub(), &version);
-    EXPECT_GE(version, acked_version);
     // SIGTERM stops it cleanly.
     const int status = server.Signal(SIGTERM);
     EXPECT_TRUE(WIFEXITED(status));

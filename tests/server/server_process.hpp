@@ -43,8 +43,13 @@ class ServerProcess {
             data_dir.c_str(), "--threads", "2", "--log-level", "warn", nullptr);
       _exit(127);
     }
-    channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(port),
-                                   grpc::InsecureChannelCredentials());
+    // Retry the connection every few milliseconds, so that the wait measures the server.
+    grpc::ChannelArguments args;
+    args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 10);
+    args.SetInt(GRPC_ARG_MIN_RECONNECT_BACKOFF_MS, 10);
+    args.SetInt(GRPC_ARG_MAX_RECONNECT_BACKOFF_MS, 50);
+    channel_ = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(port),
+                                         grpc::InsecureChannelCredentials(), args);
     started_ =
         channel_->WaitForConnected(std::chrono::system_clock::now() + std::chrono::seconds(30));
     stub_ = v1::Fcmi::NewStub(channel_);
