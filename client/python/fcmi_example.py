@@ -55,7 +55,7 @@ def main():
 
     stub = fcmi_pb2_grpc.FcmiStub(grpc.insecure_channel(args.server))
     truth = building(args.size, args.size)
-    unknown = np.full(truth.shape, np.nan, dtype=np.float32)  # NaN marks unknown cells
+    unknown = np.full(truth.shape, -1.0, dtype=np.float32)  # -1 marks unknown cells
     info = stub.CreateMap(fcmi_pb2.CreateMapRequest(
         map_id=args.map_id,
         geometry=fcmi_pb2.GridGeometry(width=args.size, height=args.size, resolution=0.1),

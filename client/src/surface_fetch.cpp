@@ -53,7 +53,7 @@ OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id, const CellR
   for (int y = region.y; y < region.y + region.height; ++y) {
     for (int x = region.x; x < region.x + region.width; ++x) {
       const float v = reply.cells().values(y * width + x);
-      cells.push_back(std::isnan(v) ? OccupancyGrid::kUnknown : v);
+      cells.push_back(v == -1.0F ? OccupancyGrid::kUnknown : v);
     }
   }
   // The region's own geometry: its corner cell's world pose.

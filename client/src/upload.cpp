@@ -11,7 +11,7 @@ void FillOccupancy(std::span<const float> cells, v1::CellValues* out) {
   auto* values = out->mutable_occupancy()->mutable_values();
   values->Reserve(static_cast<int>(cells.size()));
   for (const float v : cells) {
-    values->Add(OccupancyGrid::IsUnknown(v) ? std::numeric_limits<float>::quiet_NaN() : v);
+    values->Add(OccupancyGrid::IsUnknown(v) ? -1.0F : v);
   }
 }
 

@@ -8,7 +8,7 @@
 
 namespace fcmi::cli {
 
-// Occupancy values for the wire: unknown cells as NaN.
+// Occupancy values for the wire: unknown cells as -1.
 void FillOccupancy(std::span<const float> cells, v1::CellValues* out);
 
 // A patch file: a 2-D .npy array, a map_server YAML, or a PGM/PNG image read with map_server's

@@ -12,9 +12,7 @@ constexpr std::size_t kMaxIdLength = 64;
 
 std::string Str(std::uint64_t v) { return std::to_string(v); }
 
-float OccupancyOrUnknown(float value) {
-  return std::isnan(value) || value == -1.0F ? OccupancyGrid::kUnknown : value;
-}
+float OccupancyOrUnknown(float value) { return value == -1.0F ? OccupancyGrid::kUnknown : value; }
 
 }  // namespace
 
@@ -122,7 +120,7 @@ std::vector<float> ToOccupancy(const v1::CellValues& cells, std::size_t count,
         Require(IsValidOccupancy(v), StatusCode::INVALID_ARGUMENT,
                 field + ".occupancy[" + Str(i) +
                     "] = " + std::to_string(values[static_cast<int>(i)]) +
-                    " is neither in [0, 1] nor unknown (NaN or -1)");
+                    " is neither in [0, 1] nor unknown (-1)");
         out[i] = v;
       }
       break;
@@ -145,7 +143,9 @@ std::vector<float> ToOccupancy(const v1::CellValues& cells, std::size_t count,
       expect_count(static_cast<std::size_t>(values.size()));
       for (std::size_t i = 0; i < count; ++i) {
         const float l = values[static_cast<int>(i)];
-        out[i] = std::isnan(l) ? OccupancyGrid::kUnknown : OccupancyFromLogOdds(l);
+        Require(!std::isnan(l), StatusCode::INVALID_ARGUMENT,
+                field + ".log_odds[" + Str(i) + "] is NaN");
+        out[i] = OccupancyFromLogOdds(l);
       }
       break;
     }

@@ -9,6 +9,7 @@
 #include <atomic>
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <thread>
 
 #include "../core/test_maps.hpp"
@@ -190,7 +191,7 @@ TEST_F(Server, CreateGetListDelete) {
   for (int i = 0; i < 1200; ++i) {
     const float expected = grid.cells()[static_cast<std::size_t>(i)];
     if (OccupancyGrid::IsUnknown(expected)) {
-      EXPECT_TRUE(std::isnan(got.cells().values(i)));
+      EXPECT_EQ(got.cells().values(i), -1.0F);
     } else {
       EXPECT_EQ(got.cells().values(i), expected);
     }
@@ -573,7 +574,7 @@ TEST_F(Server, ReadersSeeConsistentSnapshotsWhileWritersUpdate) {
   v1::GetMapResponse map;
   ASSERT_TRUE(stub_->GetMap(&context, get, &map).ok());
   std::vector<float> cells(map.cells().values().begin(), map.cells().values().end());
-  for (float& c : cells) c = std::isnan(c) ? OccupancyGrid::kUnknown : c;
+  for (float& c : cells) c = c == -1.0F ? OccupancyGrid::kUnknown : c;
   const Surface<double> expected =
       ComputeSurfaceF64(OccupancyGrid(grid.geometry(), cells), MiParams{.beams = 64});
   const SurfaceRead read = ReadSurface(*stub_, SurfaceOf("m"));
@@ -615,7 +616,7 @@ TEST_F(Server, StoreBringsMapsBackAtTheirVersion) {
   for (int i = 0; i < after.cells().values_size(); ++i) {
     const float a = after.cells().values(i);
     const float b = before.cells().values(i);
-    ASSERT_TRUE((std::isnan(a) && std::isnan(b)) || a == b) << i;
+    ASSERT_EQ(a, b) << i;
   }
   grpc::ClientContext gone_context;
   v1::GetMapRequest gone;
@@ -677,6 +678,168 @@ TEST_F(Server, AStoreFileThatIsNotADatabaseIsRefusedByName) {
   const std::string error = StartError(options_);
   EXPECT_NE(error.find("fcmi.sqlite3"), std::string::npos) << error;
   EXPECT_NE(error.find("not a database"), std::string::npos) << error;
+}
+
+// A table of hostile requests, each with the status it must get; afterwards the server is
+// healthy and the other maps are unchanged.
+TEST_F(Server, CatalogOfBadRequests) {
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(40, 30, 14);
+  ASSERT_TRUE(Create(MapRequest("victim", grid)).ok());
+  ASSERT_TRUE(Create(MapRequest("bystander", grid)).ok());
+  AwaitSurface("bystander", 0);
+  const SurfaceRead before = ReadSurface(*stub_, SurfaceOf("bystander"));
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  struct Case {
+    std::string name;
+    StatusCode expected;
+    std::function<grpc::Status()> call;
+  };
+  auto create = [&](auto edit) {
+    return [&, edit] {
+      v1::CreateMapRequest r = MapRequest("fresh", grid);
+      edit(r);
+      return Create(r);
+    };
+  };
+  auto update = [&](auto edit) {
+    return [&, edit] {
+      v1::UpdateMapRequest r = PatchUpdate("victim", 0, 0, 2, 2, 0.5F);
+      edit(r);
+      return Update(r);
+    };
+  };
+  auto viewpoints = [&](auto edit) {
+    return [&, edit] {
+      v1::GetViewpointsRequest r;
+      r.set_map_id("victim");
+      r.set_k(3);
+      edit(r);
+      grpc::ClientContext context;
+      v1::GetViewpointsResponse reply;
+      return stub_->GetViewpoints(&context, r, &reply);
+    };
+  };
+  const std::vector<Case> cases = {
+      {"NaN cell", StatusCode::INVALID_ARGUMENT, update([&](auto& r) {
+         r.mutable_patches(0)->mutable_cells()->mutable_occupancy()->set_values(0, nan);
+       })},
+      {"NaN log-odds", StatusCode::INVALID_ARGUMENT, update([&](auto& r) {
+         auto* cells = r.mutable_patches(0)->mutable_cells();
+         cells->clear_occupancy();
+         for (int i = 0; i < 4; ++i) cells->mutable_log_odds()->add_values(i == 2 ? nan : 0.0F);
+       })},
+      {"cell above 1", StatusCode::INVALID_ARGUMENT, update([&](auto& r) {
+         r.mutable_patches(0)->mutable_cells()->mutable_occupancy()->set_values(0, 2.0F);
+       })},
+      {"inf cell", StatusCode::INVALID_ARGUMENT,
+       create([&](auto& r) { r.mutable_cells()->mutable_occupancy()->set_values(5, inf); })},
+      {"NaN resolution", StatusCode::INVALID_ARGUMENT,
+       create([&](auto& r) { r.mutable_geometry()->set_resolution(nan); })},
+      {"negative resolution", StatusCode::INVALID_ARGUMENT,
+       create([&](auto& r) { r.mutable_geometry()->set_resolution(-1); })},
+      {"zero width", StatusCode::INVALID_ARGUMENT,
+       create([&](auto& r) { r.mutable_geometry()->set_width(0); })},
+      {"huge size", StatusCode::RESOURCE_EXHAUSTED, create([&](auto& r) {
+         r.mutable_geometry()->set_width(4000000000U);
+         r.mutable_geometry()->set_height(4000000000U);
+       })},
+      {"zero beams means default", StatusCode::OK,
+       create([&](auto& r) { r.mutable_settings()->mutable_sensor()->set_beams(0); })},
+      {"huge beams", StatusCode::INVALID_ARGUMENT, create([&](auto& r) {
+         r.set_map_id("b");
+         r.mutable_settings()->mutable_sensor()->set_beams(1U << 30);
+       })},
+      {"NaN ln lambda", StatusCode::INVALID_ARGUMENT, create([&](auto& r) {
+         r.set_map_id("c");
+         r.mutable_settings()->mutable_sensor()->set_ln_lambda(nan);
+       })},
+      {"prior above 1", StatusCode::INVALID_ARGUMENT, create([&](auto& r) {
+         r.set_map_id("d");
+         r.mutable_settings()->set_unknown_prior(1.5);
+       })},
+      {"empty ID", StatusCode::INVALID_ARGUMENT, update([](auto& r) { r.set_map_id(""); })},
+      {"overlong ID", StatusCode::INVALID_ARGUMENT,
+       update([](auto& r) { r.set_map_id(std::string(1000, 'a')); })},
+      {"path-like ID", StatusCode::INVALID_ARGUMENT, update([](auto& r) { r.set_map_id("../x"); })},
+      {"unknown map", StatusCode::NOT_FOUND, update([](auto& r) { r.set_map_id("ghost"); })},
+      {"patch outside", StatusCode::INVALID_ARGUMENT,
+       update([](auto& r) { r.mutable_patches(0)->set_x(39); })},
+      {"patch offset overflow", StatusCode::INVALID_ARGUMENT,
+       update([](auto& r) { r.mutable_patches(0)->set_x(0xFFFFFFFFU); })},
+      {"patch value count", StatusCode::INVALID_ARGUMENT,
+       update([](auto& r) { r.mutable_patches(0)->set_width(3); })},
+      {"patch without values", StatusCode::INVALID_ARGUMENT,
+       update([](auto& r) { r.mutable_patches(0)->clear_cells(); })},
+      {"wrong version", StatusCode::FAILED_PRECONDITION,
+       update([](auto& r) { r.set_expected_version(99); })},
+      {"k zero", StatusCode::INVALID_ARGUMENT, viewpoints([](auto& r) { r.set_k(0); })},
+      {"k huge", StatusCode::INVALID_ARGUMENT, viewpoints([](auto& r) { r.set_k(1000000); })},
+      {"NaN separation", StatusCode::INVALID_ARGUMENT,
+       viewpoints([&](auto& r) { r.set_min_separation_m(nan); })},
+      {"negative clearance", StatusCode::INVALID_ARGUMENT,
+       viewpoints([](auto& r) { r.set_clearance_m(-1); })},
+      {"bad fov", StatusCode::INVALID_ARGUMENT,
+       viewpoints([](auto& r) { r.mutable_field_of_view()->set_fov(7.0); })},
+      {"NaN claim", StatusCode::INVALID_ARGUMENT,
+       viewpoints([&](auto& r) { r.add_claimed()->set_x(nan); })},
+      {"region outside", StatusCode::INVALID_ARGUMENT, viewpoints([](auto& r) {
+         r.mutable_region()->set_x(30);
+         r.mutable_region()->set_width(20);
+         r.mutable_region()->set_height(1);
+       })},
+      {"truncated stream", StatusCode::INVALID_ARGUMENT,
+       [&] {
+         grpc::ClientContext context;
+         v1::StreamUpdatesResponse reply;
+         auto writer = stub_->StreamUpdates(&context, &reply);
+         writer->Write(PatchUpdate("victim", 0, 0, 1, 1, 0.5F));
+         v1::UpdateMapRequest broken = PatchUpdate("victim", 0, 0, 2, 2, 0.5F);
+         broken.mutable_patches(0)
+             ->mutable_cells()
+             ->mutable_occupancy()
+             ->mutable_values()
+             ->RemoveLast();
+         writer->Write(broken);
+         writer->WritesDone();
+         return writer->Finish();
+       }},
+      {"surface bad encoding", StatusCode::INVALID_ARGUMENT,
+       [&] {
+         v1::GetSurfaceRequest r = SurfaceOf("victim");
+         r.set_encoding(static_cast<v1::SurfaceEncoding>(77));
+         return ReadSurface(*stub_, r).status;
+       }},
+      {"list page too big", StatusCode::INVALID_ARGUMENT,
+       [&] {
+         grpc::ClientContext context;
+         v1::ListMapsRequest r;
+         r.set_page_size(100000);
+         v1::ListMapsResponse reply;
+         return stub_->ListMaps(&context, r, &reply);
+       }},
+      {"empty watch", StatusCode::INVALID_ARGUMENT,
+       [&] {
+         grpc::ClientContext context;
+         auto reader = stub_->Watch(&context, v1::WatchRequest{});
+         v1::WatchEvent event;
+         while (reader->Read(&event)) {
+         }
+         return reader->Finish();
+       }},
+  };
+  for (const Case& c : cases) {
+    const grpc::Status status = c.call();
+    EXPECT_EQ(status.error_code(), c.expected) << c.name << ": " << status.error_message();
+    if (c.expected != StatusCode::OK) {
+      EXPECT_FALSE(status.error_message().empty()) << c.name;
+    }
+  }
+  // Still healthy, and the bystander untouched.
+  EXPECT_EQ(Info("bystander").version(), 0U);
+  const SurfaceRead after = ReadSurface(*stub_, SurfaceOf("bystander"));
+  EXPECT_EQ(after.values, before.values);
+  EXPECT_EQ(Info("victim").version(), 1U);  // only the good first update of the stream
 }
 
 // GET http://127.0.0.1:port/path, the whole response.

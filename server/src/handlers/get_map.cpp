@@ -14,7 +14,7 @@ grpc::Status GetMap(ServiceContext& service, const v1::GetMapRequest& request,
     auto* values = reply->mutable_cells()->mutable_values();
     values->Reserve(static_cast<int>(grid.cells().size()));
     for (const float v : grid.cells()) {
-      values->Add(OccupancyGrid::IsUnknown(v) ? std::numeric_limits<float>::quiet_NaN() : v);
+      values->Add(OccupancyGrid::IsUnknown(v) ? -1.0F : v);
     }
   });
 }
