@@ -21,6 +21,21 @@ option(FCMI_BUILD_BENCH "Build the benchmarks" ON)
 # Portable by default: no -march=native. SIMD width is chosen at run time.
 add_compile_options(-Wall -Wextra -Wpedantic)
 
+# libFuzzer targets (fuzz/): every library is instrumented for coverage, with ASan and UBSan.
+option(FCMI_FUZZ "Build the libFuzzer targets in fuzz/ (needs clang)" OFF)
+if(FCMI_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Sanitized builds for the test suite: "address,undefined" or "thread" (see CMakePresets.json).
+set(FCMI_SANITIZE "" CACHE STRING "Sanitizers to build with, as for -fsanitize=")
+if(FCMI_SANITIZE)
+  add_compile_options(-fsanitize=${FCMI_SANITIZE} -fno-omit-frame-pointer
+    -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${FCMI_SANITIZE})
+endif()
+
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(hwy REQUIRED)
@@ -46,6 +61,9 @@ if(FCMI_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
   add_subdirectory(tests)
+endif()
+if(FCMI_FUZZ)
+  add_subdirectory(fuzz)
 endif()
 if(FCMI_BUILD_BENCH)
   find_package(benchmark REQUIRED)

@@ -17,3 +17,6 @@ if(FCMI_PYTHON3 AND TARGET fcmi_python_stubs)
     FCMI_PYTHON_EXAMPLE="${PROJECT_SOURCE_DIR}/client/python/fcmi_example.py")
   add_dependencies(python_client_tests fcmi-server fcmi_python_stubs)
 endif()
+
+fcmi_add_test(load_tests load_test.cpp ../io/test_util.cpp LIBS fcmi_proto ${STB_LIBRARY} PNG::PNG)
+add_dependencies(load_tests fcmi-server)

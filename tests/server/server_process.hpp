@@ -61,6 +61,7 @@ class ServerProcess {
   ServerProcess& operator=(const ServerProcess&) = delete;
 
   [[nodiscard]] bool started() const { return started_; }
+  [[nodiscard]] pid_t pid() const { return pid_; }
   v1::Fcmi::Stub& stub() { return *stub_; }
   // Sends a signal and waits for the process; returns its wait status.
   int Signal(int signal) {
