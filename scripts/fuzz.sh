@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# Builds the libFuzzer targets with clang and runs each for SECONDS (default 20) from its seed
+# corpus in fuzz/corpus. Nightly-length runs: scripts/fuzz.sh 3600.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+seconds="${1:-20}"
+
+CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -G Ninja -DFCMI_FUZZ=ON \
+  -DFCMI_BUILD_TESTS=OFF -DFCMI_BUILD_BENCH=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+cmake --build build-fuzz -j2 --target npy_fuzz map_image_fuzz map_yaml_fuzz requests_fuzz
+
+for target in npy map_image map_yaml requests; do
+  # New inputs go to a scratch copy; the checked-in corpus stays small.
+  work=$(mktemp -d)
+  cp -r "fuzz/corpus/${target}/." "$work/"
+  echo "fuzzing ${target} for ${seconds} s"
+  build-fuzz/bin/${target}_fuzz "$work" -max_total_time="$seconds" -rss_limit_mb=2048 \
+    -print_final_stats=1 2>&1 | grep -E "^(stat::number_of_executed_units|stat::new_units_added|==|SUMMARY)" || true
+  status=${PIPESTATUS[0]}
+  rm -rf "$work"
+  if [ "$status" -ne 0 ]; then
+    echo "fuzz target ${target} failed (status ${status})"
+    exit 1
+  fi
+done

@@ -1,0 +1,20 @@
+#!/usr/bin/env bash
+# The test suite under AddressSanitizer + UndefinedBehaviorSanitizer, and the concurrency tests
+# under ThreadSanitizer (CMakePresets.json: asan, tsan). Run from the repository root.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+cmake --preset asan >/dev/null
+cmake --build build-asan -j2
+# The load test runs shorter here: sanitized code is several times slower.
+FCMI_LOAD_SECONDS=10 FCMI_LOAD_CLIENTS=8 FCMI_LOAD_SIDE=400 \
+  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
+  ctest --test-dir build-asan --output-on-failure -j2 -E bench_smoke
+
+# gRPC from Debian is not built with TSan, so the thread checks cover the engine's own
+# concurrency: the thread pool, determinism across thread counts, and updates queued from
+# other threads while a pass runs.
+cmake --preset tsan >/dev/null
+cmake --build build-tsan -j2 --target core_tests
+TSAN_OPTIONS=halt_on_error=1 ctest --test-dir build-tsan --output-on-failure -j2 \
+  -R 'ThreadPool|MapState\.UpdatesSubmitted|IdenticalForAnyThreadCount'
