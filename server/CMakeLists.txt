@@ -10,6 +10,7 @@ add_library(fcmi_server_lib STATIC
   src/store.cpp
   src/fcmi_server.cpp
   src/metrics.cpp
+  src/access.cpp
   src/handlers/common.cpp
   src/handlers/apply_update.cpp
   src/handlers/create_map.cpp

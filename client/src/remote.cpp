@@ -1,6 +1,8 @@
 #include "remote.hpp"
 
 #include <chrono>
+#include <fstream>
+#include <iterator>
 
 namespace fcmi::cli {
 
@@ -12,13 +14,41 @@ void AddRemoteOptions(CLI::App& command, RemoteOptions& options) {
       ->check(CLI::PositiveNumber)
       ->capture_default_str();
   command.add_flag("--json", options.json, "Print the result as JSON");
+  command.add_flag("--tls", options.tls, "Connect with TLS")->envname("FCMI_TLS");
+  command.add_option("--tls-ca", options.tls_ca, "PEM CA that signed the server (implies --tls)")
+      ->envname("FCMI_TLS_CA");
+  command.add_option("--tls-cert", options.tls_cert, "PEM client certificate, for mutual TLS")
+      ->envname("FCMI_TLS_CERT");
+  command.add_option("--tls-key", options.tls_key, "PEM key of --tls-cert")
+      ->envname("FCMI_TLS_KEY");
+  command.add_option("--token", options.token, "Bearer token for a server that needs one")
+      ->envname("FCMI_TOKEN");
 }
+
+namespace {
+std::string ReadPem(const std::string& path) {
+  std::ifstream file(path);
+  if (!file) throw std::runtime_error("cannot read " + path);
+  return {std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
+}
+
+std::shared_ptr<grpc::ChannelCredentials> Credentials(const RemoteOptions& o) {
+  if (!o.tls && o.tls_ca.empty() && o.tls_cert.empty()) return grpc::InsecureChannelCredentials();
+  grpc::SslCredentialsOptions ssl;
+  if (!o.tls_ca.empty()) ssl.pem_root_certs = ReadPem(o.tls_ca);
+  if (!o.tls_cert.empty()) {
+    ssl.pem_cert_chain = ReadPem(o.tls_cert);
+    ssl.pem_private_key = ReadPem(o.tls_key.empty() ? o.tls_cert : o.tls_key);
+  }
+  return grpc::SslCredentials(ssl);
+}
+}  // namespace
 
 Remote::Remote(const RemoteOptions& options) : options_(options) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);
   args.SetMaxSendMessageSize(64 << 20);
-  channel_ = grpc::CreateCustomChannel(options_.server, grpc::InsecureChannelCredentials(), args);
+  channel_ = grpc::CreateCustomChannel(options_.server, Credentials(options_), args);
   stub_ = v1::Fcmi::NewStub(channel_);
 }
 
@@ -26,6 +56,7 @@ std::unique_ptr<grpc::ClientContext> Remote::Context() const {
   auto context = std::make_unique<grpc::ClientContext>();
   context->set_deadline(std::chrono::system_clock::now() +
                         std::chrono::milliseconds(static_cast<long>(options_.timeout_s * 1000)));
+  if (!options_.token.empty()) context->AddMetadata("authorization", "Bearer " + options_.token);
   return context;
 }
 

@@ -19,9 +19,15 @@ struct RemoteOptions {
   std::string server = "127.0.0.1:50051";
   double timeout_s = 60.0;
   bool json = false;
+  bool tls = false;
+  std::string tls_ca;    // PEM CA to trust instead of the system's
+  std::string tls_cert;  // PEM client certificate and key, for mutual TLS
+  std::string tls_key;
+  std::string token;  // bearer token
 };
 
-// Adds --server (or FCMI_SERVER), --timeout and --json to a subcommand.
+// Adds --server (or FCMI_SERVER), --timeout, --json, the TLS options and --token to a
+// subcommand.
 void AddRemoteOptions(CLI::App& command, RemoteOptions& options);
 
 // A failed call: its one-line message and the exit status it means.

@@ -34,6 +34,7 @@ class WatchCommand final : public Command {
     *request.mutable_viewpoints() = ViewpointsRequest(id_, args_);
     // A watch runs until stopped: no deadline.
     grpc::ClientContext context;
+    if (!remote_.token.empty()) context.AddMetadata("authorization", "Bearer " + remote_.token);
     auto reader = remote.stub().Watch(&context, request);
     v1::WatchEvent event;
     int seen = 0;

@@ -5,8 +5,11 @@
 #include <spdlog/spdlog.h>
 
 #include <filesystem>
+#include <fstream>
+#include <iterator>
 #include <stdexcept>
 
+#include "access.hpp"
 #include "compute_scheduler.hpp"
 #include "fcmi_service.hpp"
 #include "map_registry.hpp"
@@ -27,18 +30,30 @@ FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
     });
   }
   if (!options_.metrics_address.empty()) StartMetrics();
+  policy_ = std::make_unique<AccessPolicy>(
+      options_.tokens_file.empty() ? AccessPolicy() : AccessPolicy::Load(options_.tokens_file));
   service_ = std::make_unique<FcmiService>(ServiceContext{*registry_, *scheduler_, options_.limits},
-                                           metrics_.get());
+                                           metrics_.get(), policy_.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(options_.listen_address, grpc::InsecureServerCredentials(), &port_);
+  builder.AddListeningPort(options_.listen_address, Credentials(), &port_);
   builder.SetMaxReceiveMessageSize(static_cast<int>(options_.limits.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(options_.limits.max_message_bytes));
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();
   if (!server_ || port_ == 0) {
     throw std::runtime_error("cannot listen on " + options_.listen_address);
+  }
+  const bool loopback = options_.listen_address.rfind("127.", 0) == 0 ||
+                        options_.listen_address.rfind("localhost:", 0) == 0 ||
+                        options_.listen_address.rfind("[::1]:", 0) == 0;
+  if (!loopback && (options_.tls_cert.empty() || !policy_->enabled())) {
+    spdlog::warn(
+        "*** fcmi-server listens on {} {} {}: anyone who can reach it can read and change every "
+        "map. Use --tls-cert/--tls-key and --tokens. ***",
+        options_.listen_address, options_.tls_cert.empty() ? "without TLS" : "with TLS",
+        policy_->enabled() ? "with tokens" : "without tokens");
   }
   spdlog::info("fcmi-server listening on {} (port {}), {} maps restored, store {}",
                options_.listen_address, port_, restored_,
@@ -64,6 +79,34 @@ void FcmiServer::StartMetrics() {
   Metrics* metrics = metrics_.get();
   scheduler_->SetObserver([metrics](double seconds) { metrics->ObserveCompute(seconds); });
   spdlog::info("metrics on {} (port {})", options_.metrics_address, metrics_->port());
+}
+
+namespace {
+std::string ReadPem(const std::string& path, const char* what) {
+  std::ifstream file(path);
+  if (!file) throw std::runtime_error(std::string("cannot read the ") + what + " " + path);
+  return {std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
+}
+}  // namespace
+
+std::shared_ptr<grpc::ServerCredentials> FcmiServer::Credentials() const {
+  if (options_.tls_cert.empty() && options_.tls_key.empty()) {
+    if (!options_.tls_client_ca.empty()) {
+      throw std::runtime_error("--tls-client-ca needs --tls-cert and --tls-key");
+    }
+    return grpc::InsecureServerCredentials();
+  }
+  if (options_.tls_cert.empty() || options_.tls_key.empty()) {
+    throw std::runtime_error("TLS needs both --tls-cert and --tls-key");
+  }
+  grpc::SslServerCredentialsOptions ssl;
+  ssl.pem_key_cert_pairs.push_back(
+      {ReadPem(options_.tls_key, "TLS key"), ReadPem(options_.tls_cert, "TLS certificate")});
+  if (!options_.tls_client_ca.empty()) {
+    ssl.pem_root_certs = ReadPem(options_.tls_client_ca, "client CA");
+    ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
+  }
+  return grpc::SslServerCredentials(ssl);
 }
 
 int FcmiServer::metrics_port() const { return metrics_ ? metrics_->port() : 0; }

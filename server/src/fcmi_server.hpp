@@ -12,6 +12,7 @@ namespace fcmi::server {
 class ComputeScheduler;
 class FcmiService;
 class Metrics;
+class AccessPolicy;
 class MapRegistry;
 class Store;
 
@@ -38,12 +39,14 @@ class FcmiServer {
 
  private:
   void StartMetrics();
+  [[nodiscard]] std::shared_ptr<grpc::ServerCredentials> Credentials() const;
 
   ServerOptions options_;
   std::unique_ptr<Store> store_;
   std::unique_ptr<ComputeScheduler> scheduler_;
   std::unique_ptr<MapRegistry> registry_;
   std::unique_ptr<Metrics> metrics_;
+  std::unique_ptr<AccessPolicy> policy_;
   std::unique_ptr<FcmiService> service_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;

@@ -1,69 +1,98 @@
 #pragma once
 
 #include <chrono>
+#include <functional>
 
+#include "access.hpp"
 #include "fcmi/v1/fcmi.grpc.pb.h"
 #include "handlers/handlers.hpp"
 #include "metrics.hpp"
 
 namespace fcmi::server {
 
-// The fcmi.v1.Fcmi service: each method forwards to its handler, timed for the metrics.
+// The fcmi.v1.Fcmi service: each method checks the caller's token, forwards to its handler,
+// and is timed for the metrics.
 class FcmiService final : public v1::Fcmi::Service {
  public:
-  FcmiService(ServiceContext context, Metrics* metrics) : context_(context), metrics_(metrics) {}
+  FcmiService(ServiceContext context, Metrics* metrics, const AccessPolicy* policy)
+      : context_(context), metrics_(metrics), policy_(policy) {}
 
-  grpc::Status CreateMap(grpc::ServerContext* /*unused*/, const v1::CreateMapRequest* request,
+  grpc::Status CreateMap(grpc::ServerContext* context, const v1::CreateMapRequest* request,
                          v1::MapInfo* reply) override {
-    return Timed("CreateMap", [&] { return server::CreateMap(context_, *request, reply); });
+    return Call("CreateMap", *context, Access::kWrite, request->map_id(),
+                [&] { return server::CreateMap(context_, *request, reply); });
   }
-  grpc::Status GetMap(grpc::ServerContext* /*unused*/, const v1::GetMapRequest* request,
+  grpc::Status GetMap(grpc::ServerContext* context, const v1::GetMapRequest* request,
                       v1::GetMapResponse* reply) override {
-    return Timed("GetMap", [&] { return server::GetMap(context_, *request, reply); });
+    return Call("GetMap", *context, Access::kRead, request->map_id(),
+                [&] { return server::GetMap(context_, *request, reply); });
   }
-  grpc::Status ListMaps(grpc::ServerContext* /*unused*/, const v1::ListMapsRequest* request,
+  grpc::Status ListMaps(grpc::ServerContext* context, const v1::ListMapsRequest* request,
                         v1::ListMapsResponse* reply) override {
-    return Timed("ListMaps", [&] { return server::ListMaps(context_, *request, reply); });
+    return Call("ListMaps", *context, Access::kRead, "", [&] {
+      grpc::Status status = server::ListMaps(context_, *request, reply);
+      // A token scoped to prefixes sees only its own maps.
+      const TokenGrant* grant = nullptr;
+      if (status.ok() && policy_->Check(*context, Access::kRead, "", &grant).ok() &&
+          grant != nullptr) {
+        auto* maps = reply->mutable_maps();
+        for (int i = maps->size() - 1; i >= 0; --i) {
+          if (!grant->Covers(maps->Get(i).map_id())) maps->DeleteSubrange(i, 1);
+        }
+      }
+      return status;
+    });
   }
-  grpc::Status DeleteMap(grpc::ServerContext* /*unused*/, const v1::DeleteMapRequest* request,
+  grpc::Status DeleteMap(grpc::ServerContext* context, const v1::DeleteMapRequest* request,
                          v1::DeleteMapResponse* /*reply*/) override {
-    return Timed("DeleteMap", [&] { return server::DeleteMap(context_, *request); });
+    return Call("DeleteMap", *context, Access::kWrite, request->map_id(),
+                [&] { return server::DeleteMap(context_, *request); });
   }
-  grpc::Status UpdateMap(grpc::ServerContext* /*unused*/, const v1::UpdateMapRequest* request,
+  grpc::Status UpdateMap(grpc::ServerContext* context, const v1::UpdateMapRequest* request,
                          v1::UpdateMapResponse* reply) override {
-    return Timed("UpdateMap", [&] { return server::UpdateMap(context_, *request, reply); });
+    return Call("UpdateMap", *context, Access::kWrite, request->map_id(),
+                [&] { return server::UpdateMap(context_, *request, reply); });
   }
   grpc::Status StreamUpdates(grpc::ServerContext* context,
                              grpc::ServerReader<v1::UpdateMapRequest>* reader,
                              v1::StreamUpdatesResponse* reply) override {
-    return Timed("StreamUpdates",
-                 [&] { return server::StreamUpdates(context_, *context, *reader, reply); });
+    // Every message names its map: each is checked as it arrives.
+    const std::function<grpc::Status(const std::string&)> authorize =
+        [&](const std::string& map_id) { return policy_->Check(*context, Access::kWrite, map_id); };
+    return Call("StreamUpdates", *context, Access::kWrite, "", [&] {
+      return server::StreamUpdates(context_, *context, *reader, reply, authorize);
+    });
   }
   grpc::Status GetSurface(grpc::ServerContext* context, const v1::GetSurfaceRequest* request,
                           grpc::ServerWriter<v1::SurfaceChunk>* writer) override {
-    return Timed("GetSurface",
-                 [&] { return server::GetSurface(context_, *context, *request, *writer); });
+    return Call("GetSurface", *context, Access::kRead, request->map_id(),
+                [&] { return server::GetSurface(context_, *context, *request, *writer); });
   }
   grpc::Status GetViewpoints(grpc::ServerContext* context, const v1::GetViewpointsRequest* request,
                              v1::GetViewpointsResponse* reply) override {
-    return Timed("GetViewpoints",
-                 [&] { return server::GetViewpoints(context_, *context, *request, reply); });
+    return Call("GetViewpoints", *context, Access::kRead, request->map_id(),
+                [&] { return server::GetViewpoints(context_, *context, *request, reply); });
   }
   grpc::Status EvaluatePoses(grpc::ServerContext* context, const v1::EvaluatePosesRequest* request,
                              v1::EvaluatePosesResponse* reply) override {
-    return Timed("EvaluatePoses",
-                 [&] { return server::EvaluatePoses(context_, *context, *request, reply); });
+    return Call("EvaluatePoses", *context, Access::kRead, request->map_id(),
+                [&] { return server::EvaluatePoses(context_, *context, *request, reply); });
   }
   grpc::Status Watch(grpc::ServerContext* context, const v1::WatchRequest* request,
                      grpc::ServerWriter<v1::WatchEvent>* writer) override {
-    return Timed("Watch", [&] { return server::Watch(context_, *context, *request, *writer); });
+    const std::string& map_id =
+        request->has_viewpoints() ? request->viewpoints().map_id() : request->surface().map_id();
+    return Call("Watch", *context, Access::kRead, map_id,
+                [&] { return server::Watch(context_, *context, *request, *writer); });
   }
 
  private:
-  template <typename Call>
-  grpc::Status Timed(const char* method, Call&& call) {
+  template <typename Handler>
+  grpc::Status Call(const char* method, const grpc::ServerContext& context, Access access,
+                    const std::string& map_id, Handler&& handler) {
     const auto start = std::chrono::steady_clock::now();
-    grpc::Status status = call();
+    grpc::Status status = policy_->Check(context, access, map_id);
+    if (status.ok()) status = handler();
     if (metrics_ != nullptr) {
       metrics_->ObserveRpc(
           method, status.error_code(),
@@ -74,6 +103,7 @@ class FcmiService final : public v1::Fcmi::Service {
 
   ServiceContext context_;
   Metrics* metrics_;
+  const AccessPolicy* policy_;
 };
 
 }  // namespace fcmi::server

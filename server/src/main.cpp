@@ -26,6 +26,16 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
   app.add_option("--metrics", o.metrics_address,
                  "host:port to serve Prometheus metrics on (/metrics); empty for none")
       ->envname("FCMI_METRICS");
+  app.add_option("--tls-cert", o.tls_cert, "PEM certificate chain: serve TLS")
+      ->envname("FCMI_TLS_CERT");
+  app.add_option("--tls-key", o.tls_key, "PEM private key of --tls-cert")->envname("FCMI_TLS_KEY");
+  app.add_option("--tls-client-ca", o.tls_client_ca,
+                 "PEM CA: require client certificates it signed (mutual TLS)")
+      ->envname("FCMI_TLS_CLIENT_CA");
+  app.add_option("--tokens", o.tokens_file,
+                 "Tokens file: lines '<token> read|write [map-ID prefix ...]'; calls then need "
+                 "'authorization: Bearer <token>'")
+      ->envname("FCMI_TOKENS");
   app.add_option("--threads", o.worker_threads, "Compute threads; 0 uses every core")
       ->envname("FCMI_THREADS")
       ->check(CLI::Range(0, 4096))

@@ -24,6 +24,13 @@ struct ServerOptions {
   bool in_memory = false;       // no store: maps live only as long as the process
   int worker_threads = 0;       // compute threads; 0 means one per core
   std::string metrics_address;  // host:port for Prometheus metrics; empty for none
+  // TLS: the server's certificate chain and key (PEM files); with a client CA, clients must
+  // present certificates it signed (mutual TLS).
+  std::string tls_cert;
+  std::string tls_key;
+  std::string tls_client_ca;
+  // Bearer tokens (see AccessPolicy); empty: no authentication.
+  std::string tokens_file;
   ServerLimits limits;
 };
 

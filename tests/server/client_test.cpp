@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -209,6 +210,30 @@ TEST_F(ClientTest, ViewpointsEvalAndWatch) {
   }
   stbi_image_free(pixels);
   ExpectError({"watch", "nope", "--count", "1"}, 1, "no map nope");
+}
+
+TEST(ClientTokens, TokenFlagAndEnvironment) {
+  io::testing::TempDir dir;
+  std::ofstream(dir / "tokens") << "reader-token read\n";
+  const int port = testing::FreePort();
+  testing::ServerProcess server(dir / "data", port, {"--tokens", (dir / "tokens").string()});
+  ASSERT_TRUE(server.started());
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  const CommandResult without =
+      io::testing::RunCommand(kFcmi, {"list", "--server", address}, dir.path());
+  EXPECT_EQ(without.status, 1);
+  EXPECT_NE(without.err.find("bearer token"), std::string::npos) << without.err;
+  const CommandResult with = io::testing::RunCommand(
+      kFcmi, {"list", "--server", address, "--token", "reader-token"}, dir.path());
+  EXPECT_EQ(with.status, 0) << with.err;
+  const CommandResult writes =
+      io::testing::RunCommand("env",
+                              {"FCMI_TOKEN=reader-token", kFcmi.string(), "create", "m",
+                               (kMaps / "bucket.yaml").string(), "--server", address},
+                              dir.path());
+  EXPECT_EQ(writes.status, 1);
+  EXPECT_NE(writes.err.find("only read"), std::string::npos) << writes.err;
+  EXPECT_EQ(io::testing::RunCommand(kFcmi, {"health", "--server", address}, dir.path()).status, 0);
 }
 
 TEST_F(ClientTest, AnUnreachableServerIsExitStatusThree) {

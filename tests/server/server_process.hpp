@@ -12,6 +12,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "fcmi/v1/fcmi.grpc.pb.h"
 
@@ -35,12 +36,18 @@ inline int FreePort() {
 // One run of the server binary.
 class ServerProcess {
  public:
-  ServerProcess(const fs::path& data_dir, int port) {
+  ServerProcess(const fs::path& data_dir, int port, const std::vector<std::string>& extra = {}) {
     pid_ = fork();
     if (pid_ == 0) {
       const std::string listen = "127.0.0.1:" + std::to_string(port);
-      execl(kServer.c_str(), "fcmi-server", "--listen", listen.c_str(), "--data-dir",
-            data_dir.c_str(), "--threads", "2", "--log-level", "warn", nullptr);
+      std::vector<std::string> args = {"fcmi-server", "--listen",        listen,
+                                       "--data-dir",  data_dir.string(), "--threads",
+                                       "2",           "--log-level",     "warn"};
+      args.insert(args.end(), extra.begin(), extra.end());
+      std::vector<char*> argv;
+      for (std::string& a : args) argv.push_back(a.data());
+      argv.push_back(nullptr);
+      execv(kServer.c_str(), argv.data());
       _exit(127);
     }
     // Retry the connection every few milliseconds, so that the wait measures the server.

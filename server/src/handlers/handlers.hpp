@@ -5,6 +5,9 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <functional>
+#include <string>
+
 #include "compute_scheduler.hpp"
 #include "fcmi/v1/fcmi.grpc.pb.h"
 #include "map_registry.hpp"
@@ -28,9 +31,11 @@ grpc::Status ListMaps(ServiceContext& service, const v1::ListMapsRequest& reques
 grpc::Status DeleteMap(ServiceContext& service, const v1::DeleteMapRequest& request);
 grpc::Status UpdateMap(ServiceContext& service, const v1::UpdateMapRequest& request,
                        v1::UpdateMapResponse* reply);
-grpc::Status StreamUpdates(ServiceContext& service, grpc::ServerContext& context,
-                           grpc::ServerReader<v1::UpdateMapRequest>& reader,
-                           v1::StreamUpdatesResponse* reply);
+// `authorize` is asked about each message's map before it is applied.
+grpc::Status StreamUpdates(
+    ServiceContext& service, grpc::ServerContext& context,
+    grpc::ServerReader<v1::UpdateMapRequest>& reader, v1::StreamUpdatesResponse* reply,
+    const std::function<grpc::Status(const std::string&)>& authorize);
 grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
                         const v1::GetSurfaceRequest& request,
                         grpc::ServerWriter<v1::SurfaceChunk>& writer);

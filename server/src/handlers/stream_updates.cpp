@@ -4,12 +4,15 @@ namespace fcmi::server {
 
 grpc::Status StreamUpdates(ServiceContext& service, grpc::ServerContext& context,
                            grpc::ServerReader<v1::UpdateMapRequest>& reader,
-                           v1::StreamUpdatesResponse* reply) {
+                           v1::StreamUpdatesResponse* reply,
+                           const std::function<grpc::Status(const std::string&)>& authorize) {
   return Guarded([&] {
     v1::UpdateMapRequest request;
     std::uint64_t applied = 0;
     while (reader.Read(&request)) {
       try {
+        const grpc::Status allowed = authorize(request.map_id());
+        if (!allowed.ok()) Fail(allowed.error_code(), allowed.error_message());
         reply->set_version(ApplyUpdate(service, request));
       } catch (const RpcError& e) {
         // Say which update failed; the ones before it stay applied.

@@ -1,0 +1,43 @@
+#pragma once
+
+// Who may call what: bearer tokens from a tokens file, each read-only or read-write and
+// optionally limited to map IDs with given prefixes.
+
+#include <grpcpp/grpcpp.h>
+
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace fcmi::server {
+
+enum class Access { kRead, kWrite };
+
+struct TokenGrant {
+  bool write = false;
+  std::vector<std::string> prefixes;  // empty: every map
+
+  [[nodiscard]] bool Covers(const std::string& map_id) const;
+};
+
+// The tokens file: one token per line, "<token> read|write [map-ID prefix ...]"; blank lines
+// and lines starting with '#' are skipped.
+class AccessPolicy {
+ public:
+  // No tokens: every call is allowed.
+  AccessPolicy() = default;
+  // Throws std::runtime_error naming the file and line of a malformed entry.
+  static AccessPolicy Load(const std::string& path);
+
+  [[nodiscard]] bool enabled() const { return !tokens_.empty(); }
+  // OK, UNAUTHENTICATED (no or unknown token) or PERMISSION_DENIED (a read-only token that
+  // writes, or a map outside the token's prefixes). `grant` receives the caller's grant.
+  grpc::Status Check(const grpc::ServerContext& context, Access access, const std::string& map_id,
+                     const TokenGrant** grant = nullptr) const;
+
+ private:
+  std::map<std::string, TokenGrant> tokens_;
+};
+
+}  // namespace fcmi::server

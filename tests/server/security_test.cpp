@@ -1,0 +1,162 @@
+// TLS, mutual TLS and bearer tokens, on the in-process server, with certificates made by
+// openssl when the test runs.
+#include <cstdlib>
+#include <fstream>
+
+#include "../core/test_maps.hpp"
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "server_fixture.hpp"
+
+namespace fcmi::server {
+namespace {
+
+using grpc::StatusCode;
+namespace fs = std::filesystem;
+
+std::string Read(const fs::path& path) {
+  std::ifstream file(path);
+  return {std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
+}
+
+// A CA, a server certificate for 127.0.0.1 and a client certificate, all signed by the CA.
+void MakeCertificates(const fs::path& dir) {
+  const std::string d = dir.string();
+  const std::string script =
+      "set -e; cd '" + d +
+      "'; exec >/dev/null 2>&1;"
+      "openssl req -x509 -newkey rsa:2048 -nodes -keyout ca.key -out ca.crt -days 2 -subj "
+      "/CN=fcmi-test-ca;"
+      "openssl req -newkey rsa:2048 -nodes -keyout server.key -out server.csr -subj /CN=127.0.0.1;"
+      "printf 'subjectAltName=IP:127.0.0.1' > san.ext;"
+      "openssl x509 -req -in server.csr -CA ca.crt -CAkey ca.key -CAcreateserial -out server.crt "
+      "-days 2 -extfile san.ext;"
+      "openssl req -newkey rsa:2048 -nodes -keyout client.key -out client.csr -subj /CN=robot;"
+      "openssl x509 -req -in client.csr -CA ca.crt -CAkey ca.key -CAcreateserial -out client.crt "
+      "-days 2";
+  ASSERT_EQ(std::system(("bash -c \"" + script + "\"").c_str()), 0);
+}
+
+class Security : public testing::ServerTest {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() / ("fcmi-security-" + std::to_string(std::random_device{}()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    ServerTest::TearDown();
+    fs::remove_all(dir_);
+  }
+  std::unique_ptr<v1::Fcmi::Stub> Stub(std::shared_ptr<grpc::ChannelCredentials> credentials) {
+    grpc::ChannelArguments args;
+    args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 10);
+    return v1::Fcmi::NewStub(grpc::CreateCustomChannel(
+        "127.0.0.1:" + std::to_string(server_->port()), credentials, args));
+  }
+  static grpc::Status List(v1::Fcmi::Stub& stub, const std::string& token = "",
+                           v1::ListMapsResponse* reply = nullptr) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+    if (!token.empty()) context.AddMetadata("authorization", "Bearer " + token);
+    v1::ListMapsResponse local;
+    return stub.ListMaps(&context, {}, reply != nullptr ? reply : &local);
+  }
+  static grpc::Status CreateWith(v1::Fcmi::Stub& stub, const std::string& token,
+                                 const std::string& id) {
+    grpc::ClientContext context;
+    if (!token.empty()) context.AddMetadata("authorization", "Bearer " + token);
+    v1::MapInfo info;
+    return stub.CreateMap(&context, MapRequest(id, fcmi::testing::RandomMap(8, 8, 1), 8), &info);
+  }
+  fs::path dir_;
+};
+
+TEST_F(Security, TlsAndMutualTls) {
+  MakeCertificates(dir_);
+  options_.tls_cert = (dir_ / "server.crt").string();
+  options_.tls_key = (dir_ / "server.key").string();
+  Start();
+  grpc::SslCredentialsOptions trusting;
+  trusting.pem_root_certs = Read(dir_ / "ca.crt");
+  EXPECT_TRUE(List(*Stub(grpc::SslCredentials(trusting))).ok());
+  // A plaintext client cannot talk to a TLS server.
+  EXPECT_EQ(List(*Stub(grpc::InsecureChannelCredentials())).error_code(), StatusCode::UNAVAILABLE);
+
+  options_.tls_client_ca = (dir_ / "ca.crt").string();
+  Start();
+  EXPECT_EQ(List(*Stub(grpc::SslCredentials(trusting))).error_code(), StatusCode::UNAVAILABLE);
+  grpc::SslCredentialsOptions with_certificate = trusting;
+  with_certificate.pem_cert_chain = Read(dir_ / "client.crt");
+  with_certificate.pem_private_key = Read(dir_ / "client.key");
+  EXPECT_TRUE(List(*Stub(grpc::SslCredentials(with_certificate))).ok());
+}
+
+TEST_F(Security, TokensWithRolesAndMapPrefixes) {
+  std::ofstream(dir_ / "tokens") << "# token role prefixes\n"
+                                    "admin-secret write\n"
+                                    "viewer-secret read\n"
+                                    "fleet-a-secret write fleet-a. shared\n"
+                                    "fleet-b-secret write fleet-b.\n";
+  options_.tokens_file = (dir_ / "tokens").string();
+  Start();
+  EXPECT_EQ(List(*stub_).error_code(), StatusCode::UNAUTHENTICATED);
+  EXPECT_EQ(List(*stub_, "wrong").error_code(), StatusCode::UNAUTHENTICATED);
+  EXPECT_TRUE(List(*stub_, "viewer-secret").ok());
+  EXPECT_EQ(CreateWith(*stub_, "viewer-secret", "x").error_code(), StatusCode::PERMISSION_DENIED);
+  ASSERT_TRUE(CreateWith(*stub_, "fleet-a-secret", "fleet-a.1").ok());
+  ASSERT_TRUE(CreateWith(*stub_, "fleet-b-secret", "fleet-b.1").ok());
+  ASSERT_TRUE(CreateWith(*stub_, "admin-secret", "other").ok());
+  EXPECT_EQ(CreateWith(*stub_, "fleet-a-secret", "fleet-b.2").error_code(),
+            StatusCode::PERMISSION_DENIED);
+  // A fleet sees its own maps only.
+  v1::ListMapsResponse seen;
+  ASSERT_TRUE(List(*stub_, "fleet-a-secret", &seen).ok());
+  ASSERT_EQ(seen.maps_size(), 1);
+  EXPECT_EQ(seen.maps(0).map_id(), "fleet-a.1");
+  ASSERT_TRUE(List(*stub_, "admin-secret", &seen).ok());
+  EXPECT_EQ(seen.maps_size(), 3);
+  {
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", "Bearer fleet-a-secret");
+    v1::GetMapRequest get;
+    get.set_map_id("fleet-b.1");
+    v1::GetMapResponse reply;
+    EXPECT_EQ(stub_->GetMap(&context, get, &reply).error_code(), StatusCode::PERMISSION_DENIED);
+  }
+  {
+    // A stream may not slip an update to another fleet's map.
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", "Bearer fleet-a-secret");
+    v1::StreamUpdatesResponse reply;
+    auto writer = stub_->StreamUpdates(&context, &reply);
+    v1::UpdateMapRequest update;
+    update.set_map_id("fleet-b.1");
+    update.mutable_cells()->add_x(0);
+    update.mutable_cells()->add_y(0);
+    update.mutable_cells()->mutable_cells()->mutable_occupancy()->add_values(1.0F);
+    writer->Write(update);
+    writer->WritesDone();
+    EXPECT_EQ(writer->Finish().error_code(), StatusCode::PERMISSION_DENIED);
+  }
+  // Health needs no token.
+  auto health = grpc::health::v1::Health::NewStub(channel_);
+  grpc::ClientContext context;
+  grpc::health::v1::HealthCheckResponse status;
+  ASSERT_TRUE(health->Check(&context, {}, &status).ok());
+  EXPECT_EQ(status.status(), grpc::health::v1::HealthCheckResponse::SERVING);
+}
+
+TEST_F(Security, ABadTokensFileStopsTheServerWithItsLine) {
+  std::ofstream(dir_ / "tokens") << "good write\nbad owner\n";
+  options_.tokens_file = (dir_ / "tokens").string();
+  options_.listen_address = "127.0.0.1:0";
+  options_.in_memory = true;
+  try {
+    FcmiServer server(options_);
+    FAIL() << "started";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("line 2"), std::string::npos) << e.what();
+  }
+}
+
+}  // namespace
+}  // namespace fcmi::server
