@@ -168,7 +168,10 @@ TEST(Load, ManyClientsMixedCallsNoErrorsBoundedMemory) {
       }
     });
   }
-  std::this_thread::sleep_for(std::chrono::seconds(seconds));
+  // Memory is compared from a third of the way in, once every client has its working set.
+  std::this_thread::sleep_for(std::chrono::seconds(seconds / 3));
+  const long rss_warm = StatusKb(server.pid(), "VmRSS:");
+  std::this_thread::sleep_for(std::chrono::seconds(seconds - seconds / 3));
   stop = true;
   for (auto& t : threads) t.join();
   const long rss_after = StatusKb(server.pid(), "VmRSS:");
@@ -180,8 +183,9 @@ TEST(Load, ManyClientsMixedCallsNoErrorsBoundedMemory) {
       clients, seconds, kMaps, side, side, log.errors(), rss_before / 1024, rss_after / 1024,
       peak / 1024);
   EXPECT_EQ(log.errors(), 0);
-  // The stalled subscriber holds at most a few surfaces in flight, not one per version.
-  EXPECT_LT(rss_after - rss_before, 300L * 1024);
+  // The stalled subscriber holds at most a few surfaces in flight, not one per version: once
+  // warm, the server's memory stays put.
+  EXPECT_LT(rss_after - rss_warm, 200L * 1024);
 
   // Limits still hold: past the map count, a create is refused while the others are served.
   stalled_context.TryCancel();
