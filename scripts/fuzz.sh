@@ -5,6 +5,16 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 seconds="${1:-20}"
 
+# clang 14 with its runtime libraries (libFuzzer) from Debian.
+for p in clang-14 libclang-rt-14-dev; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    as_root=()
+    if [ "$(id -u)" -ne 0 ]; then as_root=(sudo); fi
+    "${as_root[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq clang-14 libclang-rt-14-dev
+    break
+  fi
+done
+
 CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -G Ninja -DFCMI_FUZZ=ON \
   -DFCMI_BUILD_TESTS=OFF -DFCMI_BUILD_BENCH=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
 cmake --build build-fuzz -j2 --target npy_fuzz map_image_fuzz map_yaml_fuzz requests_fuzz
