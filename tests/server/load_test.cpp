@@ -178,10 +178,10 @@ TEST(Load, ManyClientsMixedCallsNoErrorsBoundedMemory) {
   const long peak = StatusKb(server.pid(), "VmHWM:");
   log.Print();
   std::printf(
-      "[load] %d clients, %d s, %d maps of %d x %d: %ld errors; server RSS %ld -> %ld MB, "
-      "peak %ld MB\n",
-      clients, seconds, kMaps, side, side, log.errors(), rss_before / 1024, rss_after / 1024,
-      peak / 1024);
+      "[load] %d clients, %d s, %d maps of %d x %d: %ld errors; server RSS %ld MB before, %ld MB "
+      "warm, %ld MB after, peak %ld MB\n",
+      clients, seconds, kMaps, side, side, log.errors(), rss_before / 1024, rss_warm / 1024,
+      rss_after / 1024, peak / 1024);
   EXPECT_EQ(log.errors(), 0);
   // The stalled subscriber holds at most a few surfaces in flight, not one per version: once
   // warm, the server's memory stays put.
