@@ -262,6 +262,9 @@ namespace fcmi {
 namespace {
 
 TEST(Surface, PeakMemoryStaysUnder24BytesPerCell) {
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "AddressSanitizer's redzones and quarantine inflate the process's memory";
+#endif
   // Measured where the target is set: 2000 x 2000.
   const OccupancyGrid grid = testing::RandomMap(2000, 2000, 4);
   support::ResetPeakMemory();
