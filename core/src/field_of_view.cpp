@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -50,11 +51,13 @@ class WindowSums {
         x_major_(grid, params, true, pool, options.information_weights),
         y_major_(grid, params, false, pool, options.information_weights) {}
 
-  void Add(std::span<const int> beams, float sign) {
+  // `each_beam` runs after every swept beam (or pair): progress reports and cancellation
+  // checks then come at least once a beam, however wide the window.
+  void Add(std::span<const int> beams, float sign, const std::function<void(int)>& each_beam) {
     const auto weight = static_cast<float>(sign * kFullCircle / params_.beams);
     for (AxisClassBuffers<float>* buffers : {&x_major_, &y_major_}) {
       detail::SweepBeams<float>(*buffers, grid_.width(), grid_.height(), params_, layout_, beams,
-                                weight, pool_);
+                                weight, pool_, each_beam);
     }
   }
 
@@ -121,7 +124,12 @@ Surface<float> ComputeHeadingSurface(const OccupancyGrid& grid, const MiParams& 
   std::optional<ThreadPool> own_pool;
   ThreadPool& pool = options.pool != nullptr ? *options.pool : own_pool.emplace(options.threads);
   WindowSums sums(grid, params, options, pool);
-  sums.Add(WindowBeams(window, params.beams, heading_index), 1.0F);
+  const std::vector<int> beams = WindowBeams(window, params.beams, heading_index);
+  int swept = 0;
+  sums.Add(beams, 1.0F, [&](int /*in_class*/) {
+    if (options.progress)
+      options.progress(std::min(1.0, ++swept / static_cast<double>(beams.size())));
+  });
   Surface<float> surface{grid.geometry(), std::vector<float>(grid.geometry().CellCount())};
   sums.Read(surface.mi);
   for (float& value : surface.mi) value = std::max(value, 0.0F);
@@ -151,8 +159,12 @@ BestHeadingSurface ComputeBestHeading(const OccupancyGrid& grid, const MiParams&
   for (int k = 0; k < headings; ++k) {
     const int heading = k * heading_step;
     const std::vector<int> beams = WindowBeams(window, params.beams, heading);
-    sums.Add(Difference(beams, previous), 1.0F);
-    sums.Add(Difference(previous, beams), -1.0F);
+    const double done = static_cast<double>(k) / headings;
+    auto report = [&](int /*in_class*/) {
+      if (options.progress) options.progress(done);
+    };
+    sums.Add(Difference(beams, previous), 1.0F, report);
+    sums.Add(Difference(previous, beams), -1.0F, report);
     previous = beams;
     sums.Read(current);
     for (std::size_t i = 0; i < cells; ++i) {
