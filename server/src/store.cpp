@@ -183,16 +183,23 @@ class SqliteStore final : public Store {
       throw std::runtime_error("cannot open store " + path_ + ": " + message);
     }
     // WAL with full sync: a committed update survives a crash or power loss.
-    CheckIntegrity();
-    Exec("PRAGMA journal_mode=WAL");
-    Exec("PRAGMA synchronous=FULL");
-    Exec(
-        "CREATE TABLE IF NOT EXISTS maps (id TEXT PRIMARY KEY, config BLOB NOT NULL, "
-        "cells BLOB NOT NULL, version INTEGER NOT NULL)");
-    Exec(
-        "CREATE TABLE IF NOT EXISTS updates (id TEXT NOT NULL, version INTEGER NOT NULL, "
-        "data BLOB NOT NULL, PRIMARY KEY (id, version))");
+    try {
+      CheckIntegrity();
+      Exec("PRAGMA journal_mode=WAL");
+      Exec("PRAGMA synchronous=FULL");
+      Exec(
+          "CREATE TABLE IF NOT EXISTS maps (id TEXT PRIMARY KEY, config BLOB NOT NULL, "
+          "cells BLOB NOT NULL, version INTEGER NOT NULL)");
+      Exec(
+          "CREATE TABLE IF NOT EXISTS updates (id TEXT NOT NULL, version INTEGER NOT NULL, "
+          "data BLOB NOT NULL, PRIMARY KEY (id, version))");
+    } catch (...) {
+      // A refused store must not keep its handle: the destructor does not run for it.
+      sqlite3_close(db_);
+      throw;
+    }
   }
+
   ~SqliteStore() override { sqlite3_close(db_); }
   SqliteStore(const SqliteStore&) = delete;
   SqliteStore& operator=(const SqliteStore&) = delete;
