@@ -20,31 +20,32 @@ void ReportAgainstFull(benchmark::State& state, int side, double seconds) {
       seconds / static_cast<double>(state.iterations()) / bench::FullSurfaceSeconds(side);
 }
 
-// Args: side, field of view in degrees.
-void BM_BestHeading(benchmark::State& state) {
+// Times `compute(grid, params, fov)` per iteration against the 360 degree surface.
+template <typename Compute>
+void TimeAgainstFull(benchmark::State& state, Compute&& compute) {
   const int side = static_cast<int>(state.range(0));
   const OccupancyGrid& grid = bench::RandomGrid(side);
+  const MiParams params{.beams = bench::kBeams};
   double seconds = 0.0;
   for (auto _ : state) {
     const auto start = std::chrono::steady_clock::now();
-    benchmark::DoNotOptimize(
-        ComputeBestHeading(grid, MiParams{.beams = bench::kBeams}, Radians(state.range(1))));
+    benchmark::DoNotOptimize(compute(grid, params, Radians(state.range(1))));
     seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   }
   ReportAgainstFull(state, side, seconds);
 }
 
+// Args: side, field of view in degrees.
+void BM_BestHeading(benchmark::State& state) {
+  TimeAgainstFull(state, [](const OccupancyGrid& g, const MiParams& p, double fov) {
+    return ComputeBestHeading(g, p, fov);
+  });
+}
+
 void BM_HeadingSurface(benchmark::State& state) {
-  const int side = static_cast<int>(state.range(0));
-  const OccupancyGrid& grid = bench::RandomGrid(side);
-  double seconds = 0.0;
-  for (auto _ : state) {
-    const auto start = std::chrono::steady_clock::now();
-    benchmark::DoNotOptimize(
-        ComputeHeadingSurface(grid, MiParams{.beams = bench::kBeams}, Radians(state.range(1)), 0));
-    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  }
-  ReportAgainstFull(state, side, seconds);
+  TimeAgainstFull(state, [](const OccupancyGrid& g, const MiParams& p, double fov) {
+    return ComputeHeadingSurface(g, p, fov, 0);
+  });
 }
 
 }  // namespace

@@ -19,7 +19,7 @@ namespace {
 struct Service {
   std::unique_ptr<server::FcmiServer> server;
   std::shared_ptr<grpc::Channel> channel;
-  std::unique_ptr<v1::Fcmi::Stub> stub;
+  std::unique_ptr<v1::Fcmi::Stub> fcmi;  // the generated client
 };
 
 Service Start() {
@@ -33,11 +33,11 @@ Service Start() {
   args.SetMaxSendMessageSize(64 << 20);
   s.channel = grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(s.server->port()),
                                         grpc::InsecureChannelCredentials(), args);
-  s.stub = v1::Fcmi::NewStub(s.channel);
+  s.fcmi = v1::Fcmi::NewStub(s.channel);
   return s;
 }
 
-void CreateRandomMap(v1::Fcmi::Stub& stub, const std::string& id, int side) {
+void CreateRandomMap(v1::Fcmi::Stub& fcmi, const std::string& id, int side) {
   const OccupancyGrid& grid = bench::RandomGrid(side);
   v1::CreateMapRequest request;
   request.set_map_id(id);
@@ -48,7 +48,7 @@ void CreateRandomMap(v1::Fcmi::Stub& stub, const std::string& id, int side) {
   values->Add(grid.cells().begin(), grid.cells().end());
   grpc::ClientContext context;
   v1::MapInfo info;
-  const grpc::Status status = stub.CreateMap(&context, request, &info);
+  const grpc::Status status = fcmi.CreateMap(&context, request, &info);
   if (!status.ok()) throw std::runtime_error(status.error_message());
 }
 
@@ -70,19 +70,19 @@ v1::UpdateMapRequest Patch(const std::string& id, int side, int size, std::mt199
 void BM_UpdateToViewpoints(benchmark::State& state) {
   const int side = static_cast<int>(state.range(0));
   Service s = Start();
-  CreateRandomMap(*s.stub, "m", side);
+  CreateRandomMap(*s.fcmi, "m", side);
   grpc::ClientContext watch_context;
   v1::WatchRequest watch;
   watch.mutable_viewpoints()->set_map_id("m");
   watch.mutable_viewpoints()->set_k(4);
-  auto events = s.stub->Watch(&watch_context, watch);
+  auto events = s.fcmi->Watch(&watch_context, watch);
   v1::WatchEvent event;
   events->Read(&event);  // the first surface
   std::mt19937_64 rng(1);
   for (auto _ : state) {
     grpc::ClientContext context;
     v1::UpdateMapResponse reply;
-    s.stub->UpdateMap(&context, Patch("m", side, 64, rng), &reply);
+    s.fcmi->UpdateMap(&context, Patch("m", side, 64, rng), &reply);
     while (event.version() < reply.version() && events->Read(&event)) {
     }
   }
@@ -97,7 +97,7 @@ void BM_MixedClients(benchmark::State& state) {
   const int side = static_cast<int>(state.range(0));
   const int clients = static_cast<int>(state.range(1));
   Service s = Start();
-  for (int m = 0; m < 2; ++m) CreateRandomMap(*s.stub, "m" + std::to_string(m), side);
+  for (int m = 0; m < 2; ++m) CreateRandomMap(*s.fcmi, "m" + std::to_string(m), side);
   std::atomic<long> calls{0};
   std::atomic<long> errors{0};
   std::array<std::atomic<long>, 4> micros{};
@@ -115,7 +115,7 @@ void BM_MixedClients(benchmark::State& state) {
           switch (i % 4) {
             case 0: {
               v1::UpdateMapResponse reply;
-              status = s.stub->UpdateMap(&context, Patch(id, side, 16, rng), &reply);
+              status = s.fcmi->UpdateMap(&context, Patch(id, side, 16, rng), &reply);
               break;
             }
             case 1: {
@@ -123,7 +123,7 @@ void BM_MixedClients(benchmark::State& state) {
               request.set_map_id(id);
               request.set_k(4);
               v1::GetViewpointsResponse reply;
-              status = s.stub->GetViewpoints(&context, request, &reply);
+              status = s.fcmi->GetViewpoints(&context, request, &reply);
               break;
             }
             case 2: {
@@ -131,7 +131,7 @@ void BM_MixedClients(benchmark::State& state) {
               request.set_map_id(id);
               request.mutable_region()->set_width(64);
               request.mutable_region()->set_height(64);
-              auto reader = s.stub->GetSurface(&context, request);
+              auto reader = s.fcmi->GetSurface(&context, request);
               v1::SurfaceChunk chunk;
               while (reader->Read(&chunk)) {
               }
@@ -142,7 +142,7 @@ void BM_MixedClients(benchmark::State& state) {
               v1::GetMapRequest request;
               request.set_map_id(id);
               v1::GetMapResponse reply;
-              status = s.stub->GetMap(&context, request, &reply);
+              status = s.fcmi->GetMap(&context, request, &reply);
             }
           }
           micros[static_cast<std::size_t>(i % 4)] +=

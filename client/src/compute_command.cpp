@@ -6,6 +6,7 @@
 #include <optional>
 #include <vector>
 
+#include "angles.hpp"
 #include "fcmi/io/heatmap.hpp"
 #include "fcmi/io/map_io.hpp"
 #include "fcmi/io/npy.hpp"
@@ -20,8 +21,6 @@
 namespace fcmi::cli {
 
 namespace {
-
-constexpr double kDegree = kFullCircle / 360.0;
 
 struct ComputedSurface {
   Surface<float> surface;  // what is written and ranked
@@ -46,10 +45,6 @@ MiParams ParamsFrom(const ComputeArgs& args) {
   return params;
 }
 
-Surface<float> ToFloat(const Surface<double>& surface) {
-  return {surface.geometry, std::vector<float>(surface.mi.begin(), surface.mi.end())};
-}
-
 bool LimitedFieldOfView(const ComputeArgs& args) { return args.fov_deg < 360.0; }
 
 // Combinations the options cannot express, reported as usage errors.
@@ -69,7 +64,7 @@ void CheckCombinations(const ComputeArgs& args, bool heading_given) {
 
 int HeadingIndex(const ComputeArgs& args, const OccupancyGrid& grid) {
   return NearestHeadingIndex(args.params.beams,
-                             args.heading_deg * kDegree - grid.geometry().origin.yaw);
+                             args.heading_deg * kRadiansPerDegree - grid.geometry().origin.yaw);
 }
 
 ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params, const ComputeArgs& args,
@@ -83,7 +78,7 @@ ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params, const
   }
   ComputedSurface result;
   const auto start = std::chrono::steady_clock::now();
-  const double fov = args.fov_deg * kDegree;
+  const double fov = args.fov_deg * kRadiansPerDegree;
   if (LimitedFieldOfView(args) && heading_given) {
     result.surface = ComputeHeadingSurface(grid, params, fov, HeadingIndex(args, grid), options);
   } else if (LimitedFieldOfView(args)) {
@@ -95,9 +90,9 @@ ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params, const
     state_options.threads = args.threads;
     state_options.rays_per_cell = args.rays_per_cell;
     result.state.emplace(grid, params, state_options);
-    result.surface = ToFloat(result.state->surface());
+    result.surface = ToFloatSurface(result.state->surface());
   } else if (args.precision == "f64") {
-    result.surface = ToFloat(ComputeSurfaceF64(grid, params, options));
+    result.surface = ToFloatSurface(ComputeSurfaceF64(grid, params, options));
   } else {
     result.surface = ComputeSurface(grid, params, options);
   }
@@ -119,7 +114,7 @@ std::vector<Viewpoint> PickViewpoints(const ComputeArgs& args, const OccupancyGr
   if (args.top == 0) return {};
   if (args.conditioned) {
     FleetOptions fleet;
-    fleet.fov = LimitedFieldOfView(args) ? args.fov_deg * kDegree : kFullCircle;
+    fleet.fov = LimitedFieldOfView(args) ? args.fov_deg * kRadiansPerDegree : kFullCircle;
     fleet.heading_step = args.heading_step;
     return computed.state ? ConditionedViewpoints(*computed.state, query, fleet)
                           : ConditionedViewpoints(grid, params, query, fleet);
@@ -134,18 +129,6 @@ std::vector<Viewpoint> PickViewpoints(const ComputeArgs& args, const OccupancyGr
   return top;
 }
 
-// World-frame best headings, radians, row-major like the surface.
-std::vector<float> WorldHeadings(const BestHeadingSurface& best) {
-  std::vector<float> headings(best.heading_index.size());
-  for (int y = 0; y < best.geometry.height; ++y) {
-    for (int x = 0; x < best.geometry.width; ++x) {
-      headings[best.geometry.Index(x, y)] = static_cast<float>(
-          std::remainder(best.HeadingAt(x, y) + best.geometry.origin.yaw, kFullCircle));
-    }
-  }
-  return headings;
-}
-
 int ThreadsUsed(int requested) { return requested > 0 ? requested : DefaultThreadCount(); }
 
 std::string HeatmapTitle(Semantics semantics) {
@@ -158,7 +141,7 @@ void WriteOutputs(const ComputeArgs& args, const OccupancyGrid& grid, const MiPa
     io::WriteNpy(args.out, computed.surface.mi, grid.height(), grid.width());
   }
   if (!args.best_heading_out.empty()) {
-    io::WriteNpy(args.best_heading_out, WorldHeadings(*computed.best_heading), grid.height(),
+    io::WriteNpy(args.best_heading_out, computed.best_heading->WorldHeadings(), grid.height(),
                  grid.width());
   }
   if (!args.png.empty()) {

@@ -1,5 +1,6 @@
 #include <cstdio>
 
+#include "angles.hpp"
 #include "fcmi/io/map_io.hpp"
 #include "json_writer.hpp"
 #include "progress_bar.hpp"
@@ -85,7 +86,7 @@ class CreateCommand final : public Command {
     s->set_semantics(semantics_ == "metre" ? v1::SEMANTICS_PER_METRE : v1::SEMANTICS_PER_CELL);
     s->mutable_sensor()->set_beams(static_cast<std::uint32_t>(beams_));
     s->mutable_sensor()->set_ln_lambda(ln_lambda_);
-    s->mutable_sensor()->set_fov(fov_deg_ * 3.14159265358979323846 / 180.0);
+    s->mutable_sensor()->set_fov(fov_deg_ * kRadiansPerDegree);
     return request;
   }
 

@@ -1,5 +1,6 @@
 #include <cstdio>
 
+#include "angles.hpp"
 #include "json_writer.hpp"
 #include "remote.hpp"
 #include "remote_commands.hpp"
@@ -9,8 +10,6 @@
 namespace fcmi::cli {
 
 namespace {
-
-constexpr double kRadiansPerDegree = 3.14159265358979323846 / 180.0;
 
 class EvalCommand final : public Command {
  public:

@@ -5,13 +5,10 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "angles.hpp"
 #include "validators.hpp"
 
 namespace fcmi::cli {
-
-namespace {
-constexpr double kDegreesPerRadian = 180.0 / 3.14159265358979323846;
-}
 
 void WriteMapJson(JsonWriter& json, const v1::MapInfo& info) {
   json.String("map_id", info.map_id());

@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <limits>
 
+#include "angles.hpp"
 #include "json_writer.hpp"
 
 namespace fcmi::cli {
@@ -35,7 +36,7 @@ void AppendTopTable(std::string& out, const ComputeReport& report) {
     const Viewpoint& v = report.top[i];
     Append(out, "%4zu  %12.3f  %12.3f  %12.4g", i + 1, v.world.x, v.world.y, v.mi);
     if (headings) {
-      Append(out, "  %12.1f\n", v.heading.value_or(0.0) * 180.0 / 3.14159265358979323846);
+      Append(out, "  %12.1f\n", v.heading.value_or(0.0) * kDegreesPerRadian);
     } else {
       Append(out, "\n");
     }

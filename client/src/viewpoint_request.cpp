@@ -1,13 +1,12 @@
 #include "viewpoint_request.hpp"
 
+#include "angles.hpp"
 #include "remote_format.hpp"
 #include "validators.hpp"
 
 namespace fcmi::cli {
 
-namespace {
-constexpr double kRadiansPerDegree = 3.14159265358979323846 / 180.0;
-}
+namespace {}
 
 void AddViewpointOptions(CLI::App& command, ViewpointArgs& args) {
   command.add_option("-k,--k", args.k, "How many viewpoints")

@@ -116,6 +116,17 @@ double BestHeadingSurface::HeadingAt(int x, int y) const {
   return heading_index[geometry.Index(x, y)] * kFullCircle / beams;
 }
 
+std::vector<float> BestHeadingSurface::WorldHeadings() const {
+  std::vector<float> headings(heading_index.size());
+  for (int y = 0; y < geometry.height; ++y) {
+    for (int x = 0; x < geometry.width; ++x) {
+      headings[geometry.Index(x, y)] =
+          static_cast<float>(std::remainder(HeadingAt(x, y) + geometry.origin.yaw, kFullCircle));
+    }
+  }
+  return headings;
+}
+
 Surface<float> ComputeHeadingSurface(const OccupancyGrid& grid, const MiParams& params, double fov,
                                      int heading_index, const SurfaceOptions& options) {
   Validate(params);

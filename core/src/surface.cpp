@@ -78,6 +78,10 @@ Surface<double> ComputeSurfaceF64(const OccupancyGrid& grid, const MiParams& par
   return ComputeSurfaceImpl<double>(grid, params, options);
 }
 
+Surface<float> ToFloatSurface(const Surface<double>& surface) {
+  return {surface.geometry, std::vector<float>(surface.mi.begin(), surface.mi.end())};
+}
+
 const char* ActiveSimdTarget() { return detail::SweepTargetName(); }
 
 bool LimitSimdTarget(std::string_view name) { return detail::LimitSweepTarget(name); }

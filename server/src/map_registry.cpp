@@ -9,10 +9,6 @@ namespace fcmi::server {
 namespace {
 using grpc::StatusCode;
 
-Surface<float> ToFloat(const Surface<double>& surface) {
-  return {surface.geometry, std::vector<float>(surface.mi.begin(), surface.mi.end())};
-}
-
 // Runs a store operation; its failure refuses the request, and nothing is applied.
 template <typename Operation>
 void Stored(Operation&& operation) {
@@ -187,7 +183,7 @@ void MapRegistry::Refresh(MapEntry& entry) {
     entry.state_->Refresh();
   }
   auto snapshot = std::make_shared<MapSnapshot>(
-      MapSnapshot{version, entry.state_->grid(), ToFloat(entry.state_->surface())});
+      MapSnapshot{version, entry.state_->grid(), ToFloatSurface(entry.state_->surface())});
   {
     const std::scoped_lock lock(entry.mutex_);
     entry.snapshot_ = std::move(snapshot);

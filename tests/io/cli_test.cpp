@@ -17,6 +17,7 @@ namespace fcmi::io {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::JsonNumbers;
 using testing::TempDir;
 
 const fs::path kMaps = FCMI_MAPS_DIR;
@@ -176,17 +177,6 @@ TEST_F(CliTest, JsonSummary) {
     EXPECT_NE(run.out.find(key), std::string::npos) << key << "\n" << run.out;
   }
   EXPECT_EQ(run.out.find("\"rank\": 3"), std::string::npos);
-}
-
-// Values of "key": numbers in a JSON summary, in order.
-std::vector<double> JsonNumbers(const std::string& json, const std::string& key) {
-  std::vector<double> values;
-  const std::string needle = "\"" + key + "\": ";
-  for (std::size_t at = json.find(needle); at != std::string::npos;
-       at = json.find(needle, at + 1)) {
-    values.push_back(std::strtod(json.c_str() + at + needle.size(), nullptr));
-  }
-  return values;
 }
 
 TEST_F(CliTest, FieldOfViewBestHeadingAndItsPicture) {

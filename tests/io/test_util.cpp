@@ -189,6 +189,16 @@ std::string Quote(const std::string& text) {
 }
 }  // namespace
 
+std::vector<double> JsonNumbers(const std::string& json, const std::string& key) {
+  std::vector<double> values;
+  const std::string needle = "\"" + key + "\": ";
+  for (std::size_t at = json.find(needle); at != std::string::npos;
+       at = json.find(needle, at + 1)) {
+    values.push_back(std::strtod(json.c_str() + at + needle.size(), nullptr));
+  }
+  return values;
+}
+
 CommandResult RunCommand(const std::filesystem::path& binary, const std::vector<std::string>& args,
                          const std::filesystem::path& scratch) {
   std::string command = Quote(binary.string());

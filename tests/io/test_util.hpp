@@ -49,6 +49,9 @@ struct CommandResult {
                                        const std::vector<std::string>& args,
                                        const std::filesystem::path& scratch);
 
+// The numbers after every `"key": ` in a JSON text, in order (enough for the tools' output).
+[[nodiscard]] std::vector<double> JsonNumbers(const std::string& json, const std::string& key);
+
 // Binary PGM (P5) with maxval 255 or 65535, top row first.
 void WritePgm(const std::filesystem::path& path, int width, int height, int maxval,
               const std::vector<std::uint16_t>& pixels);

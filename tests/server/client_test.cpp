@@ -19,19 +19,10 @@ namespace {
 
 namespace fs = std::filesystem;
 using io::testing::CommandResult;
+using io::testing::JsonNumbers;
 
 const fs::path kFcmi = fs::path(FCMI_BIN_DIR) / "fcmi";
 const fs::path kMaps = FCMI_MAPS_DIR;
-
-std::vector<double> JsonNumbers(const std::string& json, const std::string& key) {
-  std::vector<double> values;
-  const std::string needle = "\"" + key + "\": ";
-  for (std::size_t at = json.find(needle); at != std::string::npos;
-       at = json.find(needle, at + 1)) {
-    values.push_back(std::strtod(json.c_str() + at + needle.size(), nullptr));
-  }
-  return values;
-}
 
 class ClientTest : public ::testing::Test {
  protected:

@@ -34,6 +34,9 @@ struct BestHeadingSurface {
   [[nodiscard]] float at(int x, int y) const { return mi[geometry.Index(x, y)]; }
   // Grid-frame heading of cell (x, y), radians in [0, 2 pi).
   [[nodiscard]] double HeadingAt(int x, int y) const;
+  // Every cell's heading in the world frame (the map's yaw added), radians in [-pi, pi],
+  // row-major.
+  [[nodiscard]] std::vector<float> WorldHeadings() const;
 };
 
 // The MI surface of a sensor with field of view `fov` pointing at heading index

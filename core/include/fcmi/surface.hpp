@@ -44,6 +44,9 @@ struct Surface {
   [[nodiscard]] T at(int x, int y) const { return mi[geometry.Index(x, y)]; }
 };
 
+// A double surface rounded to float, for storage and the wire.
+[[nodiscard]] Surface<float> ToFloatSurface(const Surface<double>& surface);
+
 // The fast FCMI pass (parallel-ray layout, SIMD, threads). Deterministic for a fixed input,
 // whatever the thread count. Throws std::invalid_argument for invalid parameters.
 [[nodiscard]] Surface<float> ComputeSurface(const OccupancyGrid& grid, const MiParams& params,

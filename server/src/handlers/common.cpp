@@ -90,13 +90,7 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
           const BestHeadingSurface best =
               ComputeBestHeading(snapshot.grid, config.params, fov.fov, 1, options);
           out.mi = best.mi;
-          out.headings.resize(best.mi.size());
-          for (int y = 0; y < geometry.height; ++y) {
-            for (int x = 0; x < geometry.width; ++x) {
-              out.headings[geometry.Index(x, y)] = static_cast<float>(
-                  std::remainder(best.HeadingAt(x, y) + geometry.origin.yaw, kFullCircle));
-            }
-          }
+          out.headings = best.WorldHeadings();
         }
         return out;
       },
