@@ -11,6 +11,7 @@
 namespace {
 
 using namespace fcmi::server;  // NOLINT(google-build-using-namespace)
+namespace v1 = fcmi::v1;
 
 struct Harness {
   Harness()

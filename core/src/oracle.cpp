@@ -1,7 +1,6 @@
 #include "fcmi/oracle.hpp"
 
 #include <cmath>
-#include <ranges>
 
 #include "fcmi/cell_rates.hpp"
 #include "fcmi/ray_trace.hpp"
@@ -32,9 +31,10 @@ double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
     pieces.push_back({cell, length});
   });
   auto state = BeamState<double>::Blocked(params_.ln_lambda);
-  for (const Piece& piece : std::views::reverse(pieces)) {
-    const double rho = weights_.empty() ? 1.0 : weights_[piece.cell];
-    Advance(state, rates_[piece.cell], piece.length, rho);
+  // From the far end back to the pose (clang 14 cannot compile views::reverse here).
+  for (auto piece = pieces.rbegin(); piece != pieces.rend(); ++piece) {
+    const double rho = weights_.empty() ? 1.0 : weights_[piece->cell];
+    Advance(state, rates_[piece->cell], piece->length, rho);
   }
   return pieces.empty() ? 0.0 : std::max(0.0, state.d1);
 }

@@ -3,8 +3,23 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <string_view>
+#include <utility>
 
 namespace fcmi::server {
+
+namespace {
+// Takes the same time wherever the first difference lies, so that response times do not guide
+// someone guessing a token byte by byte.
+bool SameSecret(std::string_view candidate, std::string_view secret) {
+  unsigned difference = candidate.size() == secret.size() ? 0U : 1U;
+  for (std::size_t i = 0; i < secret.size(); ++i) {
+    const char c = i < candidate.size() ? candidate[i] : '\0';
+    difference |= static_cast<unsigned char>(c ^ secret[i]);
+  }
+  return difference == 0;
+}
+}  // namespace
 
 bool TokenGrant::Covers(const std::string& map_id) const {
   if (prefixes.empty()) return true;
@@ -32,10 +47,20 @@ AccessPolicy AccessPolicy::Load(const std::string& path) {
     }
     grant.write = role == "write";
     for (std::string prefix; words >> prefix;) grant.prefixes.push_back(prefix);
-    policy.tokens_[token] = grant;
+    policy.Grant(token, std::move(grant));
   }
   if (policy.tokens_.empty()) throw std::runtime_error("tokens file " + path + " holds no tokens");
   return policy;
+}
+
+void AccessPolicy::Grant(const std::string& token, TokenGrant grant) {
+  for (auto& [known, known_grant] : tokens_) {
+    if (known == token) {
+      known_grant = std::move(grant);  // a later line for the same token replaces it
+      return;
+    }
+  }
+  tokens_.emplace_back(token, std::move(grant));
 }
 
 grpc::Status AccessPolicy::Check(const grpc::ServerContext& context, Access access,
@@ -50,15 +75,19 @@ grpc::Status AccessPolicy::Check(const grpc::ServerContext& context, Access acce
             "this server needs a bearer token (metadata 'authorization: Bearer <token>')"};
   }
   const std::string token(it->second.data() + kBearer.size(), it->second.size() - kBearer.size());
-  const auto found = tokens_.find(token);
-  if (found == tokens_.end()) return {grpc::StatusCode::UNAUTHENTICATED, "unknown token"};
-  if (access == Access::kWrite && !found->second.write) {
+  // Every token is compared, each in constant time.
+  const TokenGrant* found = nullptr;
+  for (const auto& [known, known_grant] : tokens_) {
+    if (SameSecret(token, known)) found = &known_grant;
+  }
+  if (found == nullptr) return {grpc::StatusCode::UNAUTHENTICATED, "unknown token"};
+  if (access == Access::kWrite && !found->write) {
     return {grpc::StatusCode::PERMISSION_DENIED, "this token may only read"};
   }
-  if (!map_id.empty() && !found->second.Covers(map_id)) {
+  if (!map_id.empty() && !found->Covers(map_id)) {
     return {grpc::StatusCode::PERMISSION_DENIED, "this token may not use map " + map_id};
   }
-  if (grant != nullptr) *grant = &found->second;
+  if (grant != nullptr) *grant = found;
   return grpc::Status::OK;
 }
 

@@ -5,9 +5,9 @@
 
 #include <grpcpp/grpcpp.h>
 
-#include <map>
 #include <optional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace fcmi::server {
@@ -37,7 +37,8 @@ class AccessPolicy {
                      const TokenGrant** grant = nullptr) const;
 
  private:
-  std::map<std::string, TokenGrant> tokens_;
+  void Grant(const std::string& token, TokenGrant grant);
+  std::vector<std::pair<std::string, TokenGrant>> tokens_;
 };
 
 }  // namespace fcmi::server

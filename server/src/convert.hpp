@@ -21,14 +21,15 @@ namespace fcmi::server {
 // A status to return, carried as an exception through the conversion helpers.
 class RpcError : public std::exception {
  public:
-  RpcError(grpc::StatusCode code, std::string message) : status_(code, std::move(message)) {}
+  RpcError(grpc::StatusCode code, std::string message)
+      : status_(code, message), message_(std::move(message)) {}
   [[nodiscard]] const grpc::Status& status() const { return status_; }
-  [[nodiscard]] const char* what() const noexcept override {
-    return status_.error_message().c_str();
-  }
+  // Its own copy: grpc::Status::error_message() returns a temporary.
+  [[nodiscard]] const char* what() const noexcept override { return message_.c_str(); }
 
  private:
   grpc::Status status_;
+  std::string message_;
 };
 
 [[noreturn]] void Fail(grpc::StatusCode code, const std::string& message);

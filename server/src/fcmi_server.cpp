@@ -20,6 +20,10 @@ namespace fcmi::server {
 
 FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
   if (!options_.in_memory) store_ = Store::Open(options_.data_dir);
+  if (store_ && store_->read_only()) {
+    spdlog::warn("store {} cannot be written: serving its maps for reading, refusing every change",
+                 store_->path());
+  }
   scheduler_ = std::make_unique<ComputeScheduler>(options_.worker_threads);
   registry_ = std::make_unique<MapRegistry>(options_.limits, *scheduler_, store_.get());
   if (store_) {

@@ -95,6 +95,8 @@ int main(int argc, char** argv) {
   spdlog::set_level(spdlog::level::from_str(log_level));
   std::signal(SIGTERM, RequestStop);
   std::signal(SIGINT, RequestStop);
+  // A file-size limit then fails the write, refused like a full disk, instead of killing us.
+  std::signal(SIGXFSZ, SIG_IGN);
   try {
     fcmi::server::FcmiServer server(options);
     while (stop_requested == 0) std::this_thread::sleep_for(std::chrono::milliseconds(50));

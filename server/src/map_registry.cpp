@@ -2,6 +2,8 @@
 
 #include <algorithm>
 
+#include <spdlog/spdlog.h>
+
 #include "store.hpp"
 
 namespace fcmi::server {
@@ -9,11 +11,29 @@ namespace fcmi::server {
 namespace {
 using grpc::StatusCode;
 
-// Runs a store operation; its failure refuses the request, and nothing is applied.
+// Runs a store operation; its failure refuses the request, and nothing is applied. A full disk
+// is a resource the operator can give back; a read-only or failing one makes the service
+// unavailable for writes until it is fixed.
 template <typename Operation>
 void Stored(Operation&& operation) {
   try {
     operation();
+  } catch (const StoreError& e) {
+    switch (e.failure()) {
+      case StoreFailure::kFull:
+        Fail(StatusCode::RESOURCE_EXHAUSTED,
+             std::string("the data directory is full; nothing was changed; free space there "
+                         "and retry: ") +
+                 e.what());
+      case StoreFailure::kReadOnly:
+        Fail(StatusCode::UNAVAILABLE,
+             std::string("the data directory is read-only; nothing was changed; reads are "
+                         "still served: ") +
+                 e.what());
+      case StoreFailure::kOther:
+        break;
+    }
+    Fail(StatusCode::UNAVAILABLE, std::string("the store could not record this: ") + e.what());
   } catch (const std::exception& e) {
     Fail(StatusCode::UNAVAILABLE, std::string("the store could not record this: ") + e.what());
   }
@@ -80,6 +100,7 @@ void MapRegistry::Restore(const std::string& id, const MapConfig& config, Occupa
                           std::uint64_t version) {
   auto entry = std::make_shared<MapEntry>(id, config, std::move(grid));
   entry->version_ = version;
+  entry->compacted_version_ = version;
   {
     const std::scoped_lock lock(mutex_);
     maps_.emplace(id, entry);
@@ -145,12 +166,23 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
     ApplyUpdate(update, entry.latest_);
     entry.version_ = version;
     entry.pending_.push_back(std::move(update));
-    if (store_ != nullptr && version % kCompactEvery == 0) {
-      Stored([&] { store_->Compact(entry.id(), entry.latest_, version); });
+    if (store_ != nullptr && version >= entry.compacted_version_ + kCompactEvery) {
+      CompactStored(entry);
     }
   }
   ScheduleRefresh(entry_ptr);
   return version;
+}
+
+void MapRegistry::CompactStored(MapEntry& entry) {
+  // The update is already recorded: a failed compaction only leaves a longer log to replay,
+  // and is tried again with the next update.
+  try {
+    store_->Compact(entry.id(), entry.latest_, entry.version_);
+    entry.compacted_version_ = entry.version_;
+  } catch (const std::exception& e) {
+    spdlog::warn("map {}: compaction deferred: {}", entry.id(), e.what());
+  }
 }
 
 void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {

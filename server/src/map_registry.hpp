@@ -56,6 +56,7 @@ class MapEntry {
   mutable std::mutex mutex_;
   std::condition_variable changed_;
   std::uint64_t version_ = 0;
+  std::uint64_t compacted_version_ = 0;  // of the store's snapshot, as far as known
   OccupancyGrid latest_;
   std::vector<MapUpdate> pending_;
   std::shared_ptr<const MapSnapshot> snapshot_;
@@ -92,6 +93,8 @@ class MapRegistry {
  private:
   void ScheduleRefresh(const std::shared_ptr<MapEntry>& entry);
   void Refresh(MapEntry& entry);
+  // Replaces the map's stored snapshot with its latest grid; entry.mutex_ held.
+  void CompactStored(MapEntry& entry);
 
   ServerLimits limits_;
   ComputeScheduler& scheduler_;

@@ -1,8 +1,12 @@
 #include "store.hpp"
 
 #include <sqlite3.h>
+#include <sys/resource.h>
+#include <sys/statvfs.h>
+#include <unistd.h>
 #include <zlib.h>
 
+#include <cerrno>
 #include <cstring>
 #include <filesystem>
 #include <mutex>
@@ -168,6 +172,97 @@ std::string Blob(sqlite3_stmt* statement, int column) {
           static_cast<std::size_t>(sqlite3_column_bytes(statement, column))};
 }
 
+// What a failed SQLite call means for the operator: ENOSPC and its kin are a full disk, EROFS
+// and refused permissions a read-only one.
+StoreFailure ClassifyFailure(int rc, int system_errno) {
+  switch (rc & 0xff) {
+    case SQLITE_FULL:
+      return StoreFailure::kFull;
+    case SQLITE_READONLY:
+      return StoreFailure::kReadOnly;
+    case SQLITE_IOERR:
+    case SQLITE_CANTOPEN:
+      if (system_errno == ENOSPC || system_errno == EDQUOT || system_errno == EFBIG) {
+        return StoreFailure::kFull;
+      }
+      if (system_errno == EROFS || system_errno == EACCES || system_errno == EPERM) {
+        return StoreFailure::kReadOnly;
+      }
+      return StoreFailure::kOther;
+    default:
+      return StoreFailure::kOther;
+  }
+}
+
+// SQLite often reports a failed write without the errno behind it: look at the directory
+// itself. Returns kOther, with `why` empty, when nothing there explains the failure.
+StoreFailure ProbeDirectory(const std::string& path, std::string& why) {
+  const std::filesystem::path file(path);
+  const std::string dir = file.parent_path().string();
+  struct statvfs stats {};
+  if (statvfs(dir.c_str(), &stats) == 0) {
+    if ((stats.f_flag & ST_RDONLY) != 0) {
+      why = "its file system is mounted read-only";
+      return StoreFailure::kReadOnly;
+    }
+    const auto free_bytes = static_cast<std::uint64_t>(stats.f_bavail) * stats.f_frsize;
+    constexpr std::uint64_t kLowSpace = 1U << 20;
+    if (free_bytes < kLowSpace) {
+      why = std::to_string(free_bytes) + " bytes are free there";
+      return StoreFailure::kFull;
+    }
+  }
+  if (access(dir.c_str(), W_OK) != 0) {
+    why = "the directory cannot be written";
+    return StoreFailure::kReadOnly;
+  }
+  rlimit limit{};
+  if (getrlimit(RLIMIT_FSIZE, &limit) == 0 && limit.rlim_cur != RLIM_INFINITY) {
+    for (const char* suffix : {"", "-wal"}) {
+      std::error_code error;
+      const std::uintmax_t size = std::filesystem::file_size(path + suffix, error);
+      if (!error && size + (1U << 16) >= limit.rlim_cur) {
+        why = "the server's file-size limit of " + std::to_string(limit.rlim_cur) +
+              " bytes is reached";
+        return StoreFailure::kFull;
+      }
+    }
+  }
+  return StoreFailure::kOther;
+}
+
+[[noreturn]] void ThrowFailure(sqlite3* db, const std::string& path, int rc,
+                               const std::string& doing) {
+  const int system_errno = sqlite3_system_errno(db);
+  std::string what = "store " + path + ": " + doing + ": " + sqlite3_errstr(rc);
+  const std::string detail = sqlite3_errmsg(db);
+  if (detail != sqlite3_errstr(rc)) what += " (" + detail + ")";
+  if (system_errno != 0) what += ": " + std::string(std::strerror(system_errno));
+  StoreFailure failure = ClassifyFailure(rc, system_errno);
+  if (failure == StoreFailure::kOther && (rc & 0xff) == SQLITE_IOERR) {
+    std::string why;
+    failure = ProbeDirectory(path, why);
+    if (!why.empty()) what += " (" + why + ")";
+  }
+  throw StoreError(failure, what);
+}
+
+// SQLite URI for a path, for the open flags a plain filename cannot carry.
+std::string FileUri(const std::string& path, const char* query) {
+  std::string uri = "file:";
+  for (const char c : path) {
+    if (c == '%' || c == '?' || c == '#') {
+      constexpr const char* kHex = "0123456789ABCDEF";
+      uri += '%';
+      uri += kHex[(static_cast<unsigned char>(c) >> 4) & 0xF];
+      uri += kHex[static_cast<unsigned char>(c) & 0xF];
+    } else {
+      uri += c;
+    }
+  }
+  return uri + "?" + query;
+}
+
 class SqliteStore final : public Store {
  public:
   explicit SqliteStore(const std::string& data_dir) : path_(data_dir + "/fcmi.sqlite3") {
@@ -175,16 +270,20 @@ class SqliteStore final : public Store {
     std::filesystem::create_directories(data_dir, error);
     if (error)
       throw std::runtime_error("cannot create data directory " + data_dir + ": " + error.message());
-    if (sqlite3_open_v2(path_.c_str(), &db_,
-                        SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
-                        nullptr) != SQLITE_OK) {
-      const std::string message = db_ != nullptr ? sqlite3_errmsg(db_) : "out of memory";
+    Connect(path_.c_str(), SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
+    // SQLite falls back to reading when the file cannot be written. Without a write-ahead log
+    // left behind, everything is in the main file: read it as immutable, which needs no shared
+    // memory file beside it (a read-only directory cannot hold one).
+    read_only_ = sqlite3_db_readonly(db_, "main") == 1;
+    if (read_only_ && !std::filesystem::exists(path_ + "-wal")) {
       sqlite3_close(db_);
-      throw std::runtime_error("cannot open store " + path_ + ": " + message);
+      db_ = nullptr;
+      Connect(FileUri(path_, "immutable=1").c_str(), SQLITE_OPEN_READONLY | SQLITE_OPEN_URI);
     }
     // WAL with full sync: a committed update survives a crash or power loss.
     try {
       CheckIntegrity();
+      if (read_only_) return;
       Exec("PRAGMA journal_mode=WAL");
       Exec("PRAGMA synchronous=FULL");
       Exec(
@@ -204,9 +303,13 @@ class SqliteStore final : public Store {
   SqliteStore(const SqliteStore&) = delete;
   SqliteStore& operator=(const SqliteStore&) = delete;
 
+  [[nodiscard]] bool read_only() const override { return read_only_; }
+  [[nodiscard]] const std::string& path() const override { return path_; }
+
   void PutMap(const std::string& id, const MapConfig& config, const OccupancyGrid& grid,
               std::uint64_t version) override {
     const std::scoped_lock lock(mutex_);
+    RequireWritable();
     Writer cells;
     cells.PutFloats(grid.cells());
     Statement insert(db_, "INSERT INTO maps (id, config, cells, version) VALUES (?, ?, ?, ?)");
@@ -220,23 +323,26 @@ class SqliteStore final : public Store {
   void AppendUpdate(const std::string& id, std::uint64_t version,
                     const MapUpdate& update) override {
     const std::scoped_lock lock(mutex_);
+    RequireWritable();
     Statement insert(db_, "INSERT INTO updates (id, version, data) VALUES (?, ?, ?)");
     insert.Text(1, id).Int(2, version).Bytes(3, Sealed(EncodeUpdate(update))).Run(path_);
   }
 
   void DeleteMap(const std::string& id) override {
     const std::scoped_lock lock(mutex_);
-    Exec("BEGIN");
+    RequireWritable();
+    Transaction transaction(*this);
     Statement(db_, "DELETE FROM updates WHERE id = ?").Text(1, id).Run(path_);
     Statement(db_, "DELETE FROM maps WHERE id = ?").Text(1, id).Run(path_);
-    Exec("COMMIT");
+    transaction.Commit();
   }
 
   void Compact(const std::string& id, const OccupancyGrid& grid, std::uint64_t version) override {
     const std::scoped_lock lock(mutex_);
+    RequireWritable();
     Writer cells;
     cells.PutFloats(grid.cells());
-    Exec("BEGIN");
+    Transaction transaction(*this);
     Statement(db_, "UPDATE maps SET cells = ?, version = ? WHERE id = ?")
         .Bytes(1, Sealed(cells.str()))
         .Int(2, version)
@@ -246,7 +352,7 @@ class SqliteStore final : public Store {
         .Text(1, id)
         .Int(2, version)
         .Run(path_);
-    Exec("COMMIT");
+    transaction.Commit();
   }
 
   void LoadAll(const Visitor& visit) override {
@@ -290,10 +396,10 @@ class SqliteStore final : public Store {
   class Statement {
    public:
     Statement(sqlite3* db, const char* sql) : db_(db) {
-      if (sqlite3_prepare_v2(db, sql, -1, &statement_, nullptr) != SQLITE_OK) {
+      const int rc = sqlite3_prepare_v2(db, sql, -1, &statement_, nullptr);
+      if (rc != SQLITE_OK) {
         const char* file = sqlite3_db_filename(db, "main");
-        throw std::runtime_error(std::string("store ") + (file != nullptr ? file : "?") +
-                                 ": cannot run " + sql + ": " + sqlite3_errmsg(db));
+        ThrowFailure(db, file != nullptr ? file : "?", rc, std::string("cannot run ") + sql);
       }
     }
     ~Statement() { sqlite3_finalize(statement_); }
@@ -315,24 +421,59 @@ class SqliteStore final : public Store {
     }
     void Run(const std::string& path) {
       const int rc = sqlite3_step(statement_);
-      if (rc != SQLITE_DONE) Throw(path, rc);
+      if (rc != SQLITE_DONE) ThrowFailure(db_, path, rc, sqlite3_sql(statement_));
     }
     bool Step(const std::string& path) {
       const int rc = sqlite3_step(statement_);
       if (rc == SQLITE_ROW) return true;
-      if (rc != SQLITE_DONE) Throw(path, rc);
+      if (rc != SQLITE_DONE) ThrowFailure(db_, path, rc, sqlite3_sql(statement_));
       return false;
     }
     [[nodiscard]] sqlite3_stmt* get() const { return statement_; }
 
    private:
-    [[noreturn]] void Throw(const std::string& path, int rc) const {
-      throw std::runtime_error("store " + path + ": " + sqlite3_errstr(rc) + " (" +
-                               sqlite3_errmsg(db_) + ")");
-    }
     sqlite3* db_;
     sqlite3_stmt* statement_ = nullptr;
   };
+
+  // Rolled back unless committed, so that a failed write leaves no transaction open behind it.
+  class Transaction {
+   public:
+    explicit Transaction(SqliteStore& store) : store_(store) { store_.Exec("BEGIN IMMEDIATE"); }
+    ~Transaction() {
+      if (!committed_) sqlite3_exec(store_.db_, "ROLLBACK", nullptr, nullptr, nullptr);
+    }
+    Transaction(const Transaction&) = delete;
+    Transaction& operator=(const Transaction&) = delete;
+    void Commit() {
+      store_.Exec("COMMIT");
+      committed_ = true;
+    }
+
+   private:
+    SqliteStore& store_;
+    bool committed_ = false;
+  };
+
+  void Connect(const char* name, int flags) {
+    const int rc = sqlite3_open_v2(name, &db_, flags | SQLITE_OPEN_FULLMUTEX, nullptr);
+    if (rc == SQLITE_OK) return;
+    const std::string message = db_ != nullptr ? sqlite3_errmsg(db_) : "out of memory";
+    const int system_errno = db_ != nullptr ? sqlite3_system_errno(db_) : 0;
+    sqlite3_close(db_);
+    db_ = nullptr;
+    throw std::runtime_error("cannot open store " + path_ + ": " + message +
+                             (system_errno != 0 ? ": " + std::string(std::strerror(system_errno))
+                                                : std::string()));
+  }
+
+  void RequireWritable() const {
+    if (read_only_) {
+      throw StoreError(StoreFailure::kReadOnly,
+                       "store " + path_ + " was opened read-only (the file or its directory "
+                       "cannot be written)");
+    }
+  }
 
   // SQLite's own check of the file's structure; a damaged file is named and refused.
   void CheckIntegrity() {
@@ -346,16 +487,13 @@ class SqliteStore final : public Store {
   }
 
   void Exec(const char* sql) {
-    char* message = nullptr;
-    if (sqlite3_exec(db_, sql, nullptr, nullptr, &message) != SQLITE_OK) {
-      const std::string text = message != nullptr ? message : "unknown error";
-      sqlite3_free(message);
-      throw std::runtime_error("store " + path_ + ": " + sql + ": " + text);
-    }
+    const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, nullptr);
+    if (rc != SQLITE_OK) ThrowFailure(db_, path_, rc, sql);
   }
 
   std::string path_;
   sqlite3* db_ = nullptr;
+  bool read_only_ = false;
   std::mutex mutex_;
 };
 

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <stdexcept>
 #include <string>
 
 #include "convert.hpp"
@@ -11,13 +12,34 @@
 
 namespace fcmi::server {
 
+// Why a store operation failed: a full or read-only data directory is the operator's to fix,
+// and the client is told which.
+enum class StoreFailure { kFull, kReadOnly, kOther };
+
+class StoreError : public std::runtime_error {
+ public:
+  StoreError(StoreFailure failure, const std::string& what)
+      : std::runtime_error(what), failure_(failure) {}
+  [[nodiscard]] StoreFailure failure() const { return failure_; }
+
+ private:
+  StoreFailure failure_;
+};
+
 // Durable maps: metadata, a snapshot of the cells, and the updates accepted since, each
 // recorded before the client hears of it. SQLite in WAL mode, one file in the data directory.
 class Store {
  public:
-  // Opens (creating) the store in `data_dir`. Throws std::runtime_error naming the file.
+  // Opens (creating) the store in `data_dir`. Throws std::runtime_error naming the file. A
+  // store that cannot be written (a read-only directory or file) opens for reading only.
   static std::unique_ptr<Store> Open(const std::string& data_dir);
   virtual ~Store() = default;
+
+  // True when every write will fail with StoreFailure::kReadOnly.
+  [[nodiscard]] virtual bool read_only() const = 0;
+  [[nodiscard]] virtual const std::string& path() const = 0;
+
+  // The write operations throw StoreError; a failed one leaves the store as it was.
 
   virtual void PutMap(const std::string& id, const MapConfig& config, const OccupancyGrid& grid,
                       std::uint64_t version) = 0;

@@ -1,6 +1,8 @@
 fcmi_add_test(server_tests server_test.cpp security_test.cpp LIBS fcmi_server_lib fcmi_io)
 fcmi_add_test(end_to_end_tests end_to_end_test.cpp LIBS fcmi_proto)
 add_dependencies(end_to_end_tests fcmi-server)
+fcmi_add_test(data_directory_tests data_directory_test.cpp LIBS fcmi_proto)
+add_dependencies(data_directory_tests fcmi-server)
 fcmi_add_test(client_tests client_test.cpp ../io/test_util.cpp
   LIBS fcmi_proto fcmi_io ${STB_LIBRARY} PNG::PNG)
 target_include_directories(client_tests PRIVATE ${STB_INCLUDE_DIR})

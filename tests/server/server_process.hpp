@@ -36,18 +36,25 @@ inline int FreePort() {
 // One run of the server binary.
 class ServerProcess {
  public:
-  ServerProcess(const fs::path& data_dir, int port, const std::vector<std::string>& extra = {}) {
+  // `launcher`: a command that execs the rest of its arguments in the same process (nsenter,
+  // for a private mount of the data directory), or empty.
+  ServerProcess(const fs::path& data_dir, int port, const std::vector<std::string>& extra = {},
+                const std::vector<std::string>& launcher = {}) {
     pid_ = fork();
     if (pid_ == 0) {
       const std::string listen = "127.0.0.1:" + std::to_string(port);
-      std::vector<std::string> args = {"fcmi-server", "--listen",        listen,
-                                       "--data-dir",  data_dir.string(), "--threads",
-                                       "2",           "--log-level",     "warn"};
+      std::vector<std::string> args = launcher;
+      for (const std::string& a :
+           {kServer.string(), std::string("--listen"), listen, std::string("--data-dir"),
+            data_dir.string(), std::string("--threads"), std::string("2"),
+            std::string("--log-level"), std::string("warn")}) {
+        args.push_back(a);
+      }
       args.insert(args.end(), extra.begin(), extra.end());
       std::vector<char*> argv;
       for (std::string& a : args) argv.push_back(a.data());
       argv.push_back(nullptr);
-      execv(kServer.c_str(), argv.data());
+      execvp(argv[0], argv.data());
       _exit(127);
     }
     // Retry the connection every few milliseconds, so that the wait measures the server.
