@@ -6,10 +6,14 @@ cd "$(dirname "$0")/.."
 
 cmake --preset asan >/dev/null
 cmake --build build-asan -j2
-# The load test runs shorter here: sanitized code is several times slower.
+# Sanitized code runs several times slower (the incremental engine about ten times), so the
+# load test runs shorter, and the long numerical checks, which repeat on big maps what the
+# shorter engine tests already take through every code path, are left to the normal build.
+long_numerical='ThousandRandomPatches|ReplayedLidarScans|ShippedMapAccuracy|RandomMapAccuracy'
+long_numerical+='|FloatAgreesWithDouble|SimulatedGain'
 FCMI_LOAD_SECONDS=10 FCMI_LOAD_CLIENTS=8 FCMI_LOAD_SIDE=400 \
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1 \
-  ctest --test-dir build-asan --output-on-failure -j2 -E bench_smoke
+  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ctest --test-dir build-asan --output-on-failure -j2 -E "bench_smoke|${long_numerical}"
 
 # gRPC from Debian is not built with TSan, so the thread checks cover the engine's own
 # concurrency: the thread pool, determinism across thread counts, and updates queued from

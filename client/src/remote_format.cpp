@@ -24,15 +24,23 @@ void WriteMapJson(JsonWriter& json, const v1::MapInfo& info) {
   json.Number("unknown_prior", info.settings().unknown_prior());
   json.Integer("version", static_cast<long long>(info.version()));
   json.Integer("surface_version", static_cast<long long>(info.surface_version()));
+  json.Bool("surface_ready", info.surface_ready());
   json.Integer("created_unix_ms", info.created_unix_ms());
 }
 
 std::string MapLine(const v1::MapInfo& info) {
+  char surface[64];
+  if (info.surface_ready()) {
+    std::snprintf(surface, sizeof(surface), "surface %llu",
+                  static_cast<unsigned long long>(info.surface_version()));
+  } else {
+    std::snprintf(surface, sizeof(surface), "surface pending");
+  }
   char line[512];
-  std::snprintf(line, sizeof(line), "%-24s %6u x %-6u %8.3g m/cell  version %llu (surface %llu)",
+  std::snprintf(line, sizeof(line), "%-24s %6u x %-6u %8.3g m/cell  version %llu (%s)",
                 info.map_id().c_str(), info.geometry().width(), info.geometry().height(),
                 info.geometry().resolution(), static_cast<unsigned long long>(info.version()),
-                static_cast<unsigned long long>(info.surface_version()));
+                surface);
   return line;
 }
 

@@ -1,8 +1,8 @@
 #include "map_registry.hpp"
 
-#include <algorithm>
-
 #include <spdlog/spdlog.h>
+
+#include <algorithm>
 
 #include "store.hpp"
 

@@ -462,16 +462,17 @@ class SqliteStore final : public Store {
     const int system_errno = db_ != nullptr ? sqlite3_system_errno(db_) : 0;
     sqlite3_close(db_);
     db_ = nullptr;
-    throw std::runtime_error("cannot open store " + path_ + ": " + message +
-                             (system_errno != 0 ? ": " + std::string(std::strerror(system_errno))
-                                                : std::string()));
+    throw std::runtime_error(
+        "cannot open store " + path_ + ": " + message +
+        (system_errno != 0 ? ": " + std::string(std::strerror(system_errno)) : std::string()));
   }
 
   void RequireWritable() const {
     if (read_only_) {
       throw StoreError(StoreFailure::kReadOnly,
-                       "store " + path_ + " was opened read-only (the file or its directory "
-                       "cannot be written)");
+                       "store " + path_ +
+                           " was opened read-only (the file or its directory "
+                           "cannot be written)");
     }
   }
 

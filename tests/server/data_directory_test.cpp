@@ -43,8 +43,8 @@ bool PrivateMountsWork() {
 class MountNamespace {
  public:
   explicit MountNamespace(const std::string& setup) {
-    const fs::path ready = fs::temp_directory_path() / ("fcmi-ns-" + std::to_string(getpid()) +
-                                                        "-" + std::to_string(Serial()));
+    const fs::path ready = fs::temp_directory_path() /
+                           ("fcmi-ns-" + std::to_string(getpid()) + "-" + std::to_string(Serial()));
     pid_ = fork();
     if (pid_ == 0) {
       const std::string script = setup + " && touch " + ready.string() + " && exec sleep 100000";
@@ -214,8 +214,9 @@ class FileSizeLimit final : public FullDisk {
 class DataDirectory : public ::testing::Test {
  protected:
   void SetUp() override {
-    dir_ = fs::temp_directory_path() / ("fcmi-data-" + std::to_string(getpid()) + "-" +
-                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    dir_ = fs::temp_directory_path() /
+           ("fcmi-data-" + std::to_string(getpid()) + "-" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -233,7 +234,8 @@ class FullDataDirectory : public DataDirectory, public ::testing::WithParamInter
 TEST_P(FullDataDirectory, RefusesChangesServesReadsAndRecoversWhenSpaceReturns) {
   std::unique_ptr<FullDisk> disk;
   if (GetParam() == Fullness::kTmpfs) {
-    if (!PrivateMountsWork()) GTEST_SKIP() << "no private mounts here; the file-size limit stands in";
+    if (!PrivateMountsWork())
+      GTEST_SKIP() << "no private mounts here; the file-size limit stands in";
     auto tmpfs = std::make_unique<FullTmpfs>(dir_);
     ASSERT_TRUE(tmpfs->ready()) << "the private tmpfs did not come up";
     disk = std::move(tmpfs);
@@ -284,7 +286,8 @@ TEST_P(FullDataDirectory, RefusesChangesServesReadsAndRecoversWhenSpaceReturns) 
     disk->Free(server.pid());
     const v1::UpdateMapRequest update = RandomPatch(rng, "filling");
     const grpc::Status accepted = Update(server.stub(), update);
-    ASSERT_TRUE(accepted.ok()) << "still refused after space returned: " << accepted.error_message();
+    ASSERT_TRUE(accepted.ok()) << "still refused after space returned: "
+                               << accepted.error_message();
     ApplyPatch(update, filling.cells);
     ++filling.version;
     EXPECT_TRUE(CreateMap(server.stub(), "newcomer", kSide).ok());
@@ -316,9 +319,9 @@ std::unique_ptr<MountNamespace> ReadOnly(const fs::path& dir, bool& read_only) {
     return nullptr;
   }
   if (!PrivateMountsWork()) return nullptr;
-  auto mount = std::make_unique<MountNamespace>("mount --bind " + dir.string() + " " +
-                                                dir.string() + " && mount -o remount,bind,ro " +
-                                                dir.string());
+  auto mount =
+      std::make_unique<MountNamespace>("mount --bind " + dir.string() + " " + dir.string() +
+                                       " && mount -o remount,bind,ro " + dir.string());
   read_only = mount->ready();
   return mount;
 }
@@ -335,14 +338,12 @@ void ExpectReadOnlyService(v1::Fcmi::Stub& stub, const Record& record) {
   v1::DeleteMapRequest request;
   request.set_map_id("kept");
   v1::DeleteMapResponse reply;
-  EXPECT_EQ(stub.DeleteMap(&context, request, &reply).error_code(),
-            grpc::StatusCode::UNAVAILABLE);
+  EXPECT_EQ(stub.DeleteMap(&context, request, &reply).error_code(), grpc::StatusCode::UNAVAILABLE);
   ExpectStored(stub, "kept", record);
 }
 
 // The store as a clean shutdown leaves it (one file) and as a crash does (with its log).
-class ReadOnlyDataDirectory : public DataDirectory,
-                              public ::testing::WithParamInterface<int> {};
+class ReadOnlyDataDirectory : public DataDirectory, public ::testing::WithParamInterface<int> {};
 
 TEST_P(ReadOnlyDataDirectory, ServesStoredMapsAndRefusesChanges) {
   const int stop_signal = GetParam();

@@ -95,10 +95,15 @@ class Server : public ServerTest {
   }
   // Waits until the map's surface has caught up with `version`.
   void AwaitSurface(const std::string& id, std::uint64_t version) {
-    for (int i = 0; i < 2000 && Info(id).surface_version() < version; ++i) {
+    auto ready = [&] {
+      const v1::MapInfo info = Info(id);
+      return info.surface_ready() && info.surface_version() >= version;
+    };
+    // Sanitized builds compute several times slower: allow a minute.
+    for (int i = 0; i < 12000 && !ready(); ++i) {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
-    ASSERT_GE(Info(id).surface_version(), version);
+    ASSERT_TRUE(ready()) << id << " has no surface of version " << version;
   }
   v1::GetSurfaceRequest SurfaceOf(const std::string& id) {
     v1::GetSurfaceRequest request;

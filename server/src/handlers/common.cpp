@@ -52,6 +52,7 @@ void FillInfo(const MapEntry& entry, v1::MapInfo* info) {
   info->set_version(entry.version());
   const auto snapshot = entry.Snapshot();
   info->set_surface_version(snapshot ? snapshot->version : 0);
+  info->set_surface_ready(snapshot != nullptr);
   info->set_created_unix_ms(entry.config().created_unix_ms);
 }
 
