@@ -248,10 +248,17 @@ void MapState::Compose() {
 
 void MapState::Recompute() {
   const detail::LayoutOptions layout{options_.rays_per_cell, options_.sample_rule};
+  int other_class = 0;  // beams swept in the axis class done before
+  const std::function<void(int)> beams_done = [&](int in_class) {
+    if (options_.progress) {
+      options_.progress(static_cast<double>(other_class + in_class) / params_.beams);
+    }
+  };
   for (const bool x : {true, false}) {
     detail::AxisClassBuffers<double>& buffers = engine_->Buffers(x);
     buffers.ClearOut(*engine_->pool);
-    detail::SweepAllBeams(buffers, grid_.width(), grid_.height(), params_, layout, *engine_->pool);
+    other_class += detail::SweepAllBeams(buffers, grid_.width(), grid_.height(), params_, layout,
+                                         *engine_->pool, beams_done);
   }
   Compose();
   passes_since_anchor_ = 0;
@@ -324,8 +331,12 @@ RefreshStats MapState::Refresh() {
     return stats;
   }
   const double blocked_b1 = BeamState<double>::Blocked(params_.ln_lambda).b1;
+  std::size_t swept = 0;
   auto sweep = [&](double weight) {
     for (const BeamPlan& plan : plans) {
+      if (options_.progress) {
+        options_.progress(0.5 * static_cast<double>(swept++) / static_cast<double>(plans.size()));
+      }
       if (plan.windows.empty()) continue;
       detail::SweepWindows<double>(std::span(plan.layout, 1), plan.windows,
                                    engine_->Buffers(plan.layout->x_major), weight, blocked_b1,

@@ -7,12 +7,21 @@ namespace fcmi::server {
 ComputeScheduler::ComputeScheduler(int threads) : pool_(threads), thread_([this] { Loop(); }) {}
 
 ComputeScheduler::~ComputeScheduler() {
+  Stop();
+  thread_.join();
+}
+
+void ComputeScheduler::Stop() {
+  std::deque<std::function<void()>> dropped;
   {
     const std::scoped_lock lock(mutex_);
     stopping_ = true;
+    stopping_flag_ = true;
+    dropped.swap(tasks_);
   }
   wake_.notify_all();
-  thread_.join();
+  // Destroyed outside the lock: a dropped job's promise breaks, and its waiter wakes.
+  dropped.clear();
 }
 
 std::size_t ComputeScheduler::queued() const {
@@ -23,6 +32,7 @@ std::size_t ComputeScheduler::queued() const {
 void ComputeScheduler::Post(std::function<void()> task) {
   {
     const std::scoped_lock lock(mutex_);
+    if (stopping_) return;  // dropped, as by Stop
     tasks_.push_back(std::move(task));
   }
   wake_.notify_one();
@@ -40,7 +50,7 @@ void ComputeScheduler::Loop() {
     {
       std::unique_lock lock(mutex_);
       wake_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
-      if (tasks_.empty()) return;  // stopping, and nothing left
+      if (stopping_) return;
       task = std::move(tasks_.front());
       tasks_.pop_front();
       observer = observer_;

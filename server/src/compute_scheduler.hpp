@@ -35,6 +35,10 @@ class ComputeScheduler {
   [[nodiscard]] std::size_t queued() const;
 
   void Post(std::function<void()> task);
+  // Shutting down: tasks not yet started are dropped (their jobs end with TaskCancelled), and
+  // running ones should stop at their next check of stopping().
+  void Stop();
+  [[nodiscard]] bool stopping() const { return stopping_flag_.load(); }
   // Called on the compute thread with each task's duration in seconds.
   void SetObserver(std::function<void(double)> observer);
 
@@ -54,6 +58,7 @@ class ComputeScheduler {
   std::deque<std::function<void()>> tasks_;
   std::function<void(double)> observer_;
   bool stopping_ = false;
+  std::atomic<bool> stopping_flag_{false};
   std::thread thread_;
 };
 
@@ -72,9 +77,13 @@ R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
     }
   });
   while (result.wait_for(std::chrono::milliseconds(20)) != std::future_status::ready) {
-    if (cancelled && cancelled()) flag->store(true);
+    if ((cancelled && cancelled()) || stopping()) flag->store(true);
   }
-  return result.get();
+  try {
+    return result.get();
+  } catch (const std::future_error&) {
+    throw TaskCancelled();  // dropped by Stop before it ran
+  }
 }
 
 }  // namespace fcmi::server

@@ -8,6 +8,7 @@
 #include <fstream>
 #include <iterator>
 #include <stdexcept>
+#include <thread>
 
 #include "access.hpp"
 #include "compute_scheduler.hpp"
@@ -125,7 +126,18 @@ FcmiServer::~FcmiServer() {
 void FcmiServer::Shutdown(std::chrono::milliseconds grace) {
   if (shut_down_) return;
   shut_down_ = true;
-  server_->Shutdown(std::chrono::system_clock::now() + grace);
+  // Computation stops first: calls waiting on it end as cancelled, waits end as unavailable,
+  // new calls are refused, and probes see NOT_SERVING. The rest get until the deadline.
+  scheduler_->Stop();
+  if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService()) {
+    health->Shutdown();
+  }
+  const auto deadline = std::chrono::steady_clock::now() + grace;
+  while (service_->active_calls() > 0 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+  }
+  // Connected but idle clients would otherwise hold the server until the deadline.
+  server_->Shutdown(std::chrono::system_clock::now());
   server_->Wait();
   spdlog::info("fcmi-server stopped");
 }

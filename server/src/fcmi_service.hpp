@@ -1,5 +1,6 @@
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <functional>
 
@@ -86,12 +87,32 @@ class FcmiService final : public v1::Fcmi::Service {
                 [&] { return server::Watch(context_, *context, *request, *writer); });
   }
 
+  // Calls of this service that have not yet returned.
+  [[nodiscard]] int active_calls() const { return active_calls_.load(); }
+
  private:
+  // Counts the call while it runs, so that a shutdown knows when the last one has ended.
+  class ActiveCall {
+   public:
+    explicit ActiveCall(std::atomic<int>& count) : count_(count) { ++count_; }
+    ~ActiveCall() { --count_; }
+    ActiveCall(const ActiveCall&) = delete;
+    ActiveCall& operator=(const ActiveCall&) = delete;
+
+   private:
+    std::atomic<int>& count_;
+  };
+
   template <typename Handler>
   grpc::Status Call(const char* method, const grpc::ServerContext& context, Access access,
                     const std::string& map_id, Handler&& handler) {
+    const ActiveCall active(active_calls_);
     const auto start = std::chrono::steady_clock::now();
     grpc::Status status = policy_->Check(context, access, map_id);
+    if (status.ok() && context_.scheduler.stopping()) {
+      status = {grpc::StatusCode::UNAVAILABLE,
+                "the server is shutting down; retry once it is back"};
+    }
     if (status.ok()) status = handler();
     if (metrics_ != nullptr) {
       metrics_->ObserveRpc(
@@ -102,6 +123,7 @@ class FcmiService final : public v1::Fcmi::Service {
   }
 
   ServiceContext context_;
+  std::atomic<int> active_calls_{0};
   Metrics* metrics_;
   const AccessPolicy* policy_;
 };

@@ -208,11 +208,21 @@ void MapRegistry::Refresh(MapEntry& entry) {
   }
   MapStateOptions options;
   options.pool = &scheduler_.pool();
-  if (initial) {
-    entry.state_ = std::make_unique<MapState>(std::move(*initial), entry.config().params, options);
-  } else {
-    for (const MapUpdate& update : pending) entry.state_->Submit(update);
-    entry.state_->Refresh();
+  // A shutdown does not wait for a long pass: the surface is recomputed at the next start.
+  options.progress = [this](double /*done*/) {
+    if (scheduler_.stopping()) throw TaskCancelled();
+  };
+  try {
+    if (initial) {
+      entry.state_ =
+          std::make_unique<MapState>(std::move(*initial), entry.config().params, options);
+    } else {
+      for (const MapUpdate& update : pending) entry.state_->Submit(update);
+      entry.state_->Refresh();
+    }
+  } catch (const TaskCancelled&) {
+    entry.state_.reset();
+    return;
   }
   auto snapshot = std::make_shared<MapSnapshot>(
       MapSnapshot{version, entry.state_->grid(), ToFloatSurface(entry.state_->surface())});

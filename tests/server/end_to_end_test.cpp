@@ -170,13 +170,117 @@ TEST(EndToEnd, AcknowledgedUpdatesSurviveRepeatedSigkill) {
       "%.3f s\n",
       kKills, static_cast<std::uintmax_t>(checked), slowest_start);
   EXPECT_LT(slowest_start, 10.0);
+  fs::remove_all(dir);
+}
+
+// SIGTERM while calls are in flight: a slow field-of-view surface, an open watch and a stream
+// of updates, with a long first surface being computed. The server stops computing at once,
+// ends every call (finished, or cancelled/unavailable) well within its grace period (5 s),
+// exits with status 0, and every acknowledged update is in the store at the next start.
+TEST(EndToEnd, SigtermWithCallsInFlightExitsCleanlyAndKeepsAcknowledgedUpdates) {
+  const fs::path dir = fs::temp_directory_path() / ("fcmi-term-" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  const int port = testing::FreePort();
+  ClientRecord record;
+  const std::string id = MapId(0);
   {
     ServerProcess server(dir, port);
     ASSERT_TRUE(server.started());
-    // SIGTERM stops it cleanly.
+    {
+      grpc::ClientContext context;
+      v1::CreateMapRequest create;
+      create.set_map_id(id);
+      create.mutable_geometry()->set_width(kWidth);
+      create.mutable_geometry()->set_height(kHeight);
+      create.mutable_geometry()->set_resolution(0.1);
+      for (const float v : record.acknowledged) {
+        create.mutable_cells()->mutable_occupancy()->add_values(v);
+      }
+      create.mutable_settings()->mutable_sensor()->set_beams(32);
+      v1::MapInfo info;
+      ASSERT_TRUE(server.stub().CreateMap(&context, create, &info).ok());
+    }
+    {
+      // Unknown cells and many beams: its surfaces take seconds.
+      grpc::ClientContext context;
+      v1::CreateMapRequest create;
+      create.set_map_id("slow");
+      create.mutable_geometry()->set_width(700);
+      create.mutable_geometry()->set_height(700);
+      create.mutable_geometry()->set_resolution(0.05);
+      create.mutable_settings()->mutable_sensor()->set_beams(1024);
+      v1::MapInfo info;
+      ASSERT_TRUE(server.stub().CreateMap(&context, create, &info).ok());
+    }
+    std::atomic<bool> stop{false};
+    std::vector<std::thread> calls;
+    std::vector<grpc::Status> ended(3);
+    // A best-heading surface of the slow map, behind its first surface: cut short.
+    calls.emplace_back([&] {
+      grpc::ClientContext context;
+      v1::GetSurfaceRequest request;
+      request.set_map_id("slow");
+      request.mutable_field_of_view()->set_fov(1.0);
+      auto reader = server.stub().GetSurface(&context, request);
+      v1::SurfaceChunk chunk;
+      while (reader->Read(&chunk)) {
+      }
+      ended[0] = reader->Finish();
+    });
+    calls.emplace_back([&] {
+      grpc::ClientContext context;
+      v1::WatchRequest request;
+      request.mutable_viewpoints()->set_map_id(id);
+      request.mutable_viewpoints()->set_k(2);
+      auto reader = server.stub().Watch(&context, request);
+      v1::WatchEvent event;
+      while (reader->Read(&event)) {
+      }
+      ended[1] = reader->Finish();
+    });
+    calls.emplace_back([&] {
+      std::mt19937_64 local(7);
+      while (!stop) {
+        record.in_flight = record.acknowledged;
+        const v1::UpdateMapRequest update = RandomPatch(local, id, record.in_flight);
+        grpc::ClientContext context;
+        v1::UpdateMapResponse reply;
+        ended[2] = server.stub().UpdateMap(&context, update, &reply);
+        if (!ended[2].ok()) break;
+        record.acknowledged = record.in_flight;
+        record.version = reply.version();
+      }
+    });
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    const auto signalled = std::chrono::steady_clock::now();
     const int status = server.Signal(SIGTERM);
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - signalled).count();
+    stop = true;
+    for (auto& t : calls) t.join();
+    std::printf("[term] exit after %.3f s; surface %d, watch %d, last update %d; %ju updates\n",
+                seconds, ended[0].error_code(), ended[1].error_code(), ended[2].error_code(),
+                static_cast<std::uintmax_t>(record.version));
     EXPECT_TRUE(WIFEXITED(status));
     EXPECT_EQ(WEXITSTATUS(status), 0);
+    EXPECT_LT(seconds, 4.0);
+    EXPECT_GT(record.version, 0U);
+    for (const grpc::Status& s : ended) {
+      EXPECT_TRUE(s.ok() || s.error_code() == grpc::StatusCode::CANCELLED ||
+                  s.error_code() == grpc::StatusCode::UNAVAILABLE)
+          << s.error_code() << " " << s.error_message();
+    }
+  }
+  ServerProcess server(dir, port);
+  ASSERT_TRUE(server.started());
+  std::uint64_t version = 0;
+  const std::vector<float> cells = StoredCells(server.stub(), id, &version);
+  if (version == record.version) {
+    EXPECT_EQ(cells, record.acknowledged);
+  } else {
+    // The last update was applied and stored, but its answer was lost in the shutdown.
+    EXPECT_EQ(version, record.version + 1);
+    EXPECT_EQ(cells, record.in_flight);
   }
   fs::remove_all(dir);
 }

@@ -77,7 +77,12 @@ TEST(Load, ManyClientsMixedCallsNoErrorsBoundedMemory) {
   constexpr int kMaps = 3;
   io::testing::TempDir dir;
   const int port = testing::FreePort();
-  testing::ServerProcess server(dir / "data", port);
+  // Room for the load's maps and a few small ones: the limits are reached during the load.
+  constexpr int kMaxMaps = kMaps + 4;
+  const long total_cells = static_cast<long>(kMaps) * side * side + 4L * 64 * 64;
+  testing::ServerProcess server(
+      dir / "data", port,
+      {"--max-maps", std::to_string(kMaxMaps), "--max-total-cells", std::to_string(total_cells)});
   ASSERT_TRUE(server.started());
   std::mt19937_64 rng(5);
   for (int m = 0; m < kMaps; ++m) {
@@ -168,6 +173,31 @@ TEST(Load, ManyClientsMixedCallsNoErrorsBoundedMemory) {
       }
     });
   }
+  // While the clients run, a prober fills the map count and asks for more cells than remain:
+  // each is refused with RESOURCE_EXHAUSTED, and nothing else is disturbed.
+  std::atomic<int> limit_refusals{0};
+  std::atomic<int> limit_surprises{0};
+  threads.emplace_back([&] {
+    for (int m = 0; !stop; ++m) {
+      const int cells_side = m % 2 == 0 ? 64 : 1024;  // the second never fits the budget
+      grpc::ClientContext context;
+      v1::CreateMapRequest r;
+      r.set_map_id("extra-" + std::to_string(m));
+      r.mutable_geometry()->set_width(cells_side);
+      r.mutable_geometry()->set_height(cells_side);
+      r.mutable_geometry()->set_resolution(1);
+      v1::MapInfo info;
+      const grpc::Status s = server.stub().CreateMap(&context, r, &info);
+      const bool may_fit = cells_side == 64 && m / 2 < kMaxMaps - kMaps;
+      if (s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED) {
+        ++limit_refusals;
+      } else if (!(s.ok() && may_fit)) {
+        ++limit_surprises;
+        std::printf("[load] limit probe %d: %d %s\n", m, s.error_code(), s.error_message().c_str());
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    }
+  });
   // Memory is compared from a third of the way in, once every client has its working set.
   std::this_thread::sleep_for(std::chrono::seconds(seconds / 3));
   const long rss_warm = StatusKb(server.pid(), "VmRSS:");
@@ -187,21 +217,11 @@ TEST(Load, ManyClientsMixedCallsNoErrorsBoundedMemory) {
   // warm, the server's memory stays put.
   EXPECT_LT(rss_after - rss_warm, 200L * 1024);
 
-  // Limits still hold: past the map count, a create is refused while the others are served.
+  std::printf("[load] limits: %d creates refused during the load, %d unexpected answers\n",
+              limit_refusals.load(), limit_surprises.load());
+  EXPECT_GT(limit_refusals, 2 * seconds);
+  EXPECT_EQ(limit_surprises, 0);
   stalled_context.TryCancel();
-  int refused = 0;
-  for (int m = 0; m < 80; ++m) {
-    grpc::ClientContext context;
-    v1::CreateMapRequest r;
-    r.set_map_id("extra-" + std::to_string(m));
-    r.mutable_geometry()->set_width(8);
-    r.mutable_geometry()->set_height(8);
-    r.mutable_geometry()->set_resolution(1);
-    v1::MapInfo info;
-    const grpc::Status s = server.stub().CreateMap(&context, r, &info);
-    refused += s.error_code() == grpc::StatusCode::RESOURCE_EXHAUSTED ? 1 : 0;
-  }
-  EXPECT_GT(refused, 0);
   grpc::ClientContext context;
   v1::GetMapRequest get;
   get.set_map_id("load-1");

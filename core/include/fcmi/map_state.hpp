@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstddef>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <span>
@@ -59,6 +60,10 @@ struct MapStateOptions {
   // touch most rays) runs as a full pass instead, which is then cheaper: an incremental ray-step
   // costs about 2.5 times a full pass's (narrow windows, two halves).
   double max_work_fraction = 0.35;
+  // Called with the fraction done after each beam of a full pass (the first one included) and
+  // each beam of an incremental pass. Something it throws abandons the pass and propagates;
+  // the MapState is then unusable and must be destroyed (a shutdown's way to stop a long pass).
+  std::function<void(double)> progress;
 };
 
 struct RefreshStats {

@@ -37,11 +37,18 @@ std::vector<float> Crop(const std::vector<float>& full, int width, const CellRec
 
 }  // namespace
 
-std::shared_ptr<const MapSnapshot> AwaitSnapshot(MapEntry& entry, grpc::ServerContext& context) {
+void ThrowIfStopping(const ServiceContext& service) {
+  Require(!service.scheduler.stopping(), StatusCode::UNAVAILABLE,
+          "the server is shutting down; retry once it is back");
+}
+
+std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, MapEntry& entry,
+                                                 grpc::ServerContext& context) {
   while (true) {
     if (auto snapshot = entry.WaitNewer(std::nullopt, kPoll)) return snapshot;
     Require(!entry.deleted(), StatusCode::NOT_FOUND, "map " + entry.id() + " was deleted");
     ThrowIfEnded(context);
+    ThrowIfStopping(service);
   }
 }
 

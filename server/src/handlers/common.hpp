@@ -35,7 +35,11 @@ grpc::Status Guarded(Body&& body) {
 
 // The entry's first snapshot, waiting while the first surface is computed. Throws RpcError
 // CANCELLED or DEADLINE_EXCEEDED when the call ends first, NOT_FOUND when the map goes.
-std::shared_ptr<const MapSnapshot> AwaitSnapshot(MapEntry& entry, grpc::ServerContext& context);
+std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, MapEntry& entry,
+                                                 grpc::ServerContext& context);
+// Throws UNAVAILABLE once the server is shutting down: long waits end then, not at the end of
+// the grace period.
+void ThrowIfStopping(const ServiceContext& service);
 
 // Fills MapInfo from an entry.
 void FillInfo(const MapEntry& entry, v1::MapInfo* info);

@@ -27,7 +27,7 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
       Require(fov >= kFullCircle || p.has_heading(), grpc::StatusCode::INVALID_ARGUMENT,
               "poses[" + std::to_string(i) + "] needs a heading with a limited field of view");
     }
-    const auto snapshot = AwaitSnapshot(*entry, context);
+    const auto snapshot = AwaitSnapshot(service, *entry, context);
     const PoseEvaluator oracle(snapshot->grid, config.params);
     reply->set_version(snapshot->version);
     for (int i = 0; i < request.poses_size(); ++i) {

@@ -8,7 +8,7 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
   return Guarded([&] {
     ValidateMapId(request.map_id());
     const auto entry = service.registry.Find(request.map_id());
-    const auto snapshot = AwaitSnapshot(*entry, context);
+    const auto snapshot = AwaitSnapshot(service, *entry, context);
     const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, request);
     const bool sent = SendSurfaceChunks(result, request.encoding(), [&](v1::SurfaceChunk chunk) {
       return !Ended(context) && writer.Write(chunk);

@@ -8,7 +8,7 @@ grpc::Status GetViewpoints(ServiceContext& service, grpc::ServerContext& context
   return Guarded([&] {
     ValidateMapId(request.map_id());
     const auto entry = service.registry.Find(request.map_id());
-    const auto snapshot = AwaitSnapshot(*entry, context);
+    const auto snapshot = AwaitSnapshot(service, *entry, context);
     ComputeViewpoints(service, context, *entry, *snapshot, request, reply);
   });
 }

@@ -32,10 +32,10 @@ grpc::Status DeleteMap(ServiceContext& service, const v1::DeleteMapRequest& requ
 grpc::Status UpdateMap(ServiceContext& service, const v1::UpdateMapRequest& request,
                        v1::UpdateMapResponse* reply);
 // `authorize` is asked about each message's map before it is applied.
-grpc::Status StreamUpdates(
-    ServiceContext& service, grpc::ServerContext& context,
-    grpc::ServerReader<v1::UpdateMapRequest>& reader, v1::StreamUpdatesResponse* reply,
-    const std::function<grpc::Status(const std::string&)>& authorize);
+grpc::Status StreamUpdates(ServiceContext& service, grpc::ServerContext& context,
+                           grpc::ServerReader<v1::UpdateMapRequest>& reader,
+                           v1::StreamUpdatesResponse* reply,
+                           const std::function<grpc::Status(const std::string&)>& authorize);
 grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
                         const v1::GetSurfaceRequest& request,
                         grpc::ServerWriter<v1::SurfaceChunk>& writer);

@@ -19,6 +19,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
     const auto entry = service.registry.Find(id);
     std::optional<std::uint64_t> sent;
     while (!Ended(context)) {
+      ThrowIfStopping(service);
       const auto snapshot = entry->WaitNewer(sent, kPoll);
       if (!snapshot) {
         Require(!entry->deleted(), grpc::StatusCode::NOT_FOUND, "map " + id + " was deleted");
