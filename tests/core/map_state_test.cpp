@@ -75,6 +75,29 @@ TEST(MapState, StartsEqualToTheFullPass) {
   }
 }
 
+// Progress reaches 1 over the first pass, once per beam; what it throws stops the pass there.
+TEST(MapState, ProgressReportsEveryBeamAndCanAbandonAPass) {
+  const OccupancyGrid grid = testing::RandomRooms(60, 40, 3);
+  MiParams params;
+  params.beams = 48;
+  std::vector<double> reports;
+  MapStateOptions options;
+  options.progress = [&](double done) { reports.push_back(done); };
+  MapState state(grid, params, options);
+  ASSERT_FALSE(reports.empty());
+  EXPECT_DOUBLE_EQ(reports.back(), 1.0);
+  EXPECT_TRUE(std::is_sorted(reports.begin(), reports.end()));
+  EXPECT_LE(reports.size(), static_cast<std::size_t>(params.beams));
+
+  struct Stop {};
+  int calls = 0;
+  options.progress = [&](double /*done*/) {
+    if (++calls == 3) throw Stop{};
+  };
+  EXPECT_THROW(MapState(grid, params, options), Stop);
+  EXPECT_EQ(calls, 3);
+}
+
 TEST(MapState, ThousandRandomPatchesAndCellsOnARandomMap) {
   const OccupancyGrid grid = testing::RandomMap(500, 500, 11);
   MapState state(grid, MiParams{}, NeverReanchor());
