@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # The test suite under AddressSanitizer + UndefinedBehaviorSanitizer, and the concurrency tests
-# under ThreadSanitizer (CMakePresets.json: asan, tsan). Run from the repository root.
+# under ThreadSanitizer (CMakePresets.json: asan, tsan; both -O1, which halves the build time
+# of -O3 and is what the sanitizers are designed for). Run from the repository root.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
