@@ -24,10 +24,12 @@ for target in npy map_image map_yaml requests; do
   work=$(mktemp -d)
   cp -r "fuzz/corpus/${target}/." "$work/"
   echo "fuzzing ${target} for ${seconds} s"
+  log=$(mktemp)
+  status=0
   build-fuzz/bin/${target}_fuzz "$work" -max_total_time="$seconds" -rss_limit_mb=2048 \
-    -print_final_stats=1 2>&1 | grep -E "^(stat::number_of_executed_units|stat::new_units_added|==|SUMMARY)" || true
-  status=${PIPESTATUS[0]}
-  rm -rf "$work"
+    -print_final_stats=1 >"$log" 2>&1 || status=$?
+  grep -E "^(stat::number_of_executed_units|stat::new_units_added|==|SUMMARY)" "$log" || true
+  rm -rf "$work" "$log"
   if [ "$status" -ne 0 ]; then
     echo "fuzz target ${target} failed (status ${status})"
     exit 1

@@ -154,6 +154,25 @@ TEST_F(MapErrorTest, CorruptAndTruncatedImages) {
   }
 }
 
+// A few header bytes must not make the decoder allocate gigabytes: a header the strict PNM
+// parser rejects (no whitespace after maxval) but stb_image accepts, a short one it accepts,
+// and dimensions past the loader's limit are refused before decoding.
+TEST_F(MapErrorTest, HugeDeclaredImagesAreRefusedBeforeDecoding) {
+  testing::WriteFile(dir_ / "sloppy.pgm", std::string("P5\n30000\n30000\n2\x1a" "5\n2\x1a"));
+  testing::WriteFile(dir_ / "short.pgm", "P5\n5000 5000\n255\nabc");
+  testing::WriteFile(dir_ / "huge.pgm", "P5\n9000 9000\n255\n" + std::string(64, 'x'));
+  for (const char* image : {"sloppy.pgm", "short.pgm", "huge.pgm"}) {
+    SCOPED_TRACE(image);
+    testing::WriteFile(dir_ / "m.yaml",
+                       std::string("image: ") + image + "\nresolution: 0.1\norigin: [0, 0, 0]\n");
+    const std::string message = MapErrorOf([&] { return LoadMapYaml(dir_ / "m.yaml"); });
+    EXPECT_NE(message.find(image), std::string::npos) << message;
+    EXPECT_TRUE(message.find("pixels") != std::string::npos ||
+                message.find("truncated") != std::string::npos)
+        << message;
+  }
+}
+
 TEST_F(MapErrorTest, BadResolutionOverride) {
   testing::WriteFile(dir_ / "good.yaml", kGood);
   MapLoadOptions options;

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <fstream>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -56,6 +57,42 @@ void SwapBytes(DecodedImage& image) {
   }
 }
 
+// The most pixels a map image may have (8192 x 8192): stb_image allocates the whole image
+// before it reads the data, so a few header bytes could otherwise ask for gigabytes.
+constexpr std::uint64_t kMaxImagePixels = std::uint64_t{1} << 26;
+
+bool HasPnmMagic(const fs::path& image) {
+  std::ifstream in(image, std::ios::binary);
+  char magic[2] = {};
+  in.read(magic, 2);
+  return in.gcount() == 2 && magic[0] == 'P' && (magic[1] == '5' || magic[1] == '6');
+}
+
+// Checked on the dimensions stb_image itself reads, so that no header it accepts escapes.
+void CheckImageSize(const fs::path& image) {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  if (stbi_info(image.c_str(), &width, &height, &channels) == 0) return;  // decoding says why
+  const std::uint64_t pixels =
+      static_cast<std::uint64_t>(width) * static_cast<std::uint64_t>(height);
+  if (pixels > kMaxImagePixels) {
+    Fail(image, "map image is " + std::to_string(width) + " x " + std::to_string(height) +
+                    " pixels; the most this loader takes is " + std::to_string(kMaxImagePixels) +
+                    " (8192 x 8192)");
+  }
+  if (!HasPnmMagic(image)) return;
+  const std::uint64_t needed =
+      pixels * static_cast<std::uint64_t>(channels) * (stbi_is_16_bit(image.c_str()) != 0 ? 2 : 1);
+  std::error_code error;
+  const std::uintmax_t size = fs::file_size(image, error);
+  if (!error && size < needed) {
+    Fail(image, "cannot decode map image: " + std::to_string(width) + " x " +
+                    std::to_string(height) + " PNM data is truncated (" + std::to_string(size) +
+                    " bytes for " + std::to_string(needed) + " bytes of pixels)");
+  }
+}
+
 // Always 16 bits per channel: stb_image widens 8-bit images by repeating the byte, so the
 // high byte is the 8-bit value either way, as map_server reads 16-bit images.
 DecodedImage Decode(const fs::path& image) {
@@ -67,6 +104,7 @@ DecodedImage Decode(const fs::path& image) {
   if (pnm) {
     CheckPnmLength(image, *pnm);
   }
+  CheckImageSize(image);
   DecodedImage decoded;
   decoded.pixels.reset(
       stbi_load_16(image.c_str(), &decoded.width, &decoded.height, &decoded.channels, 0));
