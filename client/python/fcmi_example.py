@@ -4,7 +4,8 @@
 Creates a map from a NumPy array, streams the scans of a robot driving through it as map
 updates, and follows the best viewpoints on a watch stream while the surface catches up.
 
-Run it against a server (the stubs come from `cmake --build build`, in build/python):
+Run it against a server (`cmake --build build` generates the gRPC client modules fcmi_pb2 and
+fcmi_pb2_grpc into build/python):
 
     build/bin/fcmi-server --in-memory &
     PYTHONPATH=build/python python3 client/python/fcmi_example.py --server 127.0.0.1:50051

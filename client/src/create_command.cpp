@@ -18,11 +18,11 @@ namespace {
 // bands after it, with a progress bar, each band one update.
 constexpr std::size_t kCellsPerMessage = std::size_t{1} << 20;
 
-class CreateCommand final : public Command {
+class CreateCommand final : public RemoteCommand {
  public:
   explicit CreateCommand(CLI::App& app)
-      : app_(app.add_subcommand("create", "Create a map on the server from a map file")) {
-    app_->add_option("id", id_, "Map ID: 1-64 of [A-Za-z0-9._-]")->required();
+      : RemoteCommand(app, "create", "Create a map on the server from a map file") {
+    AddMapId("Map ID: 1-64 of [A-Za-z0-9._-]");
     app_->add_option("map", path_, "map_server .yaml or .npy grid")->required();
     resolution_ = app_->add_option("--resolution", resolution_m_,
                                    "Metres per cell (sets .npy, overrides YAML)");
@@ -42,9 +42,8 @@ class CreateCommand final : public Command {
     app_->add_option("--fov", fov_deg_, "The robots' field of view in degrees")
         ->check(OpenClosedRange(0, 360))
         ->capture_default_str();
-    AddRemoteOptions(*app_, remote_);
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
 
   int Run() override {
     io::MapLoadOptions load;
@@ -117,10 +116,7 @@ class CreateCommand final : public Command {
     return reply.version();
   }
 
-  CLI::App* app_;
-  RemoteOptions remote_;
   CLI::Option* resolution_ = nullptr;
-  std::string id_;
   std::string path_;
   double resolution_m_ = 1.0;
   int beams_ = 200;

@@ -11,18 +11,17 @@ namespace fcmi::cli {
 
 namespace {
 
-class EvalCommand final : public Command {
+class EvalCommand final : public RemoteCommand {
  public:
   explicit EvalCommand(CLI::App& app)
-      : app_(app.add_subcommand("eval", "Exact MI of scans from given poses")) {
-    app_->add_option("id", id_, "Map ID")->required();
+      : RemoteCommand(app, "eval", "Exact MI of scans from given poses") {
+    AddMapId();
     app_->add_option("--pose", poses_, "x,y[,heading in degrees] in world metres; repeatable")
         ->required();
     app_->add_option("--fov", fov_deg_, "Field of view in degrees (default: the map's)")
         ->check(OpenClosedRange(0, 360));
-    AddRemoteOptions(*app_, remote_);
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
   int Run() override {
     Remote remote(remote_);
     v1::EvaluatePosesRequest request;
@@ -66,9 +65,6 @@ class EvalCommand final : public Command {
   }
 
  private:
-  CLI::App* app_;
-  RemoteOptions remote_;
-  std::string id_;
   std::vector<std::string> poses_;
   double fov_deg_ = 0.0;
 };

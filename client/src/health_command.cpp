@@ -8,13 +8,12 @@ namespace fcmi::cli {
 
 namespace {
 
-class HealthCommand final : public Command {
+class HealthCommand final : public RemoteCommand {
  public:
   explicit HealthCommand(CLI::App& app)
-      : app_(app.add_subcommand("health", "Check that the server is up and serving")) {
-    AddRemoteOptions(*app_, remote_);
+      : RemoteCommand(app, "health", "Check that the server is up and serving") {
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
   int Run() override {
     Remote remote(remote_);
     auto health = grpc::health::v1::Health::NewStub(remote.channel());
@@ -32,10 +31,6 @@ class HealthCommand final : public Command {
     }
     return serving ? kOk : kNotServing;
   }
-
- private:
-  CLI::App* app_;
-  RemoteOptions remote_;
 };
 
 }  // namespace

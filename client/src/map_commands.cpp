@@ -10,12 +10,11 @@ namespace fcmi::cli {
 
 namespace {
 
-class ListCommand final : public Command {
+class ListCommand final : public RemoteCommand {
  public:
-  explicit ListCommand(CLI::App& app) : app_(app.add_subcommand("list", "List the server's maps")) {
-    AddRemoteOptions(*app_, remote_);
+  explicit ListCommand(CLI::App& app) : RemoteCommand(app, "list", "List the server's maps") {
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
   int Run() override {
     Remote remote(remote_);
     std::vector<v1::MapInfo> maps;
@@ -48,20 +47,15 @@ class ListCommand final : public Command {
     }
     return kOk;
   }
-
- private:
-  CLI::App* app_;
-  RemoteOptions remote_;
 };
 
-class GetCommand final : public Command {
+class GetCommand final : public RemoteCommand {
  public:
   explicit GetCommand(CLI::App& app)
-      : app_(app.add_subcommand("get", "Show a map's metadata and version")) {
-    app_->add_option("id", id_, "Map ID")->required();
-    AddRemoteOptions(*app_, remote_);
+      : RemoteCommand(app, "get", "Show a map's metadata and version") {
+    AddMapId();
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
   int Run() override {
     Remote remote(remote_);
     v1::GetMapRequest request;
@@ -80,21 +74,15 @@ class GetCommand final : public Command {
     }
     return kOk;
   }
-
- private:
-  CLI::App* app_;
-  RemoteOptions remote_;
-  std::string id_;
 };
 
-class DeleteCommand final : public Command {
+class DeleteCommand final : public RemoteCommand {
  public:
   explicit DeleteCommand(CLI::App& app)
-      : app_(app.add_subcommand("delete", "Delete a map and everything stored for it")) {
-    app_->add_option("id", id_, "Map ID")->required();
-    AddRemoteOptions(*app_, remote_);
+      : RemoteCommand(app, "delete", "Delete a map and everything stored for it") {
+    AddMapId();
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
   int Run() override {
     Remote remote(remote_);
     v1::DeleteMapRequest request;
@@ -109,11 +97,6 @@ class DeleteCommand final : public Command {
     }
     return kOk;
   }
-
- private:
-  CLI::App* app_;
-  RemoteOptions remote_;
-  std::string id_;
 };
 
 }  // namespace

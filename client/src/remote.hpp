@@ -57,4 +57,24 @@ class Remote {
   std::unique_ptr<v1::Fcmi::Stub> stub_;
 };
 
+// A subcommand that talks to a server: its node in the command line, the connection options
+// and, for most, the ID of the map it works on.
+class RemoteCommand : public Command {
+ public:
+  [[nodiscard]] bool selected() const final { return app_->parsed(); }
+
+ protected:
+  RemoteCommand(CLI::App& parent, const std::string& name, const std::string& description)
+      : app_(parent.add_subcommand(name, description)) {}
+  void AddMapId(const std::string& help = "Map ID") {
+    app_->add_option("id", id_, help)->required();
+  }
+  // Called last, so that --help lists them after the command's own options.
+  void AddConnectionOptions() { AddRemoteOptions(*app_, remote_); }
+
+  CLI::App* app_;
+  RemoteOptions remote_;
+  std::string id_;
+};
+
 }  // namespace fcmi::cli

@@ -63,7 +63,10 @@ std::string ViewpointTable(const v1::GetViewpointsResponse& reply) {
   return out;
 }
 
-void WriteViewpointsJson(JsonWriter& json, const v1::GetViewpointsResponse& reply) {
+std::string ViewpointsJson(const std::string& map_id, const v1::GetViewpointsResponse& reply) {
+  JsonWriter json;
+  json.BeginObject();
+  json.String("map_id", map_id);
   json.Integer("version", static_cast<long long>(reply.version()));
   json.BeginArray("viewpoints");
   for (int i = 0; i < reply.viewpoints_size(); ++i) {
@@ -83,6 +86,8 @@ void WriteViewpointsJson(JsonWriter& json, const v1::GetViewpointsResponse& repl
     json.EndObject();
   }
   json.EndArray();
+  json.EndObject();
+  return json.str();
 }
 
 std::vector<double> ParseNumbers(const std::string& text, std::size_t min, std::size_t max,

@@ -11,11 +11,11 @@ namespace fcmi::cli {
 
 namespace {
 
-class SurfaceCommand final : public Command {
+class SurfaceCommand final : public RemoteCommand {
  public:
   explicit SurfaceCommand(CLI::App& app)
-      : app_(app.add_subcommand("surface", "Fetch a map's MI surface as .npy and/or PNG")) {
-    app_->add_option("id", id_, "Map ID")->required();
+      : RemoteCommand(app, "surface", "Fetch a map's MI surface as .npy and/or PNG") {
+    AddMapId();
     app_->add_option("--out", out_, "Write the surface as a float32 .npy (rows of the region)");
     app_->add_option("--png", png_, "Write a heatmap over the map, with colour bar and version");
     app_->add_option("--roi", roi_, "Region of interest x,y,width,height in cells");
@@ -29,9 +29,8 @@ class SurfaceCommand final : public Command {
     app_->add_option("--encoding", encoding_, "float32 or uint16 on the wire")
         ->check(CLI::IsMember({"float32", "uint16"}))
         ->capture_default_str();
-    AddRemoteOptions(*app_, remote_);
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
 
   int Run() override {
     Remote remote(remote_);
@@ -80,11 +79,8 @@ class SurfaceCommand final : public Command {
   }
 
  private:
-  CLI::App* app_;
-  RemoteOptions remote_;
   CLI::Option* heading_ = nullptr;
   CLI::Option* best_ = nullptr;
-  std::string id_;
   std::string out_;
   std::string png_;
   std::string roi_;

@@ -11,12 +11,11 @@ namespace fcmi::cli {
 
 namespace {
 
-class UpdateCommand final : public Command {
+class UpdateCommand final : public RemoteCommand {
  public:
   explicit UpdateCommand(CLI::App& app)
-      : app_(app.add_subcommand("update",
-                                "Write patches or cells into a map; prints the new version")) {
-    app_->add_option("id", id_, "Map ID")->required();
+      : RemoteCommand(app, "update", "Write patches or cells into a map; prints the new version") {
+    AddMapId();
     app_->add_option("--patch", patches_,
                      "Patch file (.npy, map_server .yaml, or a PGM/PNG image); repeatable");
     app_->add_option("--at", at_, "Cell x,y of the patches' corner (default 0,0)");
@@ -27,9 +26,8 @@ class UpdateCommand final : public Command {
                    "Send each patch file as its own update over one stream (high rate)");
     expected_ = app_->add_option("--expected-version", expected_version_,
                                  "Apply only if the map is at this version");
-    AddRemoteOptions(*app_, remote_);
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
 
   int Run() override {
     if (patches_.empty() && cells_.empty()) throw UsageError("give --patch files or --cell values");
@@ -133,10 +131,7 @@ class UpdateCommand final : public Command {
     return reply.version();
   }
 
-  CLI::App* app_;
-  RemoteOptions remote_;
   CLI::Option* expected_ = nullptr;
-  std::string id_;
   std::vector<std::string> patches_;
   std::vector<std::string> cells_;
   std::string at_;

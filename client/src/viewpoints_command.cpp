@@ -10,15 +10,14 @@ namespace fcmi::cli {
 
 namespace {
 
-class ViewpointsCommand final : public Command {
+class ViewpointsCommand final : public RemoteCommand {
  public:
   explicit ViewpointsCommand(CLI::App& app)
-      : app_(app.add_subcommand("viewpoints", "The best places to scan from, as a table or JSON")) {
-    app_->add_option("id", id_, "Map ID")->required();
+      : RemoteCommand(app, "viewpoints", "The best places to scan from, as a table or JSON") {
+    AddMapId();
     AddViewpointOptions(*app_, args_);
-    AddRemoteOptions(*app_, remote_);
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
   int Run() override {
     Remote remote(remote_);
     v1::GetViewpointsResponse reply;
@@ -26,12 +25,7 @@ class ViewpointsCommand final : public Command {
     remote.Check(remote.stub().GetViewpoints(context.get(), ViewpointsRequest(id_, args_), &reply),
                  "viewpoints of " + id_);
     if (remote_.json) {
-      JsonWriter json;
-      json.BeginObject();
-      json.String("map_id", id_);
-      WriteViewpointsJson(json, reply);
-      json.EndObject();
-      std::printf("%s\n", json.str().c_str());
+      std::printf("%s\n", ViewpointsJson(id_, reply).c_str());
     } else {
       std::printf("%s", ViewpointTable(reply).c_str());
     }
@@ -39,10 +33,7 @@ class ViewpointsCommand final : public Command {
   }
 
  private:
-  CLI::App* app_;
-  RemoteOptions remote_;
   ViewpointArgs args_;
-  std::string id_;
 };
 
 }  // namespace

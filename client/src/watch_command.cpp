@@ -13,19 +13,18 @@ namespace fcmi::cli {
 
 namespace {
 
-class WatchCommand final : public Command {
+class WatchCommand final : public RemoteCommand {
  public:
   explicit WatchCommand(CLI::App& app)
-      : app_(app.add_subcommand("watch", "Print each new version's top viewpoints as it arrives")) {
-    app_->add_option("id", id_, "Map ID")->required();
+      : RemoteCommand(app, "watch", "Print each new version's top viewpoints as it arrives") {
+    AddMapId();
     AddViewpointOptions(*app_, args_);
     app_->add_option("--png-dir", png_dir_, "Write one heatmap per version into this directory");
     app_->add_option("--count", count_, "Stop after this many versions (0: until interrupted)")
         ->check(AtLeast(0))
         ->capture_default_str();
-    AddRemoteOptions(*app_, remote_);
+    AddConnectionOptions();
   }
-  [[nodiscard]] bool selected() const override { return app_->parsed(); }
 
   int Run() override {
     Remote remote(remote_);
@@ -57,12 +56,7 @@ class WatchCommand final : public Command {
   void Print(const v1::GetViewpointsResponse& reply) const {
     if (remote_.json) {
       // One JSON object per line, so that a script can read the stream line by line.
-      JsonWriter json;
-      json.BeginObject();
-      json.String("map_id", id_);
-      WriteViewpointsJson(json, reply);
-      json.EndObject();
-      std::string line = json.str();
+      std::string line = ViewpointsJson(id_, reply);
       std::erase(line, '\n');
       std::printf("%s\n", line.c_str());
     } else {
@@ -86,10 +80,7 @@ class WatchCommand final : public Command {
     WriteSurfacePng(path, surface, FetchRegionGrid(remote, id_, surface.region), marks);
   }
 
-  CLI::App* app_;
-  RemoteOptions remote_;
   ViewpointArgs args_;
-  std::string id_;
   std::string png_dir_;
   int count_ = 0;
 };
