@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <fstream>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -61,15 +60,9 @@ void SwapBytes(DecodedImage& image) {
 // before it reads the data, so a few header bytes could otherwise ask for gigabytes.
 constexpr std::uint64_t kMaxImagePixels = std::uint64_t{1} << 26;
 
-bool HasPnmMagic(const fs::path& image) {
-  std::ifstream in(image, std::ios::binary);
-  char magic[2] = {};
-  in.read(magic, 2);
-  return in.gcount() == 2 && magic[0] == 'P' && (magic[1] == '5' || magic[1] == '6');
-}
-
-// Checked on the dimensions stb_image itself reads, so that no header it accepts escapes.
-void CheckImageSize(const fs::path& image) {
+// Checked on the dimensions stb_image itself reads, so that no header it accepts escapes, and
+// PNM data against them when the strict header parser gave up on the file.
+void CheckImageSize(const fs::path& image, bool pnm_header_read) {
   int width = 0;
   int height = 0;
   int channels = 0;
@@ -81,16 +74,13 @@ void CheckImageSize(const fs::path& image) {
                     " pixels; the most this loader takes is " + std::to_string(kMaxImagePixels) +
                     " (8192 x 8192)");
   }
-  if (!HasPnmMagic(image)) return;
-  const std::uint64_t needed =
-      pixels * static_cast<std::uint64_t>(channels) * (stbi_is_16_bit(image.c_str()) != 0 ? 2 : 1);
-  std::error_code error;
-  const std::uintmax_t size = fs::file_size(image, error);
-  if (!error && size < needed) {
-    Fail(image, "cannot decode map image: " + std::to_string(width) + " x " +
-                    std::to_string(height) + " PNM data is truncated (" + std::to_string(size) +
-                    " bytes for " + std::to_string(needed) + " bytes of pixels)");
-  }
+  if (pnm_header_read || !detail::IsPnmFile(image)) return;
+  detail::PnmHeader header;  // the data offset unknown: at least the pixels must be there
+  header.width = width;
+  header.height = height;
+  header.channels = channels;
+  header.sixteen_bit = stbi_is_16_bit(image.c_str()) != 0;
+  CheckPnmLength(image, header);
 }
 
 // Always 16 bits per channel: stb_image widens 8-bit images by repeating the byte, so the
@@ -104,7 +94,7 @@ DecodedImage Decode(const fs::path& image) {
   if (pnm) {
     CheckPnmLength(image, *pnm);
   }
-  CheckImageSize(image);
+  CheckImageSize(image, pnm.has_value());
   DecodedImage decoded;
   decoded.pixels.reset(
       stbi_load_16(image.c_str(), &decoded.width, &decoded.height, &decoded.channels, 0));

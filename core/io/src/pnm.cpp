@@ -6,6 +6,7 @@
 #include <fstream>
 #include <memory>
 #include <string>
+#include <string_view>
 
 namespace fcmi::io::detail {
 
@@ -60,16 +61,25 @@ struct StbiFree {
   void operator()(std::uint16_t* pixels) const { stbi_image_free(pixels); }
 };
 
+bool HasPnmMagic(std::string_view text) {
+  return text.size() >= 2 && text[0] == 'P' && (text[1] == '5' || text[1] == '6');
+}
+
 }  // namespace
+
+bool IsPnmFile(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  char magic[2] = {};
+  in.read(magic, 2);
+  return HasPnmMagic({magic, static_cast<std::size_t>(in.gcount())});
+}
 
 std::optional<PnmHeader> ReadPnmHeader(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   std::string text(kMaxHeaderBytes, '\0');
   in.read(text.data(), static_cast<std::streamsize>(text.size()));
   text.resize(static_cast<std::size_t>(in.gcount()));
-  if (text.size() < 2 || text[0] != 'P' || (text[1] != '5' && text[1] != '6')) {
-    return std::nullopt;
-  }
+  if (!HasPnmMagic(text)) return std::nullopt;
   HeaderScanner scanner(text);
   const std::optional<long> width = scanner.Number();
   const std::optional<long> height = scanner.Number();

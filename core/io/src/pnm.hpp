@@ -22,6 +22,9 @@ struct PnmHeader {
   }
 };
 
+// Whether the file starts with the binary PGM/PPM magic, P5 or P6.
+[[nodiscard]] bool IsPnmFile(const std::filesystem::path& path);
+
 // nullopt when the file is not a P5/P6 file or its header does not parse (stb then reports
 // the problem itself).
 [[nodiscard]] std::optional<PnmHeader> ReadPnmHeader(const std::filesystem::path& path);
