@@ -130,43 +130,90 @@ BENCHMARK_CAPTURE(BM_ShippedMap, tb3_sandbox, "tb3_sandbox")->Unit(benchmark::kM
 
 namespace {
 
-// Prints, after the usual table, each run's time per cell-beam and its speed-up over the
-// scalar baseline with one ray per cell (BM_Baseline/N/1) measured in the same run.
+// Prints, after the usual table, each benchmark's time per cell-beam (best and median over
+// --benchmark_repetitions) and its speed-up over the scalar baseline with one ray per cell
+// (BM_Baseline/1000/1, else BM_Baseline/250/1) measured in the same run, then what all
+// threads give over one. The best of several runs is the figure least disturbed by the
+// machine's other load; with random interleaving the runs of each case spread over the session.
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
     ConsoleReporter::ReportRuns(runs);
     for (const Run& run : runs) {
       const auto cells = run.counters.find("cell_beams");
-      if (cells == run.counters.end() || run.iterations == 0) continue;
+      if (run.run_type == Run::RT_Aggregate || cells == run.counters.end() || run.iterations == 0) {
+        continue;
+      }
       const double seconds = run.real_accumulated_time / static_cast<double>(run.iterations);
-      rows_.push_back({run.benchmark_name(), seconds / cells->second.value});
+      Samples(run.benchmark_name()).push_back(seconds / cells->second.value);
     }
   }
 
   void Finalize() override {
     ConsoleReporter::Finalize();
-    double baseline = 0.0;
-    for (const Row& row : rows_) {
-      if (row.name.find("BM_Baseline/1000/1") != std::string::npos ||
-          (baseline == 0.0 && row.name.find("BM_Baseline/250/1") != std::string::npos)) {
-        baseline = row.seconds_per_cell_beam;
-      }
+    const Figures baseline = BaselineFigures();
+    std::printf("\n%-62s %4s %9s %9s %9s %9s\n", "benchmark (ns per cell-beam)", "runs", "best",
+                "median", "best x", "median x");
+    for (const std::string& name : order_) {
+      const Figures f = Summarise(samples_.at(name));
+      std::printf("%-62s %4zu %9.3f %9.3f %8.1fx %8.1fx\n", name.c_str(), f.runs, 1e9 * f.best,
+                  1e9 * f.median, Ratio(baseline.best, f.best), Ratio(baseline.median, f.median));
     }
-    std::printf("\n%-70s %14s %12s\n", "benchmark", "ns/cell-beam", "vs baseline");
-    for (const Row& row : rows_) {
-      const double ratio = baseline > 0.0 ? baseline / row.seconds_per_cell_beam : 0.0;
-      std::printf("%-70s %14.3f %11.1fx\n", row.name.c_str(), 1e9 * row.seconds_per_cell_beam,
-                  ratio);
-    }
+    PrintThreadScaling();
   }
 
  private:
-  struct Row {
-    std::string name;
-    double seconds_per_cell_beam;
+  struct Figures {
+    std::size_t runs = 0;
+    double best = 0.0;
+    double median = 0.0;
   };
-  std::vector<Row> rows_;
+
+  std::vector<double>& Samples(const std::string& name) {
+    auto [it, added] = samples_.try_emplace(name);
+    if (added) order_.push_back(name);
+    return it->second;
+  }
+
+  static Figures Summarise(std::vector<double> values) {
+    std::sort(values.begin(), values.end());
+    return {values.size(), values.front(), values[values.size() / 2]};
+  }
+
+  static double Ratio(double reference, double value) {
+    return reference > 0.0 && value > 0.0 ? reference / value : 0.0;
+  }
+
+  [[nodiscard]] Figures BaselineFigures() const {
+    for (const char* name : {"BM_Baseline/1000/1", "BM_Baseline/250/1"}) {
+      for (const std::string& run : order_) {
+        if (run.find(name) != std::string::npos) return Summarise(samples_.at(run));
+      }
+    }
+    return {};
+  }
+
+  // Engine runs on all threads (".../N/0/...") against the same case on one (".../N/1/...").
+  void PrintThreadScaling() const {
+    bool header = false;
+    for (const std::string& all : order_) {
+      const std::size_t at = all.find("/0/");
+      if (all.find("BM_Fcmi") == std::string::npos || at == std::string::npos) continue;
+      const std::string one = all.substr(0, at) + "/1/" + all.substr(at + 3);
+      if (samples_.count(one) == 0) continue;
+      if (!header) {
+        std::printf("\n%-62s %9s %9s\n", "all threads over one (wall time)", "best", "median");
+        header = true;
+      }
+      const Figures single = Summarise(samples_.at(one));
+      const Figures multi = Summarise(samples_.at(all));
+      std::printf("%-62s %8.2fx %8.2fx\n", all.c_str(), Ratio(single.best, multi.best),
+                  Ratio(single.median, multi.median));
+    }
+  }
+
+  std::vector<std::string> order_;
+  std::map<std::string, std::vector<double>> samples_;
 };
 
 }  // namespace
