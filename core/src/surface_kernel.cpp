@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstdint>
+#include <memory>
 #include <string_view>
 #include <vector>
 
@@ -435,7 +436,11 @@ void SweepImpl(const SweepTask<T>& task) {
     }
   }
   constexpr bool kShare = ShareHalfColumns<T>();
-  thread_local HalfColumnTable<T> halves;
+  // On the heap: thread-local storage this large is carved out of every thread's stack, and
+  // threads started with small stacks (civetweb's, for the metrics endpoint) failed to start.
+  thread_local std::unique_ptr<HalfColumnTable<T>> half_table;
+  if (!half_table) half_table = std::make_unique<HalfColumnTable<T>>();
+  HalfColumnTable<T>& halves = *half_table;
   const int first = task.ray_first;
   // Sweep front: every ray of the chunk, in every phase, crosses one column before any
   // crosses the next, so each column's rates are read once, as one contiguous run.
