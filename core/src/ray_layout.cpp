@@ -78,10 +78,6 @@ LayoutStep BuildStep(const PhaseGeometry& g, int major) {
   step.sample_row = g.RowAt(major + 0.5);
   step.sample_weight = SampleWeight(g, major, step.sample_row);
   const double sample = SamplePoint(g, major, step.sample_row, segments, count);
-  // A split at the centre line leaves half a column on the side of the column's edge; it is
-  // given its exact width so that every such piece of the angle has the same coefficients.
-  const bool centre_split = g.rule == SampleRule::kCentreLine;
-  step.half_width = static_cast<float>(0.5 * g.length);
   constexpr double kMinWidth = 1e-9;
   for (int i = 0; i < count; ++i) {
     const Segment& seg = segments[i];
@@ -89,16 +85,10 @@ LayoutStep BuildStep(const PhaseGeometry& g, int major) {
     const double whole = std::abs(seg.to - seg.from);
     const bool holds_sample = seg.row == step.sample_row && to_sample <= whole;
     if (holds_sample && to_sample > kMinWidth && whole - to_sample > kMinWidth) {
-      const bool far_half = centre_split && i == 0;
-      const bool near_half = centre_split && i == count - 1;
-      if (far_half) step.half_pieces |= 1U << step.piece_count;
-      step.pieces[step.piece_count++] = {
-          seg.row, far_half ? step.half_width : static_cast<float>(to_sample * g.length)};
+      step.pieces[step.piece_count++] = {seg.row, static_cast<float>(to_sample * g.length)};
       step.sample_after = step.piece_count - 1;
-      if (near_half) step.half_pieces |= 1U << step.piece_count;
-      step.pieces[step.piece_count++] = {
-          seg.row,
-          near_half ? step.half_width : static_cast<float>((whole - to_sample) * g.length)};
+      step.pieces[step.piece_count++] = {seg.row,
+                                         static_cast<float>((whole - to_sample) * g.length)};
       continue;
     }
     step.pieces[step.piece_count++] = {seg.row, static_cast<float>(whole * g.length)};

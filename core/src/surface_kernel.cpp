@@ -4,7 +4,6 @@
 
 #include <algorithm>
 #include <cstdint>
-#include <memory>
 #include <string_view>
 #include <vector>
 
@@ -203,37 +202,6 @@ HWY_INLINE void WeighInformation(hn::Vec<D> rho, PieceCoefficients<D>& c) {
   c.c_d1 = hn::Mul(c.c_d1, rho);
 }
 
-// Coefficients for lanes of any mix of classes, weighted by rho (null for 1).
-template <class D>
-HWY_INLINE PieceCoefficients<D> MixedCoefficients(D d, const PieceClass<D>& kind, hn::Vec<D> lambda,
-                                                  hn::Vec<D> g, hn::Vec<D> inv_lambda, hn::Vec<D> w,
-                                                  const hn::TFromD<D>* rho) {
-  auto c = hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
-               ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
-               : Coefficients(d, lambda, g, inv_lambda, w);
-  if (rho != nullptr) WeighInformation(hn::LoadU(d, rho), c);
-  return c;
-}
-
-// Crossing `times` pieces of width w of clear cells: only the translation is left.
-template <class D, class AfterFirst>
-HWY_INLINE void CrossClear(hn::Vec<D> w, int times, Lanes3<D>& st, AfterFirst after_first) {
-  for (int i = 0; i < times; ++i) {
-    st.b1 = hn::Add(w, st.b1);
-    st.d1 = hn::MulAdd(w, st.d0, st.d1);
-    if (i == 0) after_first();
-  }
-}
-
-template <class D, class AfterFirst>
-HWY_INLINE void CrossWith(const PieceCoefficients<D>& c, int times, Lanes3<D>& st,
-                          AfterFirst after_first) {
-  for (int i = 0; i < times; ++i) {
-    Apply(c, st);
-    if (i == 0) after_first();
-  }
-}
-
 // Crosses `times` equal pieces of one cell per lane, calling after_first between them.
 // `rho` points at the lanes' information weights, or is null.
 template <class D, class AfterFirst>
@@ -252,103 +220,29 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
     return;
   }
   if (hn::AllTrue(d, kind.clear)) {
-    CrossClear(w, times, st, after_first);
+    for (int i = 0; i < times; ++i) {
+      st.b1 = hn::Add(w, st.b1);
+      st.d1 = hn::MulAdd(w, st.d0, st.d1);
+      if (i == 0) after_first();
+    }
     return;
   }
-  CrossWith(MixedCoefficients(d, kind, lambda, g, inv_lambda, w, rho), times, st, after_first);
-}
-
-// Coefficients of the half-column piece (centre line to column edge) for each row of one
-// column that a chunk's rays cross: every ray and phase whose piece there is such a half reads
-// them, so each cell's half is evaluated once per step instead of once per ray and phase
-// (about a quarter of all evaluations).
-template <typename T>
-struct alignas(64) HalfColumnTable {
-  // A chunk's rows, the rows its pieces reach beside them, and a vector of rounding.
-  static constexpr int kRows = kRayChunk + 64;
-  T s[kRows];
-  T q[kRows];
-  T c_d0[kRows];
-  T c_b1[kRows];
-  T c_d1[kRows];
-  std::ptrdiff_t first_row = 0;  // minor index of entry 0
-};
-
-// Sharing the half columns measured faster for every target and precision (float: AVX2 14%,
-// SSE4 17%; double with AVX-512 7%) but float with AVX-512, 5% slower on AMD Zen 4: there
-// every ray evaluates its own halves.
-template <typename T>
-constexpr bool ShareHalfColumns() {
-#if HWY_ARCH_X86 && HWY_TARGET <= HWY_AVX3
-  return sizeof(T) != 4;
-#else
-  return true;
-#endif
-}
-
-// Fills the table for minor rows [first_row, first_row + rows) of the major line whose offset
-// in the rates is `line`.
-template <class D>
-HWY_INLINE void FillHalfColumn(D d, const RateLines<hn::TFromD<D>>& r, std::ptrdiff_t line,
-                               hn::TFromD<D> half_width, std::ptrdiff_t first_row, int rows,
-                               HalfColumnTable<hn::TFromD<D>>& table) {
-  const auto w = hn::Set(d, half_width);
-  const int lanes = static_cast<int>(hn::Lanes(d));
-  table.first_row = first_row;
-  for (int t = 0; t < rows; t += lanes) {
-    const std::ptrdiff_t at = line + first_row + t;
-    const auto lambda = hn::LoadU(d, r.lambda + at);
-    const PieceCoefficients<D> c =
-        MixedCoefficients(d, Classify(d, lambda, w), lambda, hn::LoadU(d, r.g + at),
-                          Reciprocal(d, lambda), w, r.weight != nullptr ? r.weight + at : nullptr);
-    hn::Store(c.s, d, table.s + t);
-    hn::Store(c.q, d, table.q + t);
-    hn::Store(c.c_d0, d, table.c_d0 + t);
-    hn::Store(c.c_b1, d, table.c_b1 + t);
-    hn::Store(c.c_d1, d, table.c_d1 + t);
+  auto c = hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
+               ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
+               : Coefficients(d, lambda, g, inv_lambda, w);
+  if (rho != nullptr) WeighInformation(hn::LoadU(d, rho), c);
+  for (int i = 0; i < times; ++i) {
+    Apply(c, st);
+    if (i == 0) after_first();
   }
 }
 
-// Crosses `times` half-column pieces whose first lane lies in minor row `row`, with
-// coefficients from the table. Clear vectors, common on real maps, keep the short path.
-template <class D, class AfterFirst>
-HWY_INLINE void CrossHalves(D d, hn::Vec<D> lambda, hn::Vec<D> w,
-                            const HalfColumnTable<hn::TFromD<D>>& table, std::ptrdiff_t row,
-                            int times, Lanes3<D>& st, AfterFirst after_first) {
-  using T = hn::TFromD<D>;
-  if (hn::AllTrue(d, hn::Le(lambda, hn::Set(d, T(1e-20))))) {
-    CrossClear(w, times, st, after_first);
-    return;
-  }
-  const std::ptrdiff_t t = row - table.first_row;
-  CrossWith(PieceCoefficients<D>{w, hn::LoadU(d, table.s + t), hn::LoadU(d, table.q + t),
-                                 hn::LoadU(d, table.c_d0 + t), hn::LoadU(d, table.c_b1 + t),
-                                 hn::LoadU(d, table.c_d1 + t)},
-            times, st, after_first);
-}
-
-// Adds a chunk's last vector of samples: the last lane's cell belongs to the next chunk,
-// which may be writing it right now, so its value is set aside in `spill` and the others are
-// added lane by lane. Out of line: it runs once per chunk and column.
+// One major column for one vector of rays. With `spill` set, the last lane's sample is added
+// there instead of to the output.
 template <class D>
-HWY_NOINLINE void AddSampleSpilling(D d, hn::Vec<D> value, hn::TFromD<D>* out,
-                                    hn::TFromD<D>* spill) {
-  using T = hn::TFromD<D>;
-  const size_t lanes = hn::Lanes(d);
-  HWY_ALIGN T values[hn::MaxLanes(d)];
-  hn::Store(value, d, values);
-  for (size_t j = 0; j + 1 < lanes; ++j) out[j] += values[j];
-  *spill += values[lanes - 1];
-}
-
-// One major column for one vector of rays, whose first ray is `minor` rows from ray 0 of the
-// phase. With `spill` set, the last lane's sample is added there instead of to the output.
-// With kShare, half-column pieces take their coefficients from `halves`.
-template <bool kShare, class D>
 HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFromD<D>>& r,
-                            std::ptrdiff_t line, std::ptrdiff_t minor,
-                            const HalfColumnTable<hn::TFromD<D>>& halves, hn::Vec<D> weight,
-                            hn::TFromD<D>* out_line, hn::TFromD<D>* spill, Lanes3<D>& st) {
+                            std::ptrdiff_t line, hn::Vec<D> weight, hn::TFromD<D>* out_line,
+                            hn::TFromD<D>* spill, Lanes3<D>& st) {
   using T = hn::TFromD<D>;
   auto sample = [&] {
     T* out = out_line + step.sample_row;
@@ -356,16 +250,18 @@ HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFr
       hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out);
       return;
     }
-    AddSampleSpilling(d, hn::Mul(st.d1, weight), out, spill);
+    const auto value = hn::Mul(st.d1, weight);
+    // The last lane's cell belongs to the next chunk, which may be writing it right now: set
+    // its value aside, and add the others lane by lane (this is one vector in a chunk).
+    const size_t lanes = hn::Lanes(d);
+    HWY_ALIGN T values[hn::MaxLanes(d)];
+    hn::Store(value, d, values);
+    for (size_t j = 0; j + 1 < lanes; ++j) out[j] += values[j];
+    *spill += values[lanes - 1];
   };
   auto cross = [&](int p, int times, auto after_first) {
     const std::ptrdiff_t at = line + step.pieces[p].row;
     const auto lambda = hn::LoadU(d, r.lambda + at);
-    if (kShare && ((step.half_pieces >> p) & 1U) != 0) {
-      CrossHalves(d, lambda, hn::Set(d, static_cast<T>(step.half_width)), halves,
-                  minor + step.pieces[p].row, times, st, after_first);
-      return;
-    }
     CrossPieces(d, lambda, hn::LoadU(d, r.g + at), Reciprocal(d, lambda),
                 hn::Set(d, static_cast<T>(step.pieces[p].width)),
                 r.weight != nullptr ? r.weight + at : nullptr, times, st, after_first);
@@ -382,40 +278,6 @@ HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFr
       cross(p, 1, [] {});
     }
   }
-}
-
-// The vectors of rays each phase sweeps at one step, as offsets from the chunk's first ray,
-// and the minor rows whose half-column coefficients they read.
-struct ColumnRays {
-  static constexpr int kMaxPhases = 8;  // the layout's most rays per cell
-  int begin[kMaxPhases] = {};
-  int end[kMaxPhases] = {};
-  std::ptrdiff_t half_rows_begin = 0;
-  std::ptrdiff_t half_rows_end = 0;
-};
-
-template <typename T>
-ColumnRays VectorsInColumn(const SweepTask<T>& task, int s, int lanes) {
-  ColumnRays vectors;
-  const int first = task.ray_first;
-  bool any_halves = false;
-  for (int p = 0; p < task.phase_count; ++p) {
-    const LayoutStep& step = task.phases[p].steps[s];
-    // Rays whose pieces are all outside the grid here stay blocked and are skipped.
-    const int lo = std::max(first, -step.max_row);
-    const int hi = std::min(task.ray_last, task.minor_size - step.min_row);
-    if (lo >= hi) continue;
-    vectors.begin[p] = ((lo - first) / lanes) * lanes;
-    vectors.end[p] = vectors.begin[p] + (hi - first - vectors.begin[p] + lanes - 1) / lanes * lanes;
-    if (step.half_pieces == 0) continue;
-    const std::ptrdiff_t rows_begin = first + vectors.begin[p] + step.min_row;
-    const std::ptrdiff_t rows_end = first + vectors.end[p] + step.max_row;
-    vectors.half_rows_begin =
-        any_halves ? std::min(vectors.half_rows_begin, rows_begin) : rows_begin;
-    vectors.half_rows_end = any_halves ? std::max(vectors.half_rows_end, rows_end) : rows_end;
-    any_halves = true;
-  }
-  return vectors;
 }
 
 template <typename T>
@@ -435,35 +297,27 @@ void SweepImpl(const SweepTask<T>& task) {
       state.d0[i] = 0;
     }
   }
-  constexpr bool kShare = ShareHalfColumns<T>();
-  // On the heap: thread-local storage this large is carved out of every thread's stack, and
-  // threads started with small stacks (civetweb's, for the metrics endpoint) failed to start.
-  thread_local std::unique_ptr<HalfColumnTable<T>> half_table;
-  if (!half_table) half_table = std::make_unique<HalfColumnTable<T>>();
-  HalfColumnTable<T>& halves = *half_table;
   const int first = task.ray_first;
   // Sweep front: every ray of the chunk, in every phase, crosses one column before any
   // crosses the next, so each column's rates are read once, as one contiguous run.
   for (int s = task.step_begin; s < task.step_end; ++s) {
-    const ColumnRays vectors = VectorsInColumn(task, s, lanes);
-    const LayoutStep& lead = task.phases[0].steps[s];
-    const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(lead.major) * r.stride;
-    if (kShare && vectors.half_rows_end > vectors.half_rows_begin) {
-      FillHalfColumn(d, r, major_offset, static_cast<T>(lead.half_width), vectors.half_rows_begin,
-                     static_cast<int>(vectors.half_rows_end - vectors.half_rows_begin), halves);
-    }
     for (int p = 0; p < phases; ++p) {
       const LayoutStep& step = task.phases[p].steps[s];
+      // Rays whose pieces are all outside the grid here stay blocked and are skipped.
+      const int lo = std::max(first, -step.max_row);
+      const int hi = std::min(task.ray_last, task.minor_size - step.min_row);
+      if (lo >= hi) continue;
+      const int begin = ((lo - first) / lanes) * lanes;
+      const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
       const auto weight = hn::Set(d, task.weight * static_cast<T>(step.sample_weight));
       // Phases above the first can put the chunk's last ray one row into the next chunk.
-      const bool reaches_next = step.sample_row > lead.sample_row;
-      for (int i = vectors.begin[p]; i < vectors.end[p]; i += lanes) {
+      const bool reaches_next = step.sample_row > task.phases[0].steps[s].sample_row;
+      for (int i = begin; first + i < hi; i += lanes) {
         const std::ptrdiff_t line = major_offset + first + i;
         const bool last_vector = first + i + lanes == task.ray_last;
         Lanes3<D> st = LoadState(d, scratch[p], i);
-        CrossColumn<kShare>(
-            d, step, r, line, first + i, halves, weight, task.out + line,
-            reaches_next && last_vector ? task.spill + (s - task.step_begin) : nullptr, st);
+        CrossColumn(d, step, r, line, weight, task.out + line,
+                    reaches_next && last_vector ? task.spill + (s - task.step_begin) : nullptr, st);
         StoreState(d, st, scratch[p], i);
       }
     }

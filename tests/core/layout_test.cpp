@@ -83,37 +83,6 @@ TEST(RayLayout, CentreLineSamplesSplitUnbrokenColumnsInHalves) {
   EXPECT_GT(halves, 30);  // slope 0.1: most columns have no side crossing
 }
 
-// The kernel evaluates each cell's half-column piece once per step and shares it between
-// rays and phases, which is exact only if every flagged piece is the same half of a column.
-TEST(RayLayout, HalfPiecesRunFromTheCentreLineToAColumnEdge) {
-  for (int j = 0; j < 97; ++j) {
-    const double theta = 2.0 * std::numbers::pi * j / 97;
-    const AngleLayout layout = BuildAngleLayout(37, 29, theta, 2);
-    const double along = layout.x_major ? std::cos(theta) : std::sin(theta);
-    const auto half = static_cast<float>(0.5 / std::abs(along));
-    for (const PhaseLayout& phase : layout.phases) {
-      for (const LayoutStep& step : phase.steps) {
-        ASSERT_EQ(step.half_width, half) << "theta " << theta;
-        // The centre line splits the sampled cell's piece: the half before it ends at the
-        // sample, the half after it starts there.
-        EXPECT_NE(step.half_pieces, 0) << "theta " << theta;
-        for (int p = 0; p < step.piece_count; ++p) {
-          if (((step.half_pieces >> p) & 1U) == 0) continue;
-          EXPECT_EQ(step.pieces[p].width, half);
-          EXPECT_EQ(step.pieces[p].row, step.sample_row);
-          const bool far_half = p == 0 && step.sample_after == 0;
-          const bool near_half = p == step.piece_count - 1 && step.sample_after == p - 1;
-          EXPECT_TRUE(far_half || near_half) << "theta " << theta << " piece " << p;
-        }
-      }
-    }
-    for (const PhaseLayout& phase :
-         BuildAngleLayout(37, 29, theta, 2, SampleRule::kNearestToCentre).phases) {
-      for (const LayoutStep& step : phase.steps) EXPECT_EQ(step.half_pieces, 0);
-    }
-  }
-}
-
 TEST(RayLayout, WalkStartsAtTheFarEnd) {
   // A beam pointing along +x sees the cells at larger x, so the walk starts at the last column.
   EXPECT_EQ(BuildAngleLayout(10, 5, 0.0, 1).phases[0].steps.front().major, 9);

@@ -29,11 +29,7 @@ struct LayoutStep {
   std::uint8_t piece_count = 0;   // 1..3
   std::uint8_t sample_after = 0;  // the sample is the state after pieces[0..sample_after]
   bool repeats_first = false;     // two equal pieces of one cell with the sample between
-  // Bit p: pieces[p] runs from the column's centre line to one of its edges. Such pieces are
-  // exactly half_width long, for every ray and phase of the angle.
-  std::uint8_t half_pieces = 0;
-  float half_width = 0.0F;
-  float sample_weight = 1.0F;  // share of the cell's value this sample carries
+  float sample_weight = 1.0F;     // share of the cell's value this sample carries
   LayoutPiece pieces[3];
 };
 
