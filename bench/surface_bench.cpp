@@ -3,6 +3,7 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cstdio>
 #include <map>
 #include <random>
@@ -154,12 +155,15 @@ class RatioReporter : public benchmark::ConsoleReporter {
     const Figures baseline = BaselineFigures();
     std::printf("\n%-62s %4s %9s %9s %9s %9s\n", "benchmark (ns per cell-beam)", "runs", "best",
                 "median", "best x", "median x");
-    for (const std::string& name : order_) {
+    // Interleaved runs arrive in random order; list them by family and size.
+    std::vector<std::string> names = order_;
+    std::sort(names.begin(), names.end(), NaturalLess);
+    for (const std::string& name : names) {
       const Figures f = Summarise(samples_.at(name));
       std::printf("%-62s %4zu %9.3f %9.3f %8.1fx %8.1fx\n", name.c_str(), f.runs, 1e9 * f.best,
                   1e9 * f.median, Ratio(baseline.best, f.best), Ratio(baseline.median, f.median));
     }
-    PrintThreadScaling();
+    PrintThreadScaling(names);
   }
 
  private:
@@ -180,6 +184,30 @@ class RatioReporter : public benchmark::ConsoleReporter {
     return {values.size(), values.front(), values[values.size() / 2]};
   }
 
+  // Compares digit runs by value, so that .../250/... sorts before .../1000/...
+  static bool NaturalLess(const std::string& a, const std::string& b) {
+    std::size_t i = 0;
+    std::size_t j = 0;
+    while (i < a.size() && j < b.size()) {
+      if (std::isdigit(static_cast<unsigned char>(a[i])) != 0 &&
+          std::isdigit(static_cast<unsigned char>(b[j])) != 0) {
+        const std::size_t a_end = a.find_first_not_of("0123456789", i);
+        const std::size_t b_end = b.find_first_not_of("0123456789", j);
+        const std::string x = a.substr(i, a_end - i);
+        const std::string y = b.substr(j, b_end - j);
+        if (x.size() != y.size()) return x.size() < y.size();
+        if (x != y) return x < y;
+        i = a_end == std::string::npos ? a.size() : a_end;
+        j = b_end == std::string::npos ? b.size() : b_end;
+        continue;
+      }
+      if (a[i] != b[j]) return a[i] < b[j];
+      ++i;
+      ++j;
+    }
+    return a.size() - i < b.size() - j;
+  }
+
   static double Ratio(double reference, double value) {
     return reference > 0.0 && value > 0.0 ? reference / value : 0.0;
   }
@@ -194,9 +222,9 @@ class RatioReporter : public benchmark::ConsoleReporter {
   }
 
   // Engine runs on all threads (".../N/0/...") against the same case on one (".../N/1/...").
-  void PrintThreadScaling() const {
+  void PrintThreadScaling(const std::vector<std::string>& names) const {
     bool header = false;
-    for (const std::string& all : order_) {
+    for (const std::string& all : names) {
       const std::size_t at = all.find("/0/");
       if (all.find("BM_Fcmi") == std::string::npos || at == std::string::npos) continue;
       const std::string one = all.substr(0, at) + "/1/" + all.substr(at + 3);

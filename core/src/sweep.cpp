@@ -174,7 +174,8 @@ std::vector<SweepWindow> FullWindows(const AngleLayout& layout) {
 
 template <typename T>
 void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
-                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool) {
+                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool,
+                  const std::function<void()>& alongside) {
   // The last ray of a window may sample one row past the window's rays (in phases above the
   // first); the kernel sets that sample aside, and it is added after the loop, window by
   // window, so that no two items write one cell and each cell's sum runs in a fixed order.
@@ -184,7 +185,14 @@ void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWin
     spill_at[w + 1] = spill_at[w] + steps * layouts.size();
   }
   std::vector<T> spill(spill_at.back(), T(0));
-  pool.ParallelFor(windows.size(), [&](std::size_t w) {
+  // `alongside` is item 0, handed out first, so that it overlaps the windows.
+  const std::size_t first_window = alongside ? 1 : 0;
+  pool.ParallelFor(windows.size() + first_window, [&](std::size_t item) {
+    if (item < first_window) {
+      alongside();
+      return;
+    }
+    const std::size_t w = item - first_window;
     const SweepWindow& window = windows[w];
     SweepTask<T> task;
     task.rates = buffers.Rates();
@@ -219,26 +227,52 @@ void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWin
   }
 }
 
+namespace {
+std::vector<AngleLayout> GroupLayouts(std::span<const int> group, int width, int height,
+                                      const MiParams& params, const LayoutOptions& layout,
+                                      bool x_major) {
+  const double dtheta = kFullCircle / params.beams;
+  std::vector<AngleLayout> layouts;
+  layouts.reserve(group.size());
+  for (const int j : group) {
+    layouts.push_back(BuildAngleLayout(width, height, dtheta * j, layout.rays_per_cell,
+                                       layout.sample_rule, x_major));
+  }
+  return layouts;
+}
+}  // namespace
+
 template <typename T>
 int SweepBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
                const LayoutOptions& layout, std::span<const int> beams, T weight, ThreadPool& pool,
                const std::function<void(int)>& beams_done) {
-  const double dtheta = kFullCircle / params.beams;
   const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
   std::vector<bool> listed(static_cast<std::size_t>(params.beams), false);
   for (const int j : beams) listed[static_cast<std::size_t>(j)] = true;
+  std::vector<std::vector<int>> groups;
+  for (std::vector<int>& group : BeamGroups(params.beams, buffers.x_major())) {
+    std::erase_if(group, [&](int j) { return !listed[static_cast<std::size_t>(j)]; });
+    if (!group.empty()) groups.push_back(std::move(group));
+  }
+  if (groups.empty()) return 0;
+  const auto layouts_of = [&](std::size_t g) {
+    return GroupLayouts(groups[g], width, height, params, layout, buffers.x_major());
+  };
+  std::vector<AngleLayout> current = layouts_of(0);
   int done = 0;
-  for (const std::vector<int>& group : BeamGroups(params.beams, buffers.x_major())) {
-    std::vector<AngleLayout> layouts;
-    for (const int j : group) {
-      if (!listed[static_cast<std::size_t>(j)]) continue;
-      layouts.push_back(BuildAngleLayout(width, height, dtheta * j, layout.rays_per_cell,
-                                         layout.sample_rule, buffers.x_major()));
-    }
-    if (layouts.empty()) continue;
-    SweepWindows<T>(layouts, FullWindows(layouts[0]), buffers, weight, blocked_b1, pool);
-    done += static_cast<int>(layouts.size());
+  for (std::size_t g = 0; g < groups.size(); ++g) {
+    // The next group's layouts are built while this one is swept: built in between, they were
+    // a serial part of every group that left the other threads idle (a sixth of the time at
+    // 250 x 250).
+    std::vector<AngleLayout> next;
+    const std::function<void()> build_next =
+        g + 1 < groups.size() ? std::function<void()>([&] { next = layouts_of(g + 1); })
+                              : std::function<void()>();
+    SweepWindows<T>(current, FullWindows(current[0]), buffers, weight, blocked_b1, pool,
+                    build_next);
+    done += static_cast<int>(current.size());
     if (beams_done) beams_done(done);
+    current = std::move(next);
   }
   return done;
 }
@@ -274,9 +308,11 @@ template class LargeBuffer<double>;
 template class AxisClassBuffers<float>;
 template class AxisClassBuffers<double>;
 template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
-                           AxisClassBuffers<float>&, float, float, ThreadPool&);
+                           AxisClassBuffers<float>&, float, float, ThreadPool&,
+                           const std::function<void()>&);
 template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
-                           AxisClassBuffers<double>&, double, double, ThreadPool&);
+                           AxisClassBuffers<double>&, double, double, ThreadPool&,
+                           const std::function<void()>&);
 template int SweepBeams(AxisClassBuffers<float>&, int, int, const MiParams&, const LayoutOptions&,
                         std::span<const int>, float, ThreadPool&, const std::function<void(int)>&);
 template int SweepBeams(AxisClassBuffers<double>&, int, int, const MiParams&, const LayoutOptions&,

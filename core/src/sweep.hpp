@@ -123,10 +123,12 @@ struct RaySpan {
 
 // Sweeps every window over each of `layouts` in turn (layouts of one ray geometry, such as
 // theta and theta + pi), adding weight * sample_weight * d1 into buffers.Out(). Windows must
-// not share a (ray, step); the result is then the same for any thread count.
+// not share a (ray, step); the result is then the same for any thread count. `alongside`,
+// when set, runs on the pool with the windows (work that must not touch the buffers).
 template <typename T>
 void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
-                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool);
+                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool,
+                  const std::function<void()>& alongside = {});
 
 struct LayoutOptions {
   int rays_per_cell = 2;
