@@ -8,6 +8,7 @@ add_library(fcmi_core
   src/ray_layout.cpp
   src/surface.cpp
   src/surface_kernel.cpp
+  src/rate_kernel.cpp
   src/sweep.cpp
   src/incremental_plan.cpp
   src/map_state.cpp

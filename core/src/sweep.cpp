@@ -11,6 +11,7 @@
 #include "fcmi/cell_rates.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/thread_pool.hpp"
+#include "rate_kernel.hpp"
 
 namespace fcmi::detail {
 
@@ -56,8 +57,7 @@ template <typename T>
 AxisClassBuffers<T>::AxisClassBuffers(const OccupancyGrid& grid, const MiParams& params,
                                       bool x_major, ThreadPool& pool,
                                       std::span<const float> weights)
-    : params_(params),
-      resolution_(grid.geometry().resolution),
+    : rate_constants_(RateConstants::From(params, grid.geometry().resolution)),
       x_major_(x_major),
       width_(grid.width()),
       height_(grid.height()),
@@ -85,33 +85,24 @@ void AxisClassBuffers<T>::SetWeight(int x, int y, float weight) {
   (*weight_)[CellOffset(x, y)] = weight;
 }
 
-// Real maps hold long runs of equal values, so the last rate is reused rather than
-// recomputed (two logarithms per cell).
 template <typename T>
 void AxisClassBuffers<T>::FillLine(const OccupancyGrid& grid, int major) {
-  float last_value = 0.0F;
-  CellRate<T> last_rate{};
-  bool have_last = false;
-  const std::size_t line = Offset(major, 0);
+  thread_local std::vector<float> values;
+  values.resize(static_cast<std::size_t>(minor_size_));
   for (int minor = 0; minor < minor_size_; ++minor) {
-    const float value = x_major_ ? grid.at(major, minor) : grid.at(minor, major);
-    if (!have_last || value != last_value) {
-      last_rate = MakeCellRate<T>(CellLambda(value, params_, resolution_), params_.ln_lambda);
-      last_value = value;
-      have_last = true;
-    }
-    lambda_[line + minor] = last_rate.lambda;
-    g_[line + minor] = last_rate.g;
+    values[static_cast<std::size_t>(minor)] =
+        x_major_ ? grid.at(major, minor) : grid.at(minor, major);
   }
+  const std::size_t line = Offset(major, 0);
+  ComputeRates(rate_constants_, values.data(), values.size(), lambda_.data() + line,
+               g_.data() + line);
 }
 
 template <typename T>
 void AxisClassBuffers<T>::SetRate(int x, int y, float occupancy) {
-  const CellRate<T> rate =
-      MakeCellRate<T>(CellLambda(occupancy, params_, resolution_), params_.ln_lambda);
+  // The same SIMD path as FillLine, so that an updated cell's rates match a full rebuild's.
   const std::size_t at = CellOffset(x, y);
-  lambda_[at] = rate.lambda;
-  g_[at] = rate.g;
+  ComputeRates(rate_constants_, &occupancy, 1, lambda_.data() + at, g_.data() + at);
 }
 
 template <typename T>

@@ -14,6 +14,7 @@
 #include "fcmi/grid.hpp"
 #include "fcmi/params.hpp"
 #include "fcmi/ray_layout.hpp"
+#include "rate_kernel.hpp"
 #include "surface_kernel.hpp"
 
 namespace fcmi {
@@ -87,8 +88,7 @@ class AxisClassBuffers {
     return x_major_ ? Offset(x, y) : Offset(y, x);
   }
 
-  MiParams params_;
-  double resolution_;
+  RateConstants rate_constants_;
   bool x_major_;
   int width_;
   int height_;

@@ -11,4 +11,7 @@ fcmi_add_test(core_tests
   map_state_test.cpp
   field_of_view_test.cpp
   viewpoints_test.cpp
+  rates_test.cpp
   LIBS fcmi_core fcmi_io fcmi_support)
+# The SIMD rate kernel is internal to the core; its test reads its header.
+target_include_directories(core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)
