@@ -146,7 +146,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
         continue;
       }
       const double seconds = run.real_accumulated_time / static_cast<double>(run.iterations);
-      Samples(run.benchmark_name()).push_back(seconds / cells->second.value);
+      samples_[run.benchmark_name()].push_back(seconds / cells->second.value);
     }
   }
 
@@ -155,15 +155,12 @@ class RatioReporter : public benchmark::ConsoleReporter {
     const Figures baseline = BaselineFigures();
     std::printf("\n%-62s %4s %9s %9s %9s %9s\n", "benchmark (ns per cell-beam)", "runs", "best",
                 "median", "best x", "median x");
-    // Interleaved runs arrive in random order; list them by family and size.
-    std::vector<std::string> names = order_;
-    std::sort(names.begin(), names.end(), NaturalLess);
-    for (const std::string& name : names) {
-      const Figures f = Summarise(samples_.at(name));
+    for (const auto& [name, samples] : samples_) {
+      const Figures f = Summarise(samples);
       std::printf("%-62s %4zu %9.3f %9.3f %8.1fx %8.1fx\n", name.c_str(), f.runs, 1e9 * f.best,
                   1e9 * f.median, Ratio(baseline.best, f.best), Ratio(baseline.median, f.median));
     }
-    PrintThreadScaling(names);
+    PrintThreadScaling();
   }
 
  private:
@@ -173,40 +170,37 @@ class RatioReporter : public benchmark::ConsoleReporter {
     double median = 0.0;
   };
 
-  std::vector<double>& Samples(const std::string& name) {
-    auto [it, added] = samples_.try_emplace(name);
-    if (added) order_.push_back(name);
-    return it->second;
-  }
-
   static Figures Summarise(std::vector<double> values) {
     std::sort(values.begin(), values.end());
     return {values.size(), values.front(), values[values.size() / 2]};
   }
 
-  // Compares digit runs by value, so that .../250/... sorts before .../1000/...
-  static bool NaturalLess(const std::string& a, const std::string& b) {
-    std::size_t i = 0;
-    std::size_t j = 0;
-    while (i < a.size() && j < b.size()) {
-      if (std::isdigit(static_cast<unsigned char>(a[i])) != 0 &&
-          std::isdigit(static_cast<unsigned char>(b[j])) != 0) {
-        const std::size_t a_end = a.find_first_not_of("0123456789", i);
-        const std::size_t b_end = b.find_first_not_of("0123456789", j);
-        const std::string x = a.substr(i, a_end - i);
-        const std::string y = b.substr(j, b_end - j);
-        if (x.size() != y.size()) return x.size() < y.size();
-        if (x != y) return x < y;
-        i = a_end == std::string::npos ? a.size() : a_end;
-        j = b_end == std::string::npos ? b.size() : b_end;
-        continue;
+  // Interleaved runs arrive in random order; they are listed by family and size, comparing
+  // digit runs by value, so that .../250/... comes before .../1000/...
+  struct NaturalOrder {
+    bool operator()(const std::string& a, const std::string& b) const {
+      std::size_t i = 0;
+      std::size_t j = 0;
+      while (i < a.size() && j < b.size()) {
+        if (std::isdigit(static_cast<unsigned char>(a[i])) != 0 &&
+            std::isdigit(static_cast<unsigned char>(b[j])) != 0) {
+          const std::size_t a_end = a.find_first_not_of("0123456789", i);
+          const std::size_t b_end = b.find_first_not_of("0123456789", j);
+          const std::string x = a.substr(i, a_end - i);
+          const std::string y = b.substr(j, b_end - j);
+          if (x.size() != y.size()) return x.size() < y.size();
+          if (x != y) return x < y;
+          i = a_end == std::string::npos ? a.size() : a_end;
+          j = b_end == std::string::npos ? b.size() : b_end;
+          continue;
+        }
+        if (a[i] != b[j]) return a[i] < b[j];
+        ++i;
+        ++j;
       }
-      if (a[i] != b[j]) return a[i] < b[j];
-      ++i;
-      ++j;
+      return a.size() - i < b.size() - j;
     }
-    return a.size() - i < b.size() - j;
-  }
+  };
 
   static double Ratio(double reference, double value) {
     return reference > 0.0 && value > 0.0 ? reference / value : 0.0;
@@ -214,17 +208,17 @@ class RatioReporter : public benchmark::ConsoleReporter {
 
   [[nodiscard]] Figures BaselineFigures() const {
     for (const char* name : {"BM_Baseline/1000/1", "BM_Baseline/250/1"}) {
-      for (const std::string& run : order_) {
-        if (run.find(name) != std::string::npos) return Summarise(samples_.at(run));
+      for (const auto& [run, samples] : samples_) {
+        if (run.find(name) != std::string::npos) return Summarise(samples);
       }
     }
     return {};
   }
 
   // Engine runs on all threads (".../N/0/...") against the same case on one (".../N/1/...").
-  void PrintThreadScaling(const std::vector<std::string>& names) const {
+  void PrintThreadScaling() const {
     bool header = false;
-    for (const std::string& all : names) {
+    for (const auto& [all, samples] : samples_) {
       const std::size_t at = all.find("/0/");
       if (all.find("BM_Fcmi") == std::string::npos || at == std::string::npos) continue;
       const std::string one = all.substr(0, at) + "/1/" + all.substr(at + 3);
@@ -234,14 +228,13 @@ class RatioReporter : public benchmark::ConsoleReporter {
         header = true;
       }
       const Figures single = Summarise(samples_.at(one));
-      const Figures multi = Summarise(samples_.at(all));
+      const Figures multi = Summarise(samples);
       std::printf("%-62s %8.2fx %8.2fx\n", all.c_str(), Ratio(single.best, multi.best),
                   Ratio(single.median, multi.median));
     }
   }
 
-  std::vector<std::string> order_;
-  std::map<std::string, std::vector<double>> samples_;
+  std::map<std::string, std::vector<double>, NaturalOrder> samples_;
 };
 
 }  // namespace

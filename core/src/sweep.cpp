@@ -256,9 +256,8 @@ int SweepBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiPara
     // a serial part of every group that left the other threads idle (a sixth of the time at
     // 250 x 250).
     std::vector<AngleLayout> next;
-    const std::function<void()> build_next =
-        g + 1 < groups.size() ? std::function<void()>([&] { next = layouts_of(g + 1); })
-                              : std::function<void()>();
+    std::function<void()> build_next;
+    if (g + 1 < groups.size()) build_next = [&] { next = layouts_of(g + 1); };
     SweepWindows<T>(current, FullWindows(current[0]), buffers, weight, blocked_b1, pool,
                     build_next);
     done += static_cast<int>(current.size());

@@ -16,7 +16,6 @@ void ComputeScheduler::Stop() {
   {
     const std::scoped_lock lock(mutex_);
     stopping_ = true;
-    stopping_flag_ = true;
     dropped.swap(tasks_);
   }
   wake_.notify_all();

@@ -38,7 +38,7 @@ class ComputeScheduler {
   // Shutting down: tasks not yet started are dropped (their jobs end with TaskCancelled), and
   // running ones should stop at their next check of stopping().
   void Stop();
-  [[nodiscard]] bool stopping() const { return stopping_flag_.load(); }
+  [[nodiscard]] bool stopping() const { return stopping_.load(); }
   // Called on the compute thread with each task's duration in seconds.
   void SetObserver(std::function<void(double)> observer);
 
@@ -57,8 +57,8 @@ class ComputeScheduler {
   std::condition_variable wake_;
   std::deque<std::function<void()>> tasks_;
   std::function<void(double)> observer_;
-  bool stopping_ = false;
-  std::atomic<bool> stopping_flag_{false};
+  // Set under mutex_ (so that waits on wake_ see it) and read without it by stopping().
+  std::atomic<bool> stopping_{false};
   std::thread thread_;
 };
 

@@ -109,10 +109,7 @@ class FcmiService final : public v1::Fcmi::Service {
     const ActiveCall active(active_calls_);
     const auto start = std::chrono::steady_clock::now();
     grpc::Status status = policy_->Check(context, access, map_id);
-    if (status.ok() && context_.scheduler.stopping()) {
-      status = {grpc::StatusCode::UNAVAILABLE,
-                "the server is shutting down; retry once it is back"};
-    }
+    if (status.ok() && context_.scheduler.stopping()) status = ShuttingDownStatus();
     if (status.ok()) status = handler();
     if (metrics_ != nullptr) {
       metrics_->ObserveRpc(

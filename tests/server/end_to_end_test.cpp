@@ -69,6 +69,26 @@ std::vector<float> StoredCells(v1::Fcmi::Stub& stub, const std::string& id,
   return {reply.cells().values().begin(), reply.cells().values().end()};
 }
 
+// A map of width x height cells of `resolution` metres, with `cells` (row-major) or all
+// unknown when empty.
+v1::CreateMapRequest MapRequest(const std::string& id, int width, int height, double resolution,
+                                int beams, const std::vector<float>& cells = {}) {
+  v1::CreateMapRequest create;
+  create.set_map_id(id);
+  create.mutable_geometry()->set_width(width);
+  create.mutable_geometry()->set_height(height);
+  create.mutable_geometry()->set_resolution(resolution);
+  for (const float v : cells) create.mutable_cells()->mutable_occupancy()->add_values(v);
+  create.mutable_settings()->mutable_sensor()->set_beams(beams);
+  return create;
+}
+
+grpc::Status Create(v1::Fcmi::Stub& stub, const v1::CreateMapRequest& request) {
+  grpc::ClientContext context;
+  v1::MapInfo info;
+  return stub.CreateMap(&context, request, &info);
+}
+
 // What one client knows of its map: the state after its last acknowledged update, and the
 // state the update in flight would give.
 struct ClientRecord {
@@ -101,18 +121,9 @@ TEST(EndToEnd, AcknowledgedUpdatesSurviveRepeatedSigkill) {
     ServerProcess server(dir, port);
     ASSERT_TRUE(server.started());
     for (int c = 0; c < kClients; ++c) {
-      grpc::ClientContext context;
-      v1::CreateMapRequest create;
-      create.set_map_id(MapId(c));
-      create.mutable_geometry()->set_width(kWidth);
-      create.mutable_geometry()->set_height(kHeight);
-      create.mutable_geometry()->set_resolution(0.1);
-      for (const float v : records[c].acknowledged) {
-        create.mutable_cells()->mutable_occupancy()->add_values(v);
-      }
-      create.mutable_settings()->mutable_sensor()->set_beams(32);
-      v1::MapInfo info;
-      ASSERT_TRUE(server.stub().CreateMap(&context, create, &info).ok());
+      ASSERT_TRUE(Create(server.stub(),
+                         MapRequest(MapId(c), kWidth, kHeight, 0.1, 32, records[c].acknowledged))
+                      .ok());
     }
   }
   std::uint64_t checked = 0;
@@ -186,34 +197,13 @@ TEST(EndToEnd, SigtermWithCallsInFlightExitsCleanlyAndKeepsAcknowledgedUpdates) 
   {
     ServerProcess server(dir, port);
     ASSERT_TRUE(server.started());
-    {
-      grpc::ClientContext context;
-      v1::CreateMapRequest create;
-      create.set_map_id(id);
-      create.mutable_geometry()->set_width(kWidth);
-      create.mutable_geometry()->set_height(kHeight);
-      create.mutable_geometry()->set_resolution(0.1);
-      for (const float v : record.acknowledged) {
-        create.mutable_cells()->mutable_occupancy()->add_values(v);
-      }
-      create.mutable_settings()->mutable_sensor()->set_beams(32);
-      v1::MapInfo info;
-      ASSERT_TRUE(server.stub().CreateMap(&context, create, &info).ok());
-    }
-    {
-      // Unknown cells and many beams: its surfaces take seconds.
-      grpc::ClientContext context;
-      v1::CreateMapRequest create;
-      create.set_map_id("slow");
-      create.mutable_geometry()->set_width(700);
-      create.mutable_geometry()->set_height(700);
-      create.mutable_geometry()->set_resolution(0.05);
-      create.mutable_settings()->mutable_sensor()->set_beams(1024);
-      v1::MapInfo info;
-      ASSERT_TRUE(server.stub().CreateMap(&context, create, &info).ok());
-    }
+    ASSERT_TRUE(
+        Create(server.stub(), MapRequest(id, kWidth, kHeight, 0.1, 32, record.acknowledged)).ok());
+    // Unknown cells and many beams: its surfaces take seconds.
+    ASSERT_TRUE(Create(server.stub(), MapRequest("slow", 700, 700, 0.05, 1024)).ok());
     std::atomic<bool> stop{false};
     std::vector<std::thread> calls;
+    calls.reserve(3);
     std::vector<grpc::Status> ended(3);
     // A best-heading surface of the slow map, behind its first surface: cut short.
     calls.emplace_back([&] {

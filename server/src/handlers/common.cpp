@@ -38,8 +38,9 @@ std::vector<float> Crop(const std::vector<float>& full, int width, const CellRec
 }  // namespace
 
 void ThrowIfStopping(const ServiceContext& service) {
-  Require(!service.scheduler.stopping(), StatusCode::UNAVAILABLE,
-          "the server is shutting down; retry once it is back");
+  if (!service.scheduler.stopping()) return;
+  const grpc::Status refusal = ShuttingDownStatus();
+  throw RpcError(refusal.error_code(), refusal.error_message());
 }
 
 std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, MapEntry& entry,

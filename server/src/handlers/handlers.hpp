@@ -31,6 +31,11 @@ grpc::Status ListMaps(ServiceContext& service, const v1::ListMapsRequest& reques
 grpc::Status DeleteMap(ServiceContext& service, const v1::DeleteMapRequest& request);
 grpc::Status UpdateMap(ServiceContext& service, const v1::UpdateMapRequest& request,
                        v1::UpdateMapResponse* reply);
+// What calls get, and long waits end with, once the server is shutting down.
+inline grpc::Status ShuttingDownStatus() {
+  return {grpc::StatusCode::UNAVAILABLE, "the server is shutting down; retry once it is back"};
+}
+
 // `authorize` is asked about each message's map before it is applied.
 grpc::Status StreamUpdates(ServiceContext& service, grpc::ServerContext& context,
                            grpc::ServerReader<v1::UpdateMapRequest>& reader,
