@@ -10,11 +10,14 @@
 #include <string>
 
 #include "bench_maps.hpp"
+#include "fcmi/beam_recursion.hpp"
 #include "fcmi/oracle.hpp"
+#include "fcmi/ray_layout.hpp"
 #include "fcmi/reference_fcmi.hpp"
 #include "fcmi/support/process_memory.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
+#include "sweep.hpp"
 
 namespace fcmi {
 namespace {
@@ -40,13 +43,15 @@ void BM_Baseline(benchmark::State& state) {
   SetCellBeamCounters(state, grid, 1);
 }
 
+// The engine on RandomGrid(range(0)) with range(1) threads (0: all), `rays_per_cell` rays.
 template <Precision P>
-void BM_Fcmi(benchmark::State& state) {
+void TimeEngine(benchmark::State& state, int rays_per_cell) {
   const OccupancyGrid& grid = RandomGrid(static_cast<int>(state.range(0)));
   const int threads = state.range(1) > 0 ? static_cast<int>(state.range(1)) : DefaultThreadCount();
   ThreadPool pool(threads);
   SurfaceOptions options;
   options.pool = &pool;
+  options.rays_per_cell = rays_per_cell;
   const MiParams params{.beams = kBeams};
   for (auto _ : state) {
     if constexpr (P == Precision::kFloat32) {
@@ -57,6 +62,15 @@ void BM_Fcmi(benchmark::State& state) {
   }
   SetCellBeamCounters(state, grid, threads);
 }
+
+template <Precision P>
+void BM_Fcmi(benchmark::State& state) {
+  TimeEngine<P>(state, SurfaceOptions{}.rays_per_cell);
+}
+
+// The layout with one ray per cell width: half the work, less accurate than the exact N-beam
+// sum (see docs/performance.md).
+void BM_FcmiOneRayPerCell(benchmark::State& state) { TimeEngine<Precision::kFloat32>(state, 1); }
 
 // Every cell evaluated by the per-pose oracle: O(ray length) per cell-beam, as FSMI-style
 // methods are.
@@ -82,6 +96,46 @@ void BM_ShippedMap(benchmark::State& state, const std::string& name) {
     benchmark::DoNotOptimize(ComputeSurface(grid, MiParams{.beams = kBeams}, options));
   }
   SetCellBeamCounters(state, grid, 1);
+}
+
+// The kernel's piece code on straight rays in lockstep vectors, one ray per cell row and one
+// piece per cell, 200 times over the map: one coefficient evaluation per cell-beam. It prices
+// an evaluation, and the engine's time over it counts the evaluations the engine pays for.
+void BM_StraightRays(benchmark::State& state) {
+  const OccupancyGrid& grid = RandomGrid(static_cast<int>(state.range(0)));
+  const MiParams params{.beams = kBeams};
+  ThreadPool pool(1);
+  detail::AxisClassBuffers<float> buffers(grid, params, /*x_major=*/true, pool);
+  detail::StraightSweepTask<float> task;
+  task.rates = buffers.Rates();
+  task.out = buffers.Out();
+  task.weight = static_cast<float>(kFullCircle / kBeams);
+  task.blocked_b1 = BeamState<float>::Blocked(params.ln_lambda).b1;
+  task.rays = grid.height();
+  task.lines = grid.width();
+  for (auto _ : state) {
+    for (int beam = 0; beam < kBeams; ++beam) detail::SweepStraightRays(task);
+    benchmark::ClobberMemory();
+  }
+  SetCellBeamCounters(state, grid, 1);
+}
+
+// Coefficient evaluations per cell-beam of the engine's layout on a side x side map: each
+// piece takes one, except the two equal halves of a cell that a ray crosses without changing
+// rows, which share one. Each phase's rays sample every cell of a column once, so a step's
+// evaluations count once per cell of the column.
+double LayoutEvaluationsPerCellBeam(int side) {
+  double evaluations = 0.0;
+  for (int j = 0; j < kBeams; ++j) {
+    const AngleLayout layout =
+        BuildAngleLayout(side, side, kFullCircle * j / kBeams, SurfaceOptions{}.rays_per_cell);
+    for (const PhaseLayout& phase : layout.phases) {
+      for (const LayoutStep& step : phase.steps) {
+        evaluations += (step.repeats_first ? 1.0 : step.piece_count) * layout.minor_size;
+      }
+    }
+  }
+  return evaluations / (static_cast<double>(side) * side * kBeams);
 }
 
 // Peak memory of one float32 surface beyond the input grid, per cell.
@@ -115,8 +169,13 @@ BENCHMARK(fcmi::BM_Baseline)
     ->Iterations(1);
 BENCHMARK(fcmi::BM_Baseline)->Args({1000, 1})->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(fcmi::BM_PerPose)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(fcmi::BM_StraightRays)->Arg(250)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK(fcmi::BM_Fcmi<Precision::kFloat32>)
     ->ArgsProduct({{100, 250, 500, 1000, 2000}, {1, 0}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(fcmi::BM_FcmiOneRayPerCell)
+    ->ArgsProduct({{1000}, {1, 0}})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(fcmi::BM_Fcmi<Precision::kFloat64>)
@@ -161,6 +220,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
                   1e9 * f.median, Ratio(baseline.best, f.best), Ratio(baseline.median, f.median));
     }
     PrintThreadScaling();
+    PrintCostModel();
   }
 
  private:
@@ -222,7 +282,7 @@ class RatioReporter : public benchmark::ConsoleReporter {
       const std::size_t at = all.find("/0/");
       if (all.find("BM_Fcmi") == std::string::npos || at == std::string::npos) continue;
       const std::string one = all.substr(0, at) + "/1/" + all.substr(at + 3);
-      if (samples_.count(one) == 0) continue;
+      if (!samples_.contains(one)) continue;
       if (!header) {
         std::printf("\n%-62s %9s %9s\n", "all threads over one (wall time)", "best", "median");
         header = true;
@@ -232,6 +292,32 @@ class RatioReporter : public benchmark::ConsoleReporter {
       std::printf("%-62s %8.2fx %8.2fx\n", all.c_str(), Ratio(single.best, multi.best),
                   Ratio(single.median, multi.median));
     }
+  }
+
+  [[nodiscard]] const std::vector<double>* Samples(const std::string& prefix) const {
+    for (const auto& [name, samples] : samples_) {
+      if (name.rfind(prefix, 0) == 0) return &samples;
+    }
+    return nullptr;
+  }
+
+  // The engine on one thread against the price of one evaluation, both at 1000 x 1000.
+  void PrintCostModel() const {
+    const std::vector<double>* straight = Samples("fcmi::BM_StraightRays/1000");
+    const std::vector<double>* engine = Samples("fcmi::BM_Fcmi<Precision::kFloat32>/1000/1/");
+    if (straight == nullptr || engine == nullptr) return;
+    const double evaluation = Summarise(*straight).best;
+    const double measured = Summarise(*engine).best;
+    const double evaluations = fcmi::LayoutEvaluationsPerCellBeam(1000);
+    std::printf(
+        "\ncost model, 1000 x 1000, float32, one thread (best runs):\n"
+        "  one evaluation per cell-beam (straight rays)   %7.3f ns per cell-beam\n"
+        "  the layout's evaluations per cell-beam          %7.2f\n"
+        "  the layout at that price                        %7.3f ns per cell-beam\n"
+        "  the engine                                      %7.3f ns per cell-beam, %.2f "
+        "evaluations' time\n",
+        1e9 * evaluation, evaluations, 1e9 * evaluation * evaluations, 1e9 * measured,
+        measured / evaluation);
   }
 
   std::map<std::string, std::vector<double>, NaturalOrder> samples_;

@@ -324,6 +324,30 @@ void SweepImpl(const SweepTask<T>& task) {
   }
 }
 
+template <typename T>
+void StraightImpl(const StraightSweepTask<T>& task) {
+  using D = hn::ScalableTag<T>;
+  const D d;
+  const int lanes = static_cast<int>(hn::Lanes(d));
+  const RateLines<T>& r = task.rates;
+  const auto width = hn::Set(d, task.width);
+  const auto weight = hn::Set(d, task.weight);
+  // Rays past the last row read the lines' padding (blocked cells) and write the output's.
+  for (int first = 0; first < task.rays; first += lanes) {
+    Lanes3<D> st{hn::Set(d, task.blocked_b1), hn::Zero(d), hn::Set(d, task.blocked_b1)};
+    for (int line = 0; line < task.lines; ++line) {
+      const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(line) * r.stride + first;
+      T* out = task.out + at;
+      const auto lambda = hn::LoadU(d, r.lambda + at);
+      CrossPieces(d, lambda, hn::LoadU(d, r.g + at), Reciprocal(d, lambda), width,
+                  r.weight != nullptr ? r.weight + at : nullptr, 1, st,
+                  [&] { hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out); });
+    }
+  }
+}
+
+void StraightF32(const StraightSweepTask<float>& task) { StraightImpl(task); }
+void StraightF64(const StraightSweepTask<double>& task) { StraightImpl(task); }
 void SweepF32(const SweepTask<float>& task) { SweepImpl(task); }
 void SweepF64(const SweepTask<double>& task) { SweepImpl(task); }
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
@@ -367,6 +391,8 @@ class FlushSubnormals {
 HWY_EXPORT(SweepF32);
 HWY_EXPORT(SweepF64);
 HWY_EXPORT(TargetName);
+HWY_EXPORT(StraightF32);
+HWY_EXPORT(StraightF64);
 
 void SweepRays(const SweepTask<float>& task) {
   const FlushSubnormals flush;
@@ -375,6 +401,14 @@ void SweepRays(const SweepTask<float>& task) {
 void SweepRays(const SweepTask<double>& task) {
   const FlushSubnormals flush;
   HWY_DYNAMIC_DISPATCH(SweepF64)(task);
+}
+void SweepStraightRays(const StraightSweepTask<float>& task) {
+  const FlushSubnormals flush;
+  HWY_DYNAMIC_DISPATCH(StraightF32)(task);
+}
+void SweepStraightRays(const StraightSweepTask<double>& task) {
+  const FlushSubnormals flush;
+  HWY_DYNAMIC_DISPATCH(StraightF64)(task);
 }
 const char* SweepTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
 

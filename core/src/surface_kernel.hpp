@@ -39,6 +39,21 @@ struct SweepTask {
   T* spill = nullptr;
 };
 
+// Rays [0, rays), one per minor row, each crossing one piece of `width` in every major line
+// 0..lines-1 in turn and adding weight * d1 after each into `out` (laid out like the rates):
+// the kernel's piece code without a layout, as in a stand-alone loop of rays in lockstep. The
+// benchmark measures the cost of one evaluation with it; tests check it against the recursion.
+template <typename T>
+struct StraightSweepTask {
+  RateLines<T> rates;
+  T* out = nullptr;
+  T weight = 0;
+  T width = 1;
+  T blocked_b1 = 0;  // the state the rays start in
+  int rays = 0;      // at most the minor size of the lines
+  int lines = 0;
+};
+
 // Most rays per work item; work items are multiples of 16 rays, a multiple of every SIMD width.
 inline constexpr int kRayChunk = 512;
 // Blocked cells on each side of a major line: one vector plus one cell.
@@ -46,6 +61,8 @@ inline constexpr int kLinePad = 32;
 
 void SweepRays(const SweepTask<float>& task);
 void SweepRays(const SweepTask<double>& task);
+void SweepStraightRays(const StraightSweepTask<float>& task);
+void SweepStraightRays(const StraightSweepTask<double>& task);
 const char* SweepTargetName();
 bool LimitSweepTarget(std::string_view name);
 

@@ -12,6 +12,7 @@ fcmi_add_test(core_tests
   field_of_view_test.cpp
   viewpoints_test.cpp
   rates_test.cpp
+  straight_sweep_test.cpp
   LIBS fcmi_core fcmi_io fcmi_support)
-# The SIMD rate kernel is internal to the core; its test reads its header.
+# The SIMD kernels are internal to the core; their tests read their headers.
 target_include_directories(core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)

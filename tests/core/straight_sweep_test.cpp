@@ -1,0 +1,92 @@
+// The sweep kernel's piece code, run without a layout (SweepStraightRays), against the scalar
+// recursion cell by cell, on every instruction set the CPU has.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "fcmi/beam_recursion.hpp"
+#include "fcmi/cell_rates.hpp"
+#include "fcmi/grid.hpp"
+#include "fcmi/surface.hpp"
+#include "fcmi/thread_pool.hpp"
+#include "sweep.hpp"
+
+namespace fcmi {
+namespace {
+
+// Random occupancies with the edge values among them: certain cells, unknown ones, and runs
+// of free cells long enough for whole vectors to take the short paths.
+OccupancyGrid StraightSweepGrid(int width, int height) {
+  std::mt19937 rng(29);
+  std::uniform_real_distribution<float> unit(0.0F, 1.0F);
+  std::vector<float> cells(static_cast<std::size_t>(width) * height);
+  for (std::size_t i = 0; i < cells.size(); ++i) {
+    const std::size_t x = i % static_cast<std::size_t>(width);
+    if (x >= 20 && x < 26) {
+      cells[i] = 0.0F;
+    } else if (i % 11 == 0) {
+      cells[i] = 1.0F;
+    } else if (i % 13 == 0) {
+      cells[i] = OccupancyGrid::kUnknown;
+    } else {
+      cells[i] = unit(rng);
+    }
+  }
+  return {GridGeometry{width, height, 0.05, {}}, std::move(cells)};
+}
+
+template <typename T>
+void CheckStraightSweep(const OccupancyGrid& grid, const MiParams& params, double width) {
+  ThreadPool pool(1);
+  detail::AxisClassBuffers<T> buffers(grid, params, /*x_major=*/true, pool);
+  const T weight = T(0.25);
+  detail::StraightSweepTask<T> task;
+  task.rates = buffers.Rates();
+  task.out = buffers.Out();
+  task.weight = weight;
+  task.width = static_cast<T>(width);
+  task.blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
+  task.rays = grid.height();
+  task.lines = grid.width();
+  detail::SweepStraightRays(task);
+  // Float sums drift by a few ulps per cell along the line. Behind an occupied cell the state
+  // is the blocked one, about 1 / Lambda (1e-30): the kernel takes it exactly, the recursion
+  // approaches it, and the difference there is far below anything a sum could show.
+  const double tolerance = sizeof(T) == 4 ? 2e-5 : 1e-11;
+  const double negligible = 1e-9;
+  const double resolution = grid.geometry().resolution;
+  for (int y = 0; y < grid.height(); ++y) {
+    auto state = BeamState<double>::Blocked(params.ln_lambda);
+    for (int x = 0; x < grid.width(); ++x) {
+      const double lambda = CellLambda(grid.at(x, y), params, resolution);
+      Advance(state, MakeCellRate<double>(lambda, params.ln_lambda), width);
+      const double expected = weight * state.d1;
+      const double actual = buffers.OutAt(x, y);
+      ASSERT_LE(std::abs(actual - expected), tolerance * std::max(std::abs(expected), negligible))
+          << "cell (" << x << ", " << y << "), expected " << expected << ", got " << actual;
+    }
+  }
+}
+
+TEST(StraightSweep, KernelPiecesMatchTheScalarRecursion) {
+  // 37 rays: two whole vectors and a partial one at every SIMD width.
+  const OccupancyGrid grid = StraightSweepGrid(45, 37);
+  const std::string widest = ActiveSimdTarget();
+  for (const char* target : {"EMU128", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"}) {
+    if (!LimitSimdTarget(target)) continue;
+    SCOPED_TRACE(target);
+    for (const double width : {1.0, 0.37, 1.41}) {
+      CheckStraightSweep<float>(grid, MiParams{}, width);
+      CheckStraightSweep<double>(grid, MiParams{}, width);
+    }
+    CheckStraightSweep<float>(grid, MiParams{.ln_lambda = 10.0, .p_unknown = 0.8}, 0.7);
+  }
+  ASSERT_TRUE(LimitSimdTarget(widest));
+}
+
+}  // namespace
+}  // namespace fcmi
