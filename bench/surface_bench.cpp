@@ -194,7 +194,7 @@ namespace {
 // --benchmark_repetitions) and its speed-up over the scalar baseline with one ray per cell
 // (BM_Baseline/1000/1, else BM_Baseline/250/1) measured in the same run, then what all
 // threads give over one. The best of several runs is the figure least disturbed by the
-// machine's other load; with random interleaving the runs of each case spread over the session.
+// machine's other load; with random interleaving the runs of each case spread over the whole run.
 class RatioReporter : public benchmark::ConsoleReporter {
  public:
   void ReportRuns(const std::vector<Run>& runs) override {
