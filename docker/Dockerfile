@@ -9,9 +9,17 @@ COPY . .
 RUN cmake -S . -B build -G Ninja -DFCMI_BUILD_TESTS=OFF -DFCMI_BUILD_BENCH=OFF \
  && cmake --build build -j"$(nproc)" --target fcmi fcmi-server
 # The Debian packages that own the shared libraries the binaries load: the runtime stage
-# installs exactly those.
-RUN ldd build/bin/fcmi build/bin/fcmi-server | awk '/=> \// {print $3}' | sort -u \
-      | xargs -r dpkg -S 2>/dev/null | cut -d: -f1 | sort -u > /runtime-packages.txt
+# installs exactly those. ldd names a library by the path it was found at (/lib/...), while
+# dpkg may have recorded it under /usr/lib or as the file the link points to, so each path
+# is tried in all three forms; a library no package owns fails the build.
+RUN set -e; : > /runtime-packages.txt; \
+    for lib in $(ldd build/bin/fcmi build/bin/fcmi-server | awk '/=> \// {print $3}' | sort -u); do \
+      owner=$(dpkg -S "$lib" 2>/dev/null || dpkg -S "/usr$lib" 2>/dev/null \
+              || dpkg -S "$(readlink -f "$lib")" 2>/dev/null) \
+        || { echo "no Debian package owns $lib" >&2; exit 1; }; \
+      echo "${owner%%:*}" >> /runtime-packages.txt; \
+    done; \
+    sort -u -o /runtime-packages.txt /runtime-packages.txt; cat /runtime-packages.txt
 
 FROM debian:bookworm-slim
 COPY --from=build /runtime-packages.txt /tmp/runtime-packages.txt

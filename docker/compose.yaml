@@ -1,8 +1,9 @@
 # The server with its store on a named volume, and a one-shot client that loads a shipped
 # map and prints the best viewpoints:  docker compose -f docker/compose.yaml up
+# (on Debian 12: docker-compose -f docker/compose.yaml up; FCMI_IMAGE picks another image tag)
 services:
   fcmi:
-    image: fcmi:latest
+    image: ${FCMI_IMAGE:-fcmi:latest}
     build:
       context: ..
       dockerfile: docker/Dockerfile
@@ -14,7 +15,7 @@ services:
     restart: unless-stopped
 
   demo:
-    image: fcmi:latest
+    image: ${FCMI_IMAGE:-fcmi:latest}
     depends_on:
       fcmi:
         condition: service_healthy
