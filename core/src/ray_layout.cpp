@@ -70,6 +70,22 @@ float SampleWeight(const PhaseGeometry& g, int major, std::int32_t row) {
   return static_cast<float>(std::max(0.0, 1.0 - g.phases * std::abs(offset)));
 }
 
+// Finds the piece of the sampled cell that runs from its centre line to a column edge and
+// gives it exactly the half chord's width, which the geometry gives only up to rounding.
+void MarkHalfPiece(const PhaseGeometry& g, LayoutStep& step) {
+  if (g.rule != SampleRule::kCentreLine) return;
+  const auto half = static_cast<float>(0.5 * g.length);
+  for (int i = 0; i < step.piece_count; ++i) {
+    LayoutPiece& piece = step.pieces[i];
+    const bool at_edge = i == 0 || i == step.piece_count - 1;
+    if (piece.row != step.sample_row || !at_edge || std::abs(piece.width - half) > 1e-5F * half) {
+      continue;
+    }
+    piece.width = half;
+    if (step.half_piece < 0) step.half_piece = static_cast<std::int8_t>(i);
+  }
+}
+
 LayoutStep BuildStep(const PhaseGeometry& g, int major) {
   Segment segments[2];
   const int count = ColumnSegments(g, major, segments);
@@ -97,6 +113,7 @@ LayoutStep BuildStep(const PhaseGeometry& g, int major) {
       step.sample_after = to_sample <= kMinWidth ? step.piece_count - 2 : step.piece_count - 1;
     }
   }
+  MarkHalfPiece(g, step);
   step.repeats_first = step.piece_count == 2 && step.sample_after == 0 &&
                        step.pieces[0].row == step.pieces[1].row &&
                        step.pieces[0].width == step.pieces[1].width;

@@ -237,14 +237,66 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
   }
 }
 
+// The update of the half piece (see LayoutStep::half_piece) for the cells of a vector of rows,
+// made once for the phases that sample those cells.
+template <class D>
+struct SharedPiece {
+  PieceCoefficients<D> c;
+  bool opaque;  // every lane
+  bool clear;
+};
+
+template <class D>
+HWY_INLINE SharedPiece<D> HalfPieceUpdate(D d, const RateLines<hn::TFromD<D>>& r, std::ptrdiff_t at,
+                                          hn::Vec<D> w) {
+  const auto lambda = hn::LoadU(d, r.lambda + at);
+  const auto g = hn::LoadU(d, r.g + at);
+  const auto inv_lambda = Reciprocal(d, lambda);
+  const PieceClass<D> kind = Classify(d, lambda, w);
+  const bool opaque = hn::AllTrue(d, kind.opaque);
+  const bool clear = hn::AllTrue(d, kind.clear);
+  auto c = opaque || clear || hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
+               ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
+               : Coefficients(d, lambda, g, inv_lambda, w);
+  if (r.weight != nullptr) WeighInformation(hn::LoadU(d, r.weight + at), c);
+  return {c, opaque, clear};
+}
+
+// CrossPieces with the update made beforehand.
+template <class D, class AfterFirst>
+HWY_INLINE void CrossShared(const SharedPiece<D>& u, int times, Lanes3<D>& st,
+                            AfterFirst after_first) {
+  if (u.opaque) {
+    st = {u.c.c_b1, u.c.c_d0, u.c.c_d1};
+    after_first();
+    return;
+  }
+  for (int i = 0; i < times; ++i) {
+    if (u.clear) {
+      st.b1 = hn::Add(u.c.w, st.b1);
+      st.d1 = hn::MulAdd(u.c.w, st.d0, st.d1);
+    } else {
+      Apply(u.c, st);
+    }
+    if (i == 0) after_first();
+  }
+}
+
 // One major column for one vector of rays. With `spill` set, the last lane's sample is added
-// there instead of to the output.
+// there instead of to the output; with `sample_value` set, the sample is put there instead.
+// `half`, when set, is the update of the step's half piece.
 template <class D>
 HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFromD<D>>& r,
                             std::ptrdiff_t line, hn::Vec<D> weight, hn::TFromD<D>* out_line,
-                            hn::TFromD<D>* spill, Lanes3<D>& st) {
+                            hn::TFromD<D>* spill, Lanes3<D>& st,
+                            const SharedPiece<D>* half = nullptr,
+                            hn::Vec<D>* sample_value = nullptr) {
   using T = hn::TFromD<D>;
   auto sample = [&] {
+    if (sample_value != nullptr) {
+      *sample_value = hn::Mul(st.d1, weight);
+      return;
+    }
     T* out = out_line + step.sample_row;
     if (spill == nullptr) {
       hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out);
@@ -259,7 +311,12 @@ HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFr
     for (size_t j = 0; j + 1 < lanes; ++j) out[j] += values[j];
     *spill += values[lanes - 1];
   };
-  auto cross = [&](int p, int times, auto after_first) {
+  // Inlined by force: a call would pass the vectors through memory.
+  auto cross = [&](int p, int times, auto after_first) HWY_ATTR __attribute__((always_inline)) {
+    if (half != nullptr && p == step.half_piece) {
+      CrossShared(*half, times, st, after_first);
+      return;
+    }
     const std::ptrdiff_t at = line + step.pieces[p].row;
     const auto lambda = hn::LoadU(d, r.lambda + at);
     CrossPieces(d, lambda, hn::LoadU(d, r.g + at), Reciprocal(d, lambda),
@@ -277,6 +334,70 @@ HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFr
     } else {
       cross(p, 1, [] {});
     }
+  }
+}
+
+// The vectors [begin, end) of a chunk's rays that cross the grid in a step; the rays whose
+// pieces are all outside the grid there stay blocked and are skipped. Empty: begin == end.
+struct VectorSpan {
+  int begin = 0;
+  int end = 0;
+  [[nodiscard]] bool Empty() const { return begin == end; }
+  [[nodiscard]] bool Holds(int i) const { return i >= begin && i < end; }
+};
+
+template <typename T>
+VectorSpan StepVectors(const SweepTask<T>& task, const LayoutStep& step, int lanes) {
+  const int lo = std::max(task.ray_first, -step.max_row);
+  const int hi = std::min(task.ray_last, task.minor_size - step.min_row);
+  if (lo >= hi) return {};
+  const int begin = ((lo - task.ray_first) / lanes) * lanes;
+  return {begin, begin + (hi - task.ray_first - begin + lanes - 1) / lanes * lanes};
+}
+
+// Two phases that sample the same cells of a column, with the same half-piece width: one
+// update of each cell's half piece serves both.
+inline bool SharesHalfPieces(const LayoutStep& a, const LayoutStep& b) {
+  return a.half_piece >= 0 && b.half_piece >= 0 && a.sample_row == b.sample_row &&
+         a.pieces[a.half_piece].width == b.pieces[b.half_piece].width;
+}
+
+// Both phases of a column, vector by vector, sharing the half pieces' updates. Their samples
+// land on the same cells and are added in one read-modify-write: phase 1 reading the vector
+// phase 0 has just stored would stall.
+template <class D>
+HWY_INLINE void SweepSharedColumn(D d, const SweepTask<hn::TFromD<D>>& task,
+                                  std::vector<StateScratch<hn::TFromD<D>>>& scratch, int s) {
+  using T = hn::TFromD<D>;
+  const int lanes = static_cast<int>(hn::Lanes(d));
+  const RateLines<T>& r = task.rates;
+  const int first = task.ray_first;
+  const LayoutStep* steps[2] = {&task.phases[0].steps[s], &task.phases[1].steps[s]};
+  const VectorSpan spans[2] = {StepVectors(task, *steps[0], lanes),
+                               StepVectors(task, *steps[1], lanes)};
+  const LayoutStep& lead = *steps[0];
+  const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(lead.major) * r.stride;
+  const auto width = hn::Set(d, static_cast<T>(lead.pieces[lead.half_piece].width));
+  const hn::Vec<D> weight[2] = {hn::Set(d, task.weight * static_cast<T>(steps[0]->sample_weight)),
+                                hn::Set(d, task.weight * static_cast<T>(steps[1]->sample_weight))};
+  const int from = spans[0].Empty()   ? spans[1].begin
+                   : spans[1].Empty() ? spans[0].begin
+                                      : std::min(spans[0].begin, spans[1].begin);
+  const int to = std::max(spans[0].end, spans[1].end);
+  for (int i = from; i < to; i += lanes) {
+    const std::ptrdiff_t line = major_offset + first + i;
+    const SharedPiece<D> half = HalfPieceUpdate(d, r, line + lead.sample_row, width);
+    auto samples = hn::Zero(d);
+    for (int p = 0; p < 2; ++p) {
+      if (!spans[p].Holds(i)) continue;
+      Lanes3<D> st = LoadState(d, scratch[static_cast<std::size_t>(p)], i);
+      hn::Vec<D> value = hn::Zero(d);
+      CrossColumn(d, *steps[p], r, line, weight[p], task.out + line, nullptr, st, &half, &value);
+      StoreState(d, st, scratch[static_cast<std::size_t>(p)], i);
+      samples = hn::Add(samples, value);
+    }
+    T* out = task.out + line + lead.sample_row;
+    hn::StoreU(hn::Add(hn::LoadU(d, out), samples), d, out);
   }
 }
 
@@ -301,18 +422,18 @@ void SweepImpl(const SweepTask<T>& task) {
   // Sweep front: every ray of the chunk, in every phase, crosses one column before any
   // crosses the next, so each column's rates are read once, as one contiguous run.
   for (int s = task.step_begin; s < task.step_end; ++s) {
+    if (phases == 2 && SharesHalfPieces(task.phases[0].steps[s], task.phases[1].steps[s])) {
+      SweepSharedColumn(d, task, scratch, s);
+      continue;
+    }
     for (int p = 0; p < phases; ++p) {
       const LayoutStep& step = task.phases[p].steps[s];
-      // Rays whose pieces are all outside the grid here stay blocked and are skipped.
-      const int lo = std::max(first, -step.max_row);
-      const int hi = std::min(task.ray_last, task.minor_size - step.min_row);
-      if (lo >= hi) continue;
-      const int begin = ((lo - first) / lanes) * lanes;
+      const VectorSpan span = StepVectors(task, step, lanes);
       const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
       const auto weight = hn::Set(d, task.weight * static_cast<T>(step.sample_weight));
       // Phases above the first can put the chunk's last ray one row into the next chunk.
       const bool reaches_next = step.sample_row > task.phases[0].steps[s].sample_row;
-      for (int i = begin; first + i < hi; i += lanes) {
+      for (int i = span.begin; i < span.end; i += lanes) {
         const std::ptrdiff_t line = major_offset + first + i;
         const bool last_vector = first + i + lanes == task.ray_last;
         Lanes3<D> st = LoadState(d, scratch[p], i);

@@ -44,6 +44,20 @@ void CheckLayout(const Case& c, double theta, SampleRule rule) {
                                 step.pieces[step.sample_after + 1].row == step.sample_row;
       EXPECT_TRUE(after_in_cell || next_in_cell);
       EXPECT_LE(step.max_row - step.min_row, 1);
+      // The half piece, from the sampled cell's centre line to a column edge: every step has
+      // one with centre-line samples, of the same width for every ray and phase, which the
+      // phases share.
+      if (rule == SampleRule::kCentreLine) {
+        ASSERT_GE(step.half_piece, 0) << "theta " << theta;
+        const LayoutPiece& half = step.pieces[step.half_piece];
+        EXPECT_EQ(half.row, step.sample_row);
+        EXPECT_NEAR(half.width, 0.5 * chord, 1e-6 * chord) << "theta " << theta;
+        const LayoutStep& lead = layout.phases[0].steps[&step - phase.steps.data()];
+        EXPECT_EQ(half.width, lead.pieces[lead.half_piece].width) << "theta " << theta;
+        EXPECT_TRUE(step.half_piece == 0 || step.half_piece == step.piece_count - 1);
+      } else {
+        EXPECT_EQ(step.half_piece, -1);
+      }
       for (int k = phase.ray_begin; k < phase.ray_end; ++k) {
         const int minor = k + step.sample_row;
         if (minor < 0 || minor >= layout.minor_size) continue;

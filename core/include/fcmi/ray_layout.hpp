@@ -29,7 +29,10 @@ struct LayoutStep {
   std::uint8_t piece_count = 0;   // 1..3
   std::uint8_t sample_after = 0;  // the sample is the state after pieces[0..sample_after]
   bool repeats_first = false;     // two equal pieces of one cell with the sample between
-  float sample_weight = 1.0F;     // share of the cell's value this sample carries
+  // The piece from the sampled cell's centre line to a column edge, or -1. Its width is the
+  // same for every ray and phase of the angle, so phases that sample a cell can share its update.
+  std::int8_t half_piece = -1;
+  float sample_weight = 1.0F;  // share of the cell's value this sample carries
   LayoutPiece pieces[3];
 };
 
