@@ -120,19 +120,26 @@ void BM_StraightRays(benchmark::State& state) {
   SetCellBeamCounters(state, grid, 1);
 }
 
-// Coefficient evaluations per cell-beam of the engine's layout on a side x side map: each
-// piece takes one, except the two equal halves of a cell that a ray crosses without changing
-// rows, which share one. Each phase's rays sample every cell of a column once, so a step's
-// evaluations count once per cell of the column.
+// Coefficient evaluations per cell of one step: each piece takes one, except the two equal
+// halves of a cell that a ray crosses without changing rows, which share one.
+int StepEvaluations(const LayoutStep& step) { return step.repeats_first ? 1 : step.piece_count; }
+
+// Coefficient evaluations per cell-beam of the engine's layout on a side x side map. Each
+// phase's rays sample every cell of a column once, so a step's evaluations count once per
+// cell of the column; two phases that share their half pieces there evaluate them once.
 double LayoutEvaluationsPerCellBeam(int side) {
   double evaluations = 0.0;
   for (int j = 0; j < kBeams; ++j) {
     const AngleLayout layout =
         BuildAngleLayout(side, side, kFullCircle * j / kBeams, SurfaceOptions{}.rays_per_cell);
-    for (const PhaseLayout& phase : layout.phases) {
-      for (const LayoutStep& step : phase.steps) {
-        evaluations += (step.repeats_first ? 1.0 : step.piece_count) * layout.minor_size;
+    for (std::size_t s = 0; s < layout.phases[0].steps.size(); ++s) {
+      int per_cell = 0;
+      for (const PhaseLayout& phase : layout.phases) per_cell += StepEvaluations(phase.steps[s]);
+      if (layout.phases.size() == 2 &&
+          SharesHalfPieces(layout.phases[0].steps[s], layout.phases[1].steps[s])) {
+        per_cell -= 1;
       }
+      evaluations += static_cast<double>(per_cell) * layout.minor_size;
     }
   }
   return evaluations / (static_cast<double>(side) * side * kBeams);

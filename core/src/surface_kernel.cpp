@@ -355,13 +355,6 @@ VectorSpan StepVectors(const SweepTask<T>& task, const LayoutStep& step, int lan
   return {begin, begin + (hi - task.ray_first - begin + lanes - 1) / lanes * lanes};
 }
 
-// Two phases that sample the same cells of a column, with the same half-piece width: one
-// update of each cell's half piece serves both.
-inline bool SharesHalfPieces(const LayoutStep& a, const LayoutStep& b) {
-  return a.half_piece >= 0 && b.half_piece >= 0 && a.sample_row == b.sample_row &&
-         a.pieces[a.half_piece].width == b.pieces[b.half_piece].width;
-}
-
 // Both phases of a column, vector by vector, sharing the half pieces' updates. Their samples
 // land on the same cells and are added in one read-modify-write: phase 1 reading the vector
 // phase 0 has just stored would stall.

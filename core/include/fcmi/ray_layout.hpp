@@ -36,6 +36,13 @@ struct LayoutStep {
   LayoutPiece pieces[3];
 };
 
+// Whether two phases' steps of one column sample the same cells with half pieces of one
+// width, so that one update of each cell's half piece serves both.
+[[nodiscard]] inline bool SharesHalfPieces(const LayoutStep& a, const LayoutStep& b) {
+  return a.half_piece >= 0 && b.half_piece >= 0 && a.sample_row == b.sample_row &&
+         a.pieces[a.half_piece].width == b.pieces[b.half_piece].width;
+}
+
 struct PhaseLayout {
   std::vector<LayoutStep> steps;  // walk order: from the far end towards the sensor
   std::int32_t ray_begin = 0;     // rays k in [ray_begin, ray_end) touch the grid
