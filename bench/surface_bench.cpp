@@ -273,11 +273,17 @@ class RatioReporter : public benchmark::ConsoleReporter {
     return reference > 0.0 && value > 0.0 ? reference / value : 0.0;
   }
 
+  // The samples of the first run whose name starts with `prefix`, or null.
+  [[nodiscard]] const std::vector<double>* Samples(const std::string& prefix) const {
+    for (const auto& [name, samples] : samples_) {
+      if (name.rfind(prefix, 0) == 0) return &samples;
+    }
+    return nullptr;
+  }
+
   [[nodiscard]] Figures BaselineFigures() const {
-    for (const char* name : {"BM_Baseline/1000/1", "BM_Baseline/250/1"}) {
-      for (const auto& [run, samples] : samples_) {
-        if (run.find(name) != std::string::npos) return Summarise(samples);
-      }
+    for (const char* name : {"fcmi::BM_Baseline/1000/1/", "fcmi::BM_Baseline/250/1/"}) {
+      if (const std::vector<double>* samples = Samples(name)) return Summarise(*samples);
     }
     return {};
   }
@@ -299,13 +305,6 @@ class RatioReporter : public benchmark::ConsoleReporter {
       std::printf("%-62s %8.2fx %8.2fx\n", all.c_str(), Ratio(single.best, multi.best),
                   Ratio(single.median, multi.median));
     }
-  }
-
-  [[nodiscard]] const std::vector<double>* Samples(const std::string& prefix) const {
-    for (const auto& [name, samples] : samples_) {
-      if (name.rfind(prefix, 0) == 0) return &samples;
-    }
-    return nullptr;
   }
 
   // The engine on one thread against the price of one evaluation, both at 1000 x 1000.

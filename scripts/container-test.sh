@@ -18,6 +18,11 @@ sudo_cmd=()
 if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
 
 log() { echo "container-test: $*"; }
+install_packages() {
+  log "installing $*"
+  "${sudo_cmd[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
+    --no-install-recommends "$@" >/dev/null
+}
 fail() {
   echo "container-test: FAILED: $*" >&2
   exit 1
@@ -47,9 +52,7 @@ trap cleanup EXIT
 
 start_dockerd() {
   if ! command -v dockerd >/dev/null || ! command -v debootstrap >/dev/null; then
-    log "installing docker.io and debootstrap"
-    "${sudo_cmd[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-      --no-install-recommends docker.io debootstrap >/dev/null
+    install_packages docker.io debootstrap
   fi
   dockerd_log=$(mktemp)
   log "no Docker daemon answers: starting dockerd (log: $dockerd_log)"
@@ -90,12 +93,8 @@ json_field() {
   python3 -c 'import json, sys; print(json.load(sys.stdin)[sys.argv[1]])' "$1"
 }
 
-start_server() {
-  docker run -d --name "$run_id" -v "$run_id:/data" -p 127.0.0.1::50051 "$tag" >/dev/null
-}
-
 log "starting the server with the volume $run_id"
-start_server
+docker run -d --name "$run_id" -v "$run_id:/data" -p 127.0.0.1::50051 "$tag" >/dev/null
 wait_until_serving
 
 maps=/usr/share/fcmi/maps
@@ -135,11 +134,7 @@ docker rm -f "$run_id" >/dev/null
 if docker compose version >/dev/null 2>&1; then
   compose=(docker compose)
 else
-  if ! command -v docker-compose >/dev/null; then
-    log "installing docker-compose"
-    "${sudo_cmd[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
-      --no-install-recommends docker-compose >/dev/null
-  fi
+  command -v docker-compose >/dev/null || install_packages docker-compose
   compose=(docker-compose)
 fi
 log "running docker/compose.yaml with ${compose[*]}"

@@ -262,7 +262,8 @@ HWY_INLINE SharedPiece<D> HalfPieceUpdate(D d, const RateLines<hn::TFromD<D>>& r
   return {c, opaque, clear};
 }
 
-// CrossPieces with the update made beforehand.
+// CrossPieces with the update made beforehand. CrossPieces keeps its own copy of these short
+// paths: built on a PieceUpdate made first, the unshared path measured 2-6% slower.
 template <class D, class AfterFirst>
 HWY_INLINE void CrossShared(const SharedPiece<D>& u, int times, Lanes3<D>& st,
                             AfterFirst after_first) {
@@ -344,6 +345,12 @@ struct VectorSpan {
   int end = 0;
   [[nodiscard]] bool Empty() const { return begin == end; }
   [[nodiscard]] bool Holds(int i) const { return i >= begin && i < end; }
+  // The smallest span holding both (the vectors of two phases overlap or touch).
+  [[nodiscard]] VectorSpan Union(const VectorSpan& other) const {
+    if (Empty()) return other;
+    if (other.Empty()) return *this;
+    return {std::min(begin, other.begin), std::max(end, other.end)};
+  }
 };
 
 template <typename T>
@@ -373,11 +380,8 @@ HWY_INLINE void SweepSharedColumn(D d, const SweepTask<hn::TFromD<D>>& task,
   const auto width = hn::Set(d, static_cast<T>(lead.pieces[lead.half_piece].width));
   const hn::Vec<D> weight[2] = {hn::Set(d, task.weight * static_cast<T>(steps[0]->sample_weight)),
                                 hn::Set(d, task.weight * static_cast<T>(steps[1]->sample_weight))};
-  const int from = spans[0].Empty()   ? spans[1].begin
-                   : spans[1].Empty() ? spans[0].begin
-                                      : std::min(spans[0].begin, spans[1].begin);
-  const int to = std::max(spans[0].end, spans[1].end);
-  for (int i = from; i < to; i += lanes) {
+  const VectorSpan both = spans[0].Union(spans[1]);
+  for (int i = both.begin; i < both.end; i += lanes) {
     const std::ptrdiff_t line = major_offset + first + i;
     const SharedPiece<D> half = HalfPieceUpdate(d, r, line + lead.sample_row, width);
     auto samples = hn::Zero(d);
@@ -508,21 +512,22 @@ HWY_EXPORT(TargetName);
 HWY_EXPORT(StraightF32);
 HWY_EXPORT(StraightF64);
 
-void SweepRays(const SweepTask<float>& task) {
+namespace {
+// Runs one of the dispatched kernels with subnormals flushed.
+template <class Task>
+void RunFlushed(void (*kernel)(const Task&), const Task& task) {
   const FlushSubnormals flush;
-  HWY_DYNAMIC_DISPATCH(SweepF32)(task);
+  kernel(task);
 }
-void SweepRays(const SweepTask<double>& task) {
-  const FlushSubnormals flush;
-  HWY_DYNAMIC_DISPATCH(SweepF64)(task);
-}
+}  // namespace
+
+void SweepRays(const SweepTask<float>& task) { RunFlushed(HWY_DYNAMIC_DISPATCH(SweepF32), task); }
+void SweepRays(const SweepTask<double>& task) { RunFlushed(HWY_DYNAMIC_DISPATCH(SweepF64), task); }
 void SweepStraightRays(const StraightSweepTask<float>& task) {
-  const FlushSubnormals flush;
-  HWY_DYNAMIC_DISPATCH(StraightF32)(task);
+  RunFlushed(HWY_DYNAMIC_DISPATCH(StraightF32), task);
 }
 void SweepStraightRays(const StraightSweepTask<double>& task) {
-  const FlushSubnormals flush;
-  HWY_DYNAMIC_DISPATCH(StraightF64)(task);
+  RunFlushed(HWY_DYNAMIC_DISPATCH(StraightF64), task);
 }
 const char* SweepTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
 
