@@ -1,6 +1,8 @@
 # The server with its store on a named volume, and a one-shot client that loads a shipped
 # map and prints the best viewpoints:  docker compose -f docker/compose.yaml up
-# (on Debian 12: docker-compose -f docker/compose.yaml up; FCMI_IMAGE picks another image tag)
+# (on Debian 12: docker-compose -f docker/compose.yaml up). FCMI_IMAGE picks another image
+# tag; FCMI_GRPC_PORT and FCMI_METRICS_PORT move the published ports ("127.0.0.1:50052" binds
+# one interface only).
 services:
   fcmi:
     image: ${FCMI_IMAGE:-fcmi:latest}
@@ -10,8 +12,8 @@ services:
     volumes:
       - fcmi-data:/data
     ports:
-      - "50051:50051"
-      - "9090:9090"
+      - "${FCMI_GRPC_PORT:-50051}:50051"
+      - "${FCMI_METRICS_PORT:-9090}:9090"
     restart: unless-stopped
 
   demo:

@@ -138,6 +138,11 @@ else
   compose=(docker-compose)
 fi
 log "running docker/compose.yaml with ${compose[*]}"
+# Published on free loopback ports, so that a server already on 50051 or 9090 does not stop it.
+free_port() {
+  python3 -c 'import socket; s = socket.socket(); s.bind(("127.0.0.1", 0)); print(s.getsockname()[1])'
+}
+export FCMI_GRPC_PORT="127.0.0.1:$(free_port)" FCMI_METRICS_PORT="127.0.0.1:$(free_port)"
 demo=$(FCMI_IMAGE="$tag" timeout 300 "${compose[@]}" -p "$run_id" -f docker/compose.yaml up \
   --no-build --abort-on-container-exit --exit-code-from demo 2>&1) ||
   { echo "$demo" >&2; fail "docker/compose.yaml did not run to the end"; }

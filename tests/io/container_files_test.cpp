@@ -29,6 +29,9 @@ TEST(ContainerFiles, ComposeRunsTheServerOnANamedVolumeAndAOneShotClient) {
   const YAML::Node server = compose["services"]["fcmi"];
   ASSERT_TRUE(server);
   EXPECT_EQ(server["volumes"][0].as<std::string>(), "fcmi-data:/data");
+  // The host side is a variable with the default port, the container side fixed.
+  EXPECT_EQ(server["ports"][0].as<std::string>(), "${FCMI_GRPC_PORT:-50051}:50051");
+  EXPECT_EQ(server["ports"][1].as<std::string>(), "${FCMI_METRICS_PORT:-9090}:9090");
   const YAML::Node demo = compose["services"]["demo"];
   ASSERT_TRUE(demo);
   EXPECT_EQ(demo["depends_on"]["fcmi"]["condition"].as<std::string>(), "service_healthy");
