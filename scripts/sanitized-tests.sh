@@ -16,10 +16,12 @@ FCMI_LOAD_SECONDS=10 FCMI_LOAD_CLIENTS=8 FCMI_LOAD_SIDE=400 \
   ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j2 -E "bench_smoke|${long_numerical}"
 
-# gRPC from Debian is not built with TSan, so the thread checks cover the engine's own
-# concurrency: the thread pool, determinism across thread counts, and updates queued from
-# other threads while a pass runs.
+# gRPC from Debian is not built with TSan, and handing calls between its threads looks like
+# races to TSan, so the thread checks leave the network out: the engine's concurrency (the
+# thread pool, determinism across thread counts, updates queued while a pass runs) and the
+# server's own (writers, readers, creations and deletions racing the compute thread on the
+# real registry, scheduler and store).
 cmake --preset tsan >/dev/null
-cmake --build build-tsan -j2 --target core_tests
+cmake --build build-tsan -j2 --target core_tests registry_tests
 TSAN_OPTIONS=halt_on_error=1 ctest --test-dir build-tsan --output-on-failure -j2 \
-  -R 'ThreadPool|MapState\.UpdatesSubmitted|IdenticalForAnyThreadCount'
+  -R 'ThreadPool|MapState\.UpdatesSubmitted|IdenticalForAnyThreadCount|RegistryConcurrency'

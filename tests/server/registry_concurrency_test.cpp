@@ -1,0 +1,221 @@
+// The server's own concurrency without the network: handlers' threads writing, reading,
+// creating and deleting maps while the compute thread refreshes them, against the real
+// registry, scheduler and store. Built under ThreadSanitizer by scripts/sanitized-tests.sh
+// (gRPC's own threads are not in play here, so its uninstrumented code cannot hide a race).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <map>
+#include <mutex>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "compute_scheduler.hpp"
+#include "fcmi/surface.hpp"
+#include "map_registry.hpp"
+#include "store.hpp"
+
+namespace fcmi::server {
+namespace {
+
+namespace fs = std::filesystem;
+
+constexpr int kWidth = 40;
+constexpr int kHeight = 32;
+
+MapConfig SmallConfig() {
+  MapConfig config;
+  config.geometry = GridGeometry{kWidth, kHeight, 0.05, {}};
+  config.params.beams = 16;
+  return config;
+}
+
+OccupancyGrid RandomGrid(unsigned seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<float> unit(0.0F, 1.0F);
+  std::vector<float> cells(static_cast<std::size_t>(kWidth) * kHeight);
+  for (float& cell : cells) cell = unit(rng);
+  return {SmallConfig().geometry, std::move(cells)};
+}
+
+MapUpdate RandomPatch(std::mt19937& rng) {
+  std::uniform_int_distribution<int> side(1, 6);
+  std::uniform_real_distribution<float> unit(0.0F, 1.0F);
+  CellPatch patch;
+  patch.width = side(rng);
+  patch.height = side(rng);
+  patch.x = std::uniform_int_distribution<int>(0, kWidth - patch.width)(rng);
+  patch.y = std::uniform_int_distribution<int>(0, kHeight - patch.height)(rng);
+  patch.values.resize(static_cast<std::size_t>(patch.width) * patch.height);
+  for (float& value : patch.values) value = unit(rng);
+  MapUpdate update;
+  update.patches.push_back(std::move(patch));
+  return update;
+}
+
+struct TempDir {
+  fs::path path =
+      fs::temp_directory_path() / ("fcmi-registry-" + std::to_string(std::random_device{}()));
+  TempDir() { fs::create_directories(path); }
+  ~TempDir() { fs::remove_all(path); }
+  TempDir(const TempDir&) = delete;
+  TempDir& operator=(const TempDir&) = delete;
+};
+
+// Waits until the map's published snapshot reaches `version`.
+std::shared_ptr<const MapSnapshot> AwaitVersion(MapEntry& entry, std::uint64_t version) {
+  for (int tries = 0; tries < 600; ++tries) {
+    auto snapshot = entry.WaitNewer(std::nullopt, std::chrono::milliseconds(100));
+    if (snapshot && snapshot->version >= version) return snapshot;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  return nullptr;
+}
+
+std::vector<float> CellsOf(const OccupancyGrid& grid) {
+  return {grid.cells().begin(), grid.cells().end()};
+}
+
+double WorstErrorOverMax(const std::vector<float>& fast, const std::vector<double>& exact) {
+  const double peak = *std::max_element(exact.begin(), exact.end());
+  double worst = 0.0;
+  for (std::size_t i = 0; i < exact.size(); ++i) {
+    worst = std::max(worst, std::abs(static_cast<double>(fast[i]) - exact[i]) / peak);
+  }
+  return worst;
+}
+
+// What the writers did: each accepted update with the version the registry gave it.
+class UpdateLog {
+ public:
+  void Record(std::uint64_t version, MapUpdate update) {
+    const std::scoped_lock lock(mutex_);
+    updates_.emplace(version, std::move(update));
+  }
+  // The grid after every recorded update, applied in version order.
+  [[nodiscard]] OccupancyGrid Replay(OccupancyGrid grid) const {
+    const std::scoped_lock lock(mutex_);
+    for (const auto& [version, update] : updates_) ApplyUpdate(update, grid);
+    return grid;
+  }
+  [[nodiscard]] std::uint64_t Count() const {
+    const std::scoped_lock lock(mutex_);
+    return updates_.size();
+  }
+
+ private:
+  mutable std::mutex mutex_;
+  std::map<std::uint64_t, MapUpdate> updates_;
+};
+
+TEST(RegistryConcurrency, WritersReadersAndDeletionsKeepEveryUpdateInOrder) {
+  const TempDir dir;
+  const OccupancyGrid initial = RandomGrid(1);
+  constexpr int kWriters = 3;
+  // Enough updates for the store to compact the map's snapshot on the way.
+  constexpr int kUpdatesPerWriter = 100;
+  UpdateLog log;
+  std::uint64_t final_version = 0;
+  {
+    auto store = Store::Open(dir.path.string());
+    ComputeScheduler scheduler(2);
+    MapRegistry registry(ServerLimits{}, scheduler, store.get());
+    const auto shared = registry.Create("shared", SmallConfig(), initial);
+
+    std::atomic<bool> writing{true};
+    std::atomic<int> failures{0};
+    std::vector<std::thread> threads;
+    threads.reserve(kWriters + 3);
+    for (int w = 0; w < kWriters; ++w) {
+      threads.emplace_back([&, w] {
+        std::mt19937 rng(100 + w);
+        for (int i = 0; i < kUpdatesPerWriter; ++i) {
+          MapUpdate update = RandomPatch(rng);
+          const MapUpdate copy = update;
+          log.Record(registry.Update(shared, std::move(update), std::nullopt), copy);
+        }
+      });
+    }
+    // Readers: every snapshot they see is whole (surface and grid of one size, finite,
+    // non-negative MI) and newer than the one before.
+    for (int r = 0; r < 2; ++r) {
+      threads.emplace_back([&] {
+        std::optional<std::uint64_t> seen;
+        while (writing.load()) {
+          // As GetMap reads a map: the latest grid and version, never behind the surface.
+          const std::uint64_t before = shared->version();
+          const auto [grid, version] = shared->LatestGrid();
+          if (grid.cells().size() != initial.cells().size() || version < before ||
+              (seen && version < *seen)) {
+            ++failures;
+          }
+          const auto snapshot = shared->WaitNewer(seen, std::chrono::milliseconds(1));
+          if (!snapshot) continue;
+          const bool whole = snapshot->surface.mi.size() == snapshot->grid.cells().size() &&
+                             std::all_of(snapshot->surface.mi.begin(), snapshot->surface.mi.end(),
+                                         [](float v) { return std::isfinite(v) && v >= 0.0F; });
+          if (!whole || (seen && snapshot->version <= *seen)) ++failures;
+          seen = snapshot->version;
+        }
+      });
+    }
+    // Other maps come and go meanwhile; a deleted map is gone for finders and updaters.
+    threads.emplace_back([&] {
+      std::mt19937 rng(7);
+      for (int i = 0; i < 20; ++i) {
+        const std::string id = "churn-" + std::to_string(i);
+        const auto entry = registry.Create(id, SmallConfig(), RandomGrid(10 + i));
+        registry.Update(entry, RandomPatch(rng), std::nullopt);
+        (void)registry.List("", 100);
+        registry.Delete(id);
+        try {
+          (void)registry.Find(id);
+          ++failures;
+        } catch (const RpcError& e) {
+          if (e.status().error_code() != grpc::StatusCode::NOT_FOUND) ++failures;
+        }
+        try {
+          registry.Update(entry, RandomPatch(rng), std::nullopt);
+          ++failures;
+        } catch (const RpcError& e) {
+          if (e.status().error_code() != grpc::StatusCode::NOT_FOUND) ++failures;
+        }
+      }
+    });
+    for (int w = 0; w < kWriters; ++w) threads[static_cast<std::size_t>(w)].join();
+    writing = false;
+    for (std::size_t t = kWriters; t < threads.size(); ++t) threads[t].join();
+    EXPECT_EQ(failures.load(), 0);
+    EXPECT_EQ(registry.size(), 1U);
+
+    final_version = shared->version();
+    ASSERT_EQ(final_version, static_cast<std::uint64_t>(kWriters * kUpdatesPerWriter));
+    ASSERT_EQ(log.Count(), final_version);
+    const auto snapshot = AwaitVersion(*shared, final_version);
+    ASSERT_NE(snapshot, nullptr) << "no surface at version " << final_version;
+    const OccupancyGrid expected = log.Replay(initial);
+    EXPECT_EQ(CellsOf(snapshot->grid), CellsOf(expected));
+    // The incrementally kept surface is the surface of the final grid.
+    const Surface<double> full = ComputeSurfaceF64(expected, SmallConfig().params);
+    EXPECT_LT(WorstErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
+  }
+  // Everything accepted is in the store, and nothing of the deleted maps.
+  auto store = Store::Open(dir.path.string());
+  std::map<std::string, std::pair<OccupancyGrid, std::uint64_t>> stored;
+  store->LoadAll(
+      [&](const std::string& id, const MapConfig&, OccupancyGrid grid, std::uint64_t version) {
+        stored.emplace(id, std::pair{std::move(grid), version});
+      });
+  ASSERT_EQ(stored.size(), 1U);
+  ASSERT_TRUE(stored.contains("shared"));
+  EXPECT_EQ(stored.at("shared").second, final_version);
+  EXPECT_EQ(CellsOf(stored.at("shared").first), CellsOf(log.Replay(initial)));
+}
+
+}  // namespace
+}  // namespace fcmi::server
