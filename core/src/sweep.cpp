@@ -149,14 +149,9 @@ std::vector<SweepWindow> FullWindows(const AngleLayout& layout) {
   const int steps = static_cast<int>(layout.phases[0].steps.size());
   std::vector<SweepWindow> windows;
   windows.reserve(static_cast<std::size_t>(chunks));
-  // Middle chunks cross the most columns: hand them out first so that the short ones at the
-  // ends fill in behind them.
-  std::vector<int> order(static_cast<std::size_t>(chunks));
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-    return std::abs(2 * a + 1 - chunks) < std::abs(2 * b + 1 - chunks);
-  });
-  for (const int chunk : order) {
+  // In ray order: the pool gives each thread a contiguous share, so one thread sweeps the same
+  // band of the grid at every angle, and that band's rates and sums stay in its core's cache.
+  for (int chunk = 0; chunk < chunks; ++chunk) {
     const int first = rays.first + chunk * chunk_rays;
     windows.push_back({first, first + chunk_rays, 0, steps});
   }

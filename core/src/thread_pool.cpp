@@ -17,9 +17,10 @@ int DefaultThreadCount() {
 
 ThreadPool::ThreadPool(int threads) {
   const int total = threads > 0 ? threads : DefaultThreadCount();
+  shares_.resize(static_cast<std::size_t>(total));
   workers_.reserve(static_cast<std::size_t>(total - 1));
   for (int i = 1; i < total; ++i) {
-    workers_.emplace_back([this] { WorkerLoop(); });
+    workers_.emplace_back([this, i] { WorkerLoop(static_cast<std::size_t>(i)); });
   }
 }
 
@@ -33,20 +34,38 @@ ThreadPool::~ThreadPool() {
   for (auto& worker : workers_) worker.join();
 }
 
-void ThreadPool::RunItems() {
+bool ThreadPool::TakeItem(std::size_t self, std::size_t& item) {
+  Share& own = shares_[self];
+  if (own.size() > 0) {
+    item = own.begin++;
+  } else {
+    // The far end of the largest share left: its owner works from the near end.
+    Share* largest = &own;
+    for (Share& share : shares_) {
+      if (share.size() > largest->size()) largest = &share;
+    }
+    if (largest->size() == 0) return false;
+    item = --largest->end;
+  }
+  --untaken_;
+  return true;
+}
+
+void ThreadPool::RunItems(std::size_t self) {
   for (;;) {
     std::size_t item = 0;
     {
       std::lock_guard lock(mutex_);
-      if (next_ >= count_) return;
-      item = next_++;
+      if (!TakeItem(self, item)) return;
     }
     try {
       (*body_)(item);
     } catch (...) {
       std::lock_guard lock(mutex_);
       if (!error_) error_ = std::current_exception();
-      next_ = count_;  // stop handing out work
+      // Stop handing out work.
+      for (Share& share : shares_) share.end = share.begin;
+      untaken_ = 0;
     }
   }
 }
@@ -61,7 +80,7 @@ void ThreadPool::SpinForWork(std::size_t seen) const {
   }
 }
 
-void ThreadPool::WorkerLoop() {
+void ThreadPool::WorkerLoop(std::size_t self) {
   std::size_t seen = 0;
   for (;;) {
     SpinForWork(seen);
@@ -73,7 +92,7 @@ void ThreadPool::WorkerLoop() {
       ++active_;
       busy_.store(active_, std::memory_order_release);
     }
-    RunItems();
+    RunItems(self);
     {
       std::lock_guard lock(mutex_);
       --active_;
@@ -88,14 +107,17 @@ void ThreadPool::ParallelFor(std::size_t count, const std::function<void(std::si
   {
     std::lock_guard lock(mutex_);
     body_ = &body;
-    count_ = count;
-    next_ = 0;
+    const std::size_t threads = shares_.size();
+    for (std::size_t t = 0; t < threads; ++t) {
+      shares_[t] = {count * t / threads, count * (t + 1) / threads};
+    }
+    untaken_ = count;
     error_ = nullptr;
     ++generation_;
     published_.store(generation_, std::memory_order_release);
   }
   wake_.notify_all();
-  RunItems();
+  RunItems(0);
   // The workers finish within microseconds of the caller, most of the time: wait for them
   // spinning before sleeping on the condition variable.
   const auto until = std::chrono::steady_clock::now() + kSpinBeforeSleep;
@@ -105,7 +127,7 @@ void ThreadPool::ParallelFor(std::size_t count, const std::function<void(std::si
   std::exception_ptr error;
   {
     std::unique_lock lock(mutex_);
-    done_.wait(lock, [&] { return active_ == 0 && next_ >= count_; });
+    done_.wait(lock, [&] { return active_ == 0 && untaken_ == 0; });
     body_ = nullptr;
     error = error_;
   }

@@ -3,7 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <chrono>
+#include <mutex>
 #include <stdexcept>
+#include <thread>
 #include <vector>
 
 namespace fcmi {
@@ -40,6 +43,27 @@ TEST(ThreadPool, RethrowsTheFirstErrorAndStaysUsable) {
   std::atomic<int> ran{0};
   pool.ParallelFor(10, [&](std::size_t) { ++ran; });
   EXPECT_EQ(ran.load(), 10);
+}
+
+// The caller's share is the first items; a worker that is done with its own share takes
+// what is left of a slow one from the far end.
+TEST(ThreadPool, SharesStartInOrderAndASlowShareIsHelped) {
+  ThreadPool pool(2);
+  const std::thread::id caller = std::this_thread::get_id();
+  std::mutex mutex;
+  std::vector<std::thread::id> ran_on(8);
+  pool.ParallelFor(8, [&](std::size_t i) {
+    {
+      const std::scoped_lock lock(mutex);
+      ran_on[i] = std::this_thread::get_id();
+    }
+    // The caller's share (items 0-3) is slow, the worker's fast.
+    if (i < 4) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  });
+  EXPECT_EQ(ran_on[0], caller);
+  for (std::size_t i = 4; i < 8; ++i) EXPECT_NE(ran_on[i], caller) << i;
+  // The worker finished its share in microseconds and took item 3 while the caller slept.
+  EXPECT_NE(ran_on[3], caller);
 }
 
 TEST(ThreadPool, DefaultUsesEveryCore) {

@@ -10,9 +10,12 @@
 
 namespace fcmi {
 
-// A fixed set of worker threads that runs one parallel loop at a time. Work items are
-// handed out dynamically, so callers that need deterministic results must make each
-// item's effect independent of which thread runs it.
+// A fixed set of worker threads that runs one parallel loop at a time. Each thread starts on
+// its own contiguous share of the items, in order, and then takes what is left of the others'
+// shares from their far ends. So item i of one loop and item i of the next usually run on
+// the same thread (the data they touch stays in that core's cache), while a slow thread still
+// gets help. Which thread runs an item is not fixed: callers that need deterministic results
+// must make each item's effect independent of it.
 class ThreadPool {
  public:
   // threads <= 0 means one per hardware core.
@@ -24,12 +27,22 @@ class ThreadPool {
   [[nodiscard]] int size() const { return static_cast<int>(workers_.size()) + 1; }
 
   // Runs body(i) for i in [0, count) on all threads (the caller's included) and waits.
-  // The first exception thrown by body is rethrown here after the loop drains.
+  // The caller's share is the first. The first exception thrown by body is rethrown here
+  // after the loop drains.
   void ParallelFor(std::size_t count, const std::function<void(std::size_t)>& body);
 
  private:
-  void WorkerLoop();
-  void RunItems();
+  // Items [begin, end) of one thread's share not yet taken.
+  struct Share {
+    std::size_t begin = 0;
+    std::size_t end = 0;
+    [[nodiscard]] std::size_t size() const { return end - begin; }
+  };
+
+  void WorkerLoop(std::size_t self);
+  void RunItems(std::size_t self);
+  // The next item for thread `self`, under the lock; false when none is left.
+  bool TakeItem(std::size_t self, std::size_t& item);
   // Busy-waits briefly for a loop newer than `seen` to be published.
   void SpinForWork(std::size_t seen) const;
 
@@ -38,8 +51,8 @@ class ThreadPool {
   std::condition_variable wake_;
   std::condition_variable done_;
   const std::function<void(std::size_t)>* body_ = nullptr;
-  std::size_t count_ = 0;
-  std::size_t next_ = 0;
+  std::vector<Share> shares_;  // one per thread; the caller's is shares_[0]
+  std::size_t untaken_ = 0;
   std::size_t generation_ = 0;
   std::atomic<std::size_t> published_{0};  // generation_, readable without the lock
   std::atomic<int> busy_{0};               // active_, readable without the lock
