@@ -151,6 +151,8 @@ void BM_MemoryPerCell(benchmark::State& state) {
   const OccupancyGrid& grid = RandomGrid(side);
   double per_cell = 0.0;
   for (auto _ : state) {
+    // Memory kept from earlier surfaces would be reused and not counted.
+    ReleaseCachedMemory();
     support::ResetPeakMemory();
     const std::size_t before = support::StatusBytes("VmRSS:");
     const Surface<float> surface = ComputeSurface(grid, MiParams{.beams = 8});

@@ -82,6 +82,8 @@ Surface<float> ToFloatSurface(const Surface<double>& surface) {
   return {surface.geometry, std::vector<float>(surface.mi.begin(), surface.mi.end())};
 }
 
+void ReleaseCachedMemory() { detail::ReleaseCachedBuffers(); }
+
 const char* ActiveSimdTarget() { return detail::SweepTargetName(); }
 
 bool LimitSimdTarget(std::string_view name) { return detail::LimitSweepTarget(name); }

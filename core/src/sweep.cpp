@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+#include <mutex>
 #include <new>
 #include <numeric>
 
@@ -15,35 +16,129 @@
 
 namespace fcmi::detail {
 
+namespace {
+
+constexpr std::size_t kHugePage = std::size_t{2} << 20;
+
+// Memory of destroyed buffers, kept for the next ones of the same size. Touching fresh pages
+// costs a fault per 4 KiB page, which on a virtual machine took a sixth of a 281 x 281
+// surface's time (14 us per page); a planner computing surfaces of one map over and over pays
+// it once. Bounded, so a long-lived process gives back most of what a large map took.
+class BlockCache {
+ public:
+  static BlockCache& Instance() {
+    // Never destroyed: buffers in other static objects may be freed after it would be.
+    static auto* const cache = new BlockCache();
+    return *cache;
+  }
+
+  // A kept block of exactly `bytes`, or null. On a miss the kept blocks are freed before the
+  // caller allocates, so that they never add to a pass's peak.
+  void* Take(std::size_t bytes) {
+    std::vector<Block> released;
+    {
+      const std::scoped_lock lock(mutex_);
+      const auto it = std::find_if(blocks_.begin(), blocks_.end(),
+                                   [&](const Block& block) { return block.bytes == bytes; });
+      if (it != blocks_.end()) {
+        void* data = it->data;
+        kept_bytes_ -= bytes;
+        blocks_.erase(it);
+        return data;
+      }
+      released.swap(blocks_);
+      kept_bytes_ = 0;
+    }
+    for (const Block& block : released) std::free(block.data);
+    return nullptr;
+  }
+
+  // Keeps the block, giving back the oldest ones beyond the bounds.
+  void Give(void* data, std::size_t bytes) {
+    std::vector<void*> released;
+    {
+      const std::scoped_lock lock(mutex_);
+      blocks_.push_back({data, bytes});
+      kept_bytes_ += bytes;
+      while (kept_bytes_ > kMaxKeptBytes || blocks_.size() > kMaxBlocks) {
+        released.push_back(blocks_.front().data);
+        kept_bytes_ -= blocks_.front().bytes;
+        blocks_.erase(blocks_.begin());
+      }
+    }
+    for (void* block : released) std::free(block);
+  }
+
+  void Release() {
+    std::vector<Block> released;
+    {
+      const std::scoped_lock lock(mutex_);
+      released.swap(blocks_);
+      kept_bytes_ = 0;
+    }
+    for (const Block& block : released) std::free(block.data);
+  }
+
+ private:
+  struct Block {
+    void* data;
+    std::size_t bytes;
+  };
+  // Two surfaces' rates and sums (three arrays per axis class).
+  static constexpr std::size_t kMaxBlocks = 12;
+  static constexpr std::size_t kMaxKeptBytes = std::size_t{256} << 20;
+
+  BlockCache() = default;
+
+  std::mutex mutex_;
+  std::vector<Block> blocks_;  // oldest first
+  std::size_t kept_bytes_ = 0;
+};
+
+}  // namespace
+
 template <typename T>
-void LargeBuffer<T>::Allocate(std::size_t size) {
-  constexpr std::size_t kHugePage = std::size_t{2} << 20;
+void LargeBuffer<T>::Allocate(std::size_t size, std::size_t capacity) {
   constexpr std::size_t kCacheLine = 64;
+  capacity = std::max(size, capacity);
   // Small maps fit the TLB anyway: do not round them up to a whole huge page.
-  const bool huge = size * sizeof(T) >= kHugePage;
+  const bool huge = capacity * sizeof(T) >= kHugePage;
   const std::size_t align = huge ? kHugePage : kCacheLine;
-  const std::size_t bytes = (size * sizeof(T) + align - 1) / align * align;
-  data_.reset(static_cast<T*>(std::aligned_alloc(align, bytes)));
-  if (!data_) throw std::bad_alloc();
-  if (huge) madvise(data_.get(), bytes, MADV_HUGEPAGE);
+  // The size decides the alignment, so a kept block of the same size has the right one.
+  const std::size_t bytes = (capacity * sizeof(T) + align - 1) / align * align;
+  void* data = BlockCache::Instance().Take(bytes);
+  if (data == nullptr) {
+    data = std::aligned_alloc(align, bytes);
+    if (data == nullptr) throw std::bad_alloc();
+    if (huge) madvise(data, bytes, MADV_HUGEPAGE);
+  }
+  data_ = std::unique_ptr<T, Free>(static_cast<T*>(data), Free{bytes});
   size_ = size;
+  capacity_ = capacity;
 }
 
 template <typename T>
-LargeBuffer<T>::LargeBuffer(std::size_t size, T fill) {
-  Allocate(size);
+LargeBuffer<T>::LargeBuffer(std::size_t size, T fill, std::size_t capacity) {
+  Allocate(size, capacity);
   std::fill(data_.get(), data_.get() + size, fill);
 }
 
 template <typename T>
+LargeBuffer<T> LargeBuffer<T>::Unfilled(std::size_t size, std::size_t capacity) {
+  LargeBuffer buffer;
+  buffer.Allocate(size, capacity);
+  return buffer;
+}
+
+template <typename T>
 LargeBuffer<T>::LargeBuffer(const LargeBuffer& other) {
-  Allocate(other.size_);
+  Allocate(other.size_, other.capacity_);
   std::copy(other.data_.get(), other.data_.get() + size_, data_.get());
 }
 
 template <typename T>
 void LargeBuffer<T>::Free::operator()(T* p) const {
-  std::free(p);
+  BlockCache::Instance().Give(p, bytes);
 }
 
 namespace {
@@ -64,13 +159,15 @@ AxisClassBuffers<T>::AxisClassBuffers(const OccupancyGrid& grid, const MiParams&
       major_size_(x_major ? grid.width() : grid.height()),
       minor_size_(x_major ? grid.height() : grid.width()),
       stride_(minor_size_ + 2 * kLinePad),
-      lambda_(Size(), BlockedRate<T>(params).lambda),
-      g_(Size(), BlockedRate<T>(params).g),
-      out_(Size(), T(0)) {
+      blocked_(BlockedRate<T>(params)),
+      lambda_(LargeBuffer<T>::Unfilled(Size(), Capacity())),
+      g_(LargeBuffer<T>::Unfilled(Size(), Capacity())),
+      out_(LargeBuffer<T>::Unfilled(Size(), Capacity())) {
+  // Every line is written whole here, so fresh memory is first touched on all threads.
   pool.ParallelFor(static_cast<std::size_t>(major_size_),
                    [&](std::size_t major) { FillLine(grid, static_cast<int>(major)); });
   if (!weights.empty()) {
-    weight_.emplace(Size(), T(1));
+    weight_.emplace(Size(), T(1), Capacity());
     for (int y = 0; y < height_; ++y) {
       for (int x = 0; x < width_; ++x) {
         (*weight_)[CellOffset(x, y)] = weights[static_cast<std::size_t>(y) * width_ + x];
@@ -81,7 +178,7 @@ AxisClassBuffers<T>::AxisClassBuffers(const OccupancyGrid& grid, const MiParams&
 
 template <typename T>
 void AxisClassBuffers<T>::SetWeight(int x, int y, float weight) {
-  if (!weight_) weight_.emplace(Size(), T(1));
+  if (!weight_) weight_.emplace(Size(), T(1), Capacity());
   (*weight_)[CellOffset(x, y)] = weight;
 }
 
@@ -94,6 +191,14 @@ void AxisClassBuffers<T>::FillLine(const OccupancyGrid& grid, int major) {
         x_major_ ? grid.at(major, minor) : grid.at(minor, major);
   }
   const std::size_t line = Offset(major, 0);
+  const std::size_t start = line - kLinePad;
+  // The padding on both sides is blocked, and no sample has been added yet.
+  for (LargeBuffer<T>* buffer : {&lambda_, &g_}) {
+    const T value = buffer == &lambda_ ? blocked_.lambda : blocked_.g;
+    std::fill_n(buffer->data() + start, kLinePad, value);
+    std::fill_n(buffer->data() + line + minor_size_, kLinePad, value);
+  }
+  std::fill_n(out_.data() + start, stride_, T(0));
   ComputeRates(rate_constants_, values.data(), values.size(), lambda_.data() + line,
                g_.data() + line);
 }
@@ -125,6 +230,8 @@ void AxisClassBuffers<T>::ClearOut(ThreadPool& pool) {
     std::fill(line, line + stride_, T(0));
   });
 }
+
+void ReleaseCachedBuffers() { BlockCache::Instance().Release(); }
 
 RaySpan LayoutRays(const AngleLayout& layout) {
   RaySpan rays{layout.phases[0].ray_begin, layout.phases[0].ray_end};

@@ -3,6 +3,7 @@
 // The machinery shared by the full, incremental and field-of-view passes: per-cell rates laid
 // out line by line for one axis class, and sweeps of blocks of rays over ranges of steps.
 
+#include <algorithm>
 #include <cstddef>
 #include <functional>
 #include <memory>
@@ -23,12 +24,17 @@ class ThreadPool;
 
 namespace fcmi::detail {
 
-// A zero-initialised array backed by transparent huge pages where the kernel allows: the
-// sweep reads one short run per major line, so 4 KiB pages would cost a TLB miss per run.
+// A filled array backed by transparent huge pages where the kernel allows: the sweep reads
+// one short run per major line, so 4 KiB pages would cost a TLB miss per run. Its memory goes
+// back to a small process-wide cache when it is destroyed (see ReleaseCachedMemory): the next
+// surface of the same size reuses it instead of faulting in fresh pages.
 template <typename T>
 class LargeBuffer {
  public:
-  LargeBuffer(std::size_t size, T fill);
+  // `capacity` (elements, at least `size`) lets buffers of different sizes share blocks.
+  LargeBuffer(std::size_t size, T fill, std::size_t capacity = 0);
+  // Contents undefined: for owners that write every element before reading any.
+  static LargeBuffer Unfilled(std::size_t size, std::size_t capacity);
   LargeBuffer(const LargeBuffer& other);
   LargeBuffer& operator=(const LargeBuffer&) = delete;
   LargeBuffer(LargeBuffer&&) noexcept = default;
@@ -40,10 +46,13 @@ class LargeBuffer {
 
  private:
   struct Free {
+    std::size_t bytes = 0;
     void operator()(T* p) const;
   };
-  void Allocate(std::size_t size);
+  LargeBuffer() = default;
+  void Allocate(std::size_t size, std::size_t capacity);
   std::size_t size_ = 0;
+  std::size_t capacity_ = 0;
   std::unique_ptr<T, Free> data_;
 };
 
@@ -80,6 +89,14 @@ class AxisClassBuffers {
   [[nodiscard]] std::size_t Size() const {
     return static_cast<std::size_t>(major_size_) * static_cast<std::size_t>(stride_);
   }
+  // The larger Size() of the two axis classes: the buffers of both take blocks of this size,
+  // so one class's memory serves the other's next.
+  [[nodiscard]] std::size_t Capacity() const {
+    const auto w = static_cast<std::size_t>(width_);
+    const auto h = static_cast<std::size_t>(height_);
+    const std::size_t pad = std::size_t{2} * kLinePad;
+    return std::max(w * (h + pad), h * (w + pad));
+  }
   [[nodiscard]] std::size_t Offset(int major, int minor) const {
     return static_cast<std::size_t>(static_cast<std::ptrdiff_t>(major) * stride_ + kLinePad +
                                     minor);
@@ -95,6 +112,7 @@ class AxisClassBuffers {
   int major_size_;
   int minor_size_;
   std::ptrdiff_t stride_;
+  CellRate<T> blocked_;  // the rates of the padding
   LargeBuffer<T> lambda_;
   LargeBuffer<T> g_;
   LargeBuffer<T> out_;
@@ -116,6 +134,9 @@ struct RaySpan {
   int first = 0;
   int last = 0;
 };
+// Frees the memory LargeBuffer keeps for reuse.
+void ReleaseCachedBuffers();
+
 [[nodiscard]] RaySpan LayoutRays(const AngleLayout& layout);
 
 // Windows that cover all rays of a layout over all of its steps, in chunks.

@@ -139,6 +139,20 @@ TEST(Surface, ReportsProgressUpToOne) {
   EXPECT_DOUBLE_EQ(seen.back(), 1.0);
 }
 
+// Passes reuse the memory of earlier ones (see ReleaseCachedMemory): what a surface of
+// another map left there must not reach the next one.
+TEST(Surface, ReusedMemoryGivesTheSameSurface) {
+  const OccupancyGrid first = testing::RandomRooms(83, 51, 11);
+  const OccupancyGrid other = testing::RandomMap(83, 51, 12);
+  const MiParams params{.beams = 24};
+  const Surface<float> fresh = ComputeSurface(first, params);
+  (void)ComputeSurface(other, params);
+  EXPECT_EQ(ComputeSurface(first, params).mi, fresh.mi);
+  (void)ComputeSurfaceF64(other, params);
+  ReleaseCachedMemory();
+  EXPECT_EQ(ComputeSurface(first, params).mi, fresh.mi);
+}
+
 TEST(Surface, RejectsBadOptions) {
   const OccupancyGrid grid = testing::RandomMap(10, 10, 1);
   EXPECT_THROW((void)ComputeSurface(grid, MiParams{}, {.rays_per_cell = 0}), std::invalid_argument);
@@ -267,6 +281,8 @@ TEST(Surface, PeakMemoryStaysUnder24BytesPerCell) {
 #endif
   // Measured where the target is set: 2000 x 2000.
   const OccupancyGrid grid = testing::RandomMap(2000, 2000, 4);
+  // Memory kept from earlier surfaces would be reused and not counted.
+  ReleaseCachedMemory();
   support::ResetPeakMemory();
   const std::size_t before = support::StatusBytes("VmRSS:");
   if (before == 0) GTEST_SKIP() << "no /proc/self/status";

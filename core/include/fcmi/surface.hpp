@@ -54,6 +54,11 @@ struct Surface {
 [[nodiscard]] Surface<double> ComputeSurfaceF64(const OccupancyGrid& grid, const MiParams& params,
                                                 const SurfaceOptions& options = {});
 
+// The passes keep the working memory of their last surfaces (at most 256 MiB) for the next
+// ones of the same size, which then skip the page faults of fresh memory. This gives it back,
+// for example after the last surface of a large map.
+void ReleaseCachedMemory();
+
 // Name of the SIMD instruction set the fast pass dispatches to on this CPU.
 [[nodiscard]] const char* ActiveSimdTarget();
 // Restricts the dispatch to the named target (as ActiveSimdTarget spells it, e.g. "AVX2") or
