@@ -35,48 +35,39 @@ class BlockCache {
   // A kept block of exactly `bytes`, or null. On a miss the kept blocks are freed before the
   // caller allocates, so that they never add to a pass's peak.
   void* Take(std::size_t bytes) {
-    std::vector<Block> released;
-    {
-      const std::scoped_lock lock(mutex_);
-      const auto it = std::find_if(blocks_.begin(), blocks_.end(),
-                                   [&](const Block& block) { return block.bytes == bytes; });
-      if (it != blocks_.end()) {
-        void* data = it->data;
-        kept_bytes_ -= bytes;
-        blocks_.erase(it);
-        return data;
-      }
-      released.swap(blocks_);
-      kept_bytes_ = 0;
+    const std::scoped_lock lock(mutex_);
+    const auto it = std::find_if(blocks_.begin(), blocks_.end(),
+                                 [&](const Block& block) { return block.bytes == bytes; });
+    if (it == blocks_.end()) {
+      FreeAll();
+      return nullptr;
     }
-    for (const Block& block : released) std::free(block.data);
-    return nullptr;
+    void* data = it->data;
+    kept_bytes_ -= bytes;
+    blocks_.erase(it);
+    return data;
   }
 
-  // Keeps the block, giving back the oldest ones beyond the bounds.
-  void Give(void* data, std::size_t bytes) {
-    std::vector<void*> released;
-    {
-      const std::scoped_lock lock(mutex_);
-      blocks_.push_back({data, bytes});
-      kept_bytes_ += bytes;
-      while (kept_bytes_ > kMaxKeptBytes || blocks_.size() > kMaxBlocks) {
-        released.push_back(blocks_.front().data);
-        kept_bytes_ -= blocks_.front().bytes;
-        blocks_.erase(blocks_.begin());
-      }
+  // Keeps the block, giving back the oldest ones beyond the bounds. Called from destructors:
+  // it allocates nothing (the list's room is reserved) and cannot throw.
+  void Give(void* data, std::size_t bytes) noexcept {
+    if (bytes > kMaxKeptBytes) {
+      std::free(data);
+      return;
     }
-    for (void* block : released) std::free(block);
+    const std::scoped_lock lock(mutex_);
+    blocks_.push_back({data, bytes});
+    kept_bytes_ += bytes;
+    while (kept_bytes_ > kMaxKeptBytes || blocks_.size() > kMaxBlocks) {
+      std::free(blocks_.front().data);
+      kept_bytes_ -= blocks_.front().bytes;
+      blocks_.erase(blocks_.begin());
+    }
   }
 
   void Release() {
-    std::vector<Block> released;
-    {
-      const std::scoped_lock lock(mutex_);
-      released.swap(blocks_);
-      kept_bytes_ = 0;
-    }
-    for (const Block& block : released) std::free(block.data);
+    const std::scoped_lock lock(mutex_);
+    FreeAll();
   }
 
  private:
@@ -88,7 +79,14 @@ class BlockCache {
   static constexpr std::size_t kMaxBlocks = 12;
   static constexpr std::size_t kMaxKeptBytes = std::size_t{256} << 20;
 
-  BlockCache() = default;
+  BlockCache() { blocks_.reserve(kMaxBlocks + 1); }
+
+  // With mutex_ held; keeps the list's room.
+  void FreeAll() {
+    for (const Block& block : blocks_) std::free(block.data);
+    blocks_.clear();
+    kept_bytes_ = 0;
+  }
 
   std::mutex mutex_;
   std::vector<Block> blocks_;  // oldest first
