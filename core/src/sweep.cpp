@@ -189,14 +189,14 @@ void AxisClassBuffers<T>::FillLine(const OccupancyGrid& grid, int major) {
         x_major_ ? grid.at(major, minor) : grid.at(minor, major);
   }
   const std::size_t line = Offset(major, 0);
-  const std::size_t start = line - kLinePad;
   // The padding on both sides is blocked, and no sample has been added yet.
-  for (LargeBuffer<T>* buffer : {&lambda_, &g_}) {
-    const T value = buffer == &lambda_ ? blocked_.lambda : blocked_.g;
-    std::fill_n(buffer->data() + start, kLinePad, value);
-    std::fill_n(buffer->data() + line + minor_size_, kLinePad, value);
-  }
-  std::fill_n(out_.data() + start, stride_, T(0));
+  const auto pad = [&](LargeBuffer<T>& buffer, T value) {
+    std::fill_n(buffer.data() + line - kLinePad, kLinePad, value);
+    std::fill_n(buffer.data() + line + minor_size_, kLinePad, value);
+  };
+  pad(lambda_, blocked_.lambda);
+  pad(g_, blocked_.g);
+  std::fill_n(out_.data() + line - kLinePad, stride_, T(0));
   ComputeRates(rate_constants_, values.data(), values.size(), lambda_.data() + line,
                g_.data() + line);
 }

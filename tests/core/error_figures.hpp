@@ -29,4 +29,15 @@ inline ErrorFigures Figures(const std::vector<double>& estimate, const std::vect
           relative[static_cast<std::size_t>(0.95 * static_cast<double>(relative.size() - 1))]};
 }
 
+// Largest |estimate - truth| over cells, as a fraction of the truth's maximum.
+template <typename A, typename B>
+double MaxErrorOverMax(const std::vector<A>& estimate, const std::vector<B>& truth) {
+  const double peak = *std::max_element(truth.begin(), truth.end());
+  double worst = 0.0;
+  for (std::size_t i = 0; i < truth.size(); ++i) {
+    worst = std::max(worst, std::abs(static_cast<double>(estimate[i]) - truth[i]) / peak);
+  }
+  return worst;
+}
+
 }  // namespace fcmi::testing

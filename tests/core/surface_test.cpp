@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "error_figures.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/reference_fcmi.hpp"
 #include "fcmi/support/process_memory.hpp"
@@ -14,15 +15,7 @@
 namespace fcmi {
 namespace {
 
-template <typename A, typename B>
-double MaxErrorOverMax(const std::vector<A>& fast, const std::vector<B>& ref) {
-  const double peak = *std::max_element(ref.begin(), ref.end());
-  double worst = 0.0;
-  for (std::size_t i = 0; i < ref.size(); ++i) {
-    worst = std::max(worst, std::abs(static_cast<double>(fast[i]) - ref[i]) / peak);
-  }
-  return worst;
-}
+using testing::MaxErrorOverMax;
 
 // Largest relative error over cells above `floor` times the maximum.
 template <typename A, typename B>

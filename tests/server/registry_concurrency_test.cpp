@@ -15,6 +15,7 @@
 #include <thread>
 #include <vector>
 
+#include "../core/error_figures.hpp"
 #include "compute_scheduler.hpp"
 #include "fcmi/surface.hpp"
 #include "map_registry.hpp"
@@ -67,27 +68,18 @@ struct TempDir {
   TempDir& operator=(const TempDir&) = delete;
 };
 
-// Waits until the map's published snapshot reaches `version`.
+// Waits until the map's published snapshot reaches `version` (version >= 1).
 std::shared_ptr<const MapSnapshot> AwaitVersion(MapEntry& entry, std::uint64_t version) {
   for (int tries = 0; tries < 600; ++tries) {
-    auto snapshot = entry.WaitNewer(std::nullopt, std::chrono::milliseconds(100));
-    if (snapshot && snapshot->version >= version) return snapshot;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (auto snapshot = entry.WaitNewer(version - 1, std::chrono::milliseconds(100))) {
+      return snapshot;
+    }
   }
   return nullptr;
 }
 
 std::vector<float> CellsOf(const OccupancyGrid& grid) {
   return {grid.cells().begin(), grid.cells().end()};
-}
-
-double WorstErrorOverMax(const std::vector<float>& fast, const std::vector<double>& exact) {
-  const double peak = *std::max_element(exact.begin(), exact.end());
-  double worst = 0.0;
-  for (std::size_t i = 0; i < exact.size(); ++i) {
-    worst = std::max(worst, std::abs(static_cast<double>(fast[i]) - exact[i]) / peak);
-  }
-  return worst;
 }
 
 // What the writers did: each accepted update with the version the registry gave it.
@@ -202,7 +194,7 @@ TEST(RegistryConcurrency, WritersReadersAndDeletionsKeepEveryUpdateInOrder) {
     EXPECT_EQ(CellsOf(snapshot->grid), CellsOf(expected));
     // The incrementally kept surface is the surface of the final grid.
     const Surface<double> full = ComputeSurfaceF64(expected, SmallConfig().params);
-    EXPECT_LT(WorstErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
+    EXPECT_LT(testing::MaxErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
   }
   // Everything accepted is in the store, and nothing of the deleted maps.
   auto store = Store::Open(dir.path.string());
