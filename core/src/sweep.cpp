@@ -3,8 +3,10 @@
 #include <sys/mman.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <mutex>
 #include <new>
 #include <numeric>
@@ -263,19 +265,79 @@ std::vector<SweepWindow> FullWindows(const AngleLayout& layout) {
   return windows;
 }
 
+namespace {
+
+// The last ray of a window may sample one row past the window's rays (in phases above the
+// first): the kernel sets those samples aside, as they land on the first rows of the windows
+// that start where this one ends over some of its steps, its successors, which may be
+// sweeping them at that moment. They are added after the successors' own samples, by
+// whichever of the window and its successors finishes last. So no two items write one cell,
+// each cell's sum runs in the same order for any thread count, and the loop needs no serial
+// pass afterwards: one cost up to a tenth of a two-thread 250 x 250 surface, waiting on cache
+// lines the other core had just written.
+class SpillHandOff {
+ public:
+  explicit SpillHandOff(std::span<const SweepWindow> windows)
+      : predecessors_(windows.size()), pending_(windows.size()) {
+    std::multimap<int, std::size_t> by_first_ray;
+    for (std::size_t w = 0; w < windows.size(); ++w) by_first_ray.emplace(windows[w].ray_first, w);
+    for (std::size_t u = 0; u < windows.size(); ++u) {
+      int successors = 0;
+      const auto [begin, end] = by_first_ray.equal_range(windows[u].ray_last);
+      for (auto it = begin; it != end; ++it) {
+        const SweepWindow& next = windows[it->second];
+        if (next.step_begin >= windows[u].step_end || windows[u].step_begin >= next.step_end) {
+          continue;
+        }
+        predecessors_[it->second].push_back(u);
+        ++successors;
+      }
+      pending_[u].store(1 + successors, std::memory_order_relaxed);
+    }
+  }
+
+  // Window w has been swept: runs add(u) for every window u, w included, whose set-aside
+  // samples can now be added.
+  template <class Add>
+  void Finished(std::size_t w, const Add& add) {
+    const auto release = [&](std::size_t u) {
+      if (pending_[u].fetch_sub(1, std::memory_order_acq_rel) == 1) add(u);
+    };
+    release(w);
+    for (const std::size_t u : predecessors_[w]) release(u);
+  }
+
+ private:
+  std::vector<std::vector<std::size_t>> predecessors_;  // windows whose successor w is
+  std::vector<std::atomic<int>> pending_;  // per window: itself + successors unfinished
+};
+
+}  // namespace
+
 template <typename T>
 void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
                   AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool,
                   const std::function<void()>& alongside) {
-  // The last ray of a window may sample one row past the window's rays (in phases above the
-  // first); the kernel sets that sample aside, and it is added after the loop, window by
-  // window, so that no two items write one cell and each cell's sum runs in a fixed order.
   std::vector<std::size_t> spill_at(windows.size() + 1, 0);
   for (std::size_t w = 0; w < windows.size(); ++w) {
     const auto steps = static_cast<std::size_t>(windows[w].step_end - windows[w].step_begin);
     spill_at[w + 1] = spill_at[w] + steps * layouts.size();
   }
   std::vector<T> spill(spill_at.back(), T(0));
+  const auto add_spill = [&](std::size_t w) {
+    const SweepWindow& window = windows[w];
+    const auto steps = static_cast<std::size_t>(window.step_end - window.step_begin);
+    for (std::size_t l = 0; l < layouts.size(); ++l) {
+      const T* set_aside = spill.data() + spill_at[w] + l * steps;
+      const std::vector<LayoutStep>& lead = layouts[l].phases[0].steps;
+      for (std::size_t st = 0; st < steps; ++st) {
+        if (set_aside[st] == T(0)) continue;
+        const LayoutStep& step = lead[window.step_begin + st];
+        buffers.AddSample(step.major, window.ray_last + step.sample_row, set_aside[st]);
+      }
+    }
+  };
+  SpillHandOff hand_off(windows);
   // `alongside` is item 0, handed out first, so that it overlaps the windows.
   const std::size_t first_window = alongside ? 1 : 0;
   pool.ParallelFor(windows.size() + first_window, [&](std::size_t item) {
@@ -302,20 +364,8 @@ void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWin
       task.spill = spill.data() + spill_at[w] + l * steps;
       SweepRays(task);
     }
+    hand_off.Finished(w, add_spill);
   });
-  for (std::size_t w = 0; w < windows.size(); ++w) {
-    const SweepWindow& window = windows[w];
-    const auto steps = static_cast<std::size_t>(window.step_end - window.step_begin);
-    for (std::size_t l = 0; l < layouts.size(); ++l) {
-      const T* set_aside = spill.data() + spill_at[w] + l * steps;
-      const std::vector<LayoutStep>& lead = layouts[l].phases[0].steps;
-      for (std::size_t st = 0; st < steps; ++st) {
-        if (set_aside[st] == T(0)) continue;
-        const LayoutStep& step = lead[window.step_begin + st];
-        buffers.AddSample(step.major, window.ray_last + step.sample_row, set_aside[st]);
-      }
-    }
-  }
 }
 
 namespace {
