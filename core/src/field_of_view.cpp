@@ -51,14 +51,13 @@ class WindowSums {
         x_major_(grid, params, true, pool, options.information_weights),
         y_major_(grid, params, false, pool, options.information_weights) {}
 
-  // `each_beam` runs after every swept beam (or pair): progress reports and cancellation
-  // checks then come at least once a beam, however wide the window.
+  // each_beam(n) runs after every beam group swept (a beam or pair in each axis class), n the
+  // beams swept so far: progress reports and cancellation checks then come often, however
+  // wide the window.
   void Add(std::span<const int> beams, float sign, const std::function<void(int)>& each_beam) {
     const auto weight = static_cast<float>(sign * kFullCircle / params_.beams);
-    for (AxisClassBuffers<float>* buffers : {&x_major_, &y_major_}) {
-      detail::SweepBeams<float>(*buffers, grid_.width(), grid_.height(), params_, layout_, beams,
-                                weight, pool_, each_beam);
-    }
+    detail::SweepBeamsInBothClasses<float>(x_major_, y_major_, grid_.width(), grid_.height(),
+                                           params_, layout_, beams, weight, pool_, each_beam);
   }
 
   // The current window sums, row-major.
@@ -136,10 +135,10 @@ Surface<float> ComputeHeadingSurface(const OccupancyGrid& grid, const MiParams& 
   ThreadPool& pool = options.pool != nullptr ? *options.pool : own_pool.emplace(options.threads);
   WindowSums sums(grid, params, options, pool);
   const std::vector<int> beams = WindowBeams(window, params.beams, heading_index);
-  int swept = 0;
-  sums.Add(beams, 1.0F, [&](int /*in_class*/) {
-    if (options.progress)
-      options.progress(std::min(1.0, ++swept / static_cast<double>(beams.size())));
+  sums.Add(beams, 1.0F, [&](int swept) {
+    if (options.progress) {
+      options.progress(std::min(1.0, swept / static_cast<double>(beams.size())));
+    }
   });
   Surface<float> surface{grid.geometry(), std::vector<float>(grid.geometry().CellCount())};
   sums.Read(surface.mi);
@@ -171,7 +170,7 @@ BestHeadingSurface ComputeBestHeading(const OccupancyGrid& grid, const MiParams&
     const int heading = k * heading_step;
     const std::vector<int> beams = WindowBeams(window, params.beams, heading);
     const double done = static_cast<double>(k) / headings;
-    auto report = [&](int /*in_class*/) {
+    auto report = [&](int /*swept*/) {
       if (options.progress) options.progress(done);
     };
     sums.Add(Difference(beams, previous), 1.0F, report);

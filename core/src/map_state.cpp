@@ -248,18 +248,14 @@ void MapState::Compose() {
 
 void MapState::Recompute() {
   const detail::LayoutOptions layout{options_.rays_per_cell, options_.sample_rule};
-  int other_class = 0;  // beams swept in the axis class done before
-  const std::function<void(int)> beams_done = [&](int in_class) {
-    if (options_.progress) {
-      options_.progress(static_cast<double>(other_class + in_class) / params_.beams);
-    }
-  };
-  for (const bool x : {true, false}) {
-    detail::AxisClassBuffers<double>& buffers = engine_->Buffers(x);
-    buffers.ClearOut(*engine_->pool);
-    other_class += detail::SweepAllBeams(buffers, grid_.width(), grid_.height(), params_, layout,
-                                         *engine_->pool, beams_done);
-  }
+  engine_->x_major.ClearOut(*engine_->pool);
+  engine_->y_major.ClearOut(*engine_->pool);
+  detail::SweepBeamsInBothClasses(
+      engine_->x_major, engine_->y_major, grid_.width(), grid_.height(), params_, layout,
+      detail::AllBeams(params_.beams), kFullCircle / params_.beams, *engine_->pool,
+      [&](int beams_swept) {
+        if (options_.progress) options_.progress(static_cast<double>(beams_swept) / params_.beams);
+      });
   Compose();
   passes_since_anchor_ = 0;
   drift_estimate_ = 0.0;

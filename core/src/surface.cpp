@@ -22,6 +22,13 @@ namespace {
 
 using detail::AxisClassBuffers;
 
+// Largest grid whose two axis classes are swept side by side on several threads (each class
+// then keeps to its own threads' caches; see SweepBeams). That holds both classes' buffers at
+// once, 12 more bytes per cell in float; larger grids sweep one class after the other and stay
+// under 24 bytes per cell beyond the input, and their angles have windows enough for the
+// threads anyway.
+constexpr std::size_t kSideBySideMaxCells = std::size_t{1} << 21;
+
 template <typename T>
 Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
                               const SurfaceOptions& options) {
@@ -34,20 +41,37 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
   ThreadPool* pool = options.pool;
   if (pool == nullptr) pool = &own_pool.emplace(options.threads);
 
-  const int width = grid.width();
-  const int height = grid.height();
   Surface<T> surface{grid.geometry(), std::vector<T>(grid.geometry().CellCount(), T(0))};
+  const std::vector<int> beams = detail::AllBeams(params.beams);
+  const auto weight = static_cast<T>(kFullCircle / params.beams);
+  const detail::LayoutOptions layout{options.rays_per_cell, options.sample_rule};
   int done = 0;
-  for (const bool x_major : {true, false}) {
-    AxisClassBuffers<T> buffers(grid, params, x_major, *pool, options.information_weights);
-    done += detail::SweepAllBeams(
-        buffers, width, height, params, {options.rays_per_cell, options.sample_rule}, *pool,
-        [&](int beams) {
-          if (options.progress) {
-            options.progress(static_cast<double>(done + beams) / params.beams);
-          }
-        });
-    buffers.AddInto(surface.mi, *pool);
+  const auto sweep = [&](AxisClassBuffers<T>& x_major, AxisClassBuffers<T>* y_major) {
+    const auto report = [&](int beams_swept) {
+      if (options.progress)
+        options.progress(static_cast<double>(done + beams_swept) / params.beams);
+    };
+    if (y_major != nullptr) {
+      done += detail::SweepBeamsInBothClasses(x_major, *y_major, grid.width(), grid.height(),
+                                              params, layout, beams, weight, *pool, report);
+    } else {
+      AxisClassBuffers<T>* one[] = {&x_major};
+      done += detail::SweepBeams<T>(one, grid.width(), grid.height(), params, layout, beams, weight,
+                                    *pool, report);
+    }
+  };
+  if (pool->size() > 1 && grid.geometry().CellCount() <= kSideBySideMaxCells) {
+    AxisClassBuffers<T> x_major(grid, params, true, *pool, options.information_weights);
+    AxisClassBuffers<T> y_major(grid, params, false, *pool, options.information_weights);
+    sweep(x_major, &y_major);
+    x_major.AddInto(surface.mi, *pool);
+    y_major.AddInto(surface.mi, *pool);
+  } else {
+    for (const bool x_major : {true, false}) {
+      AxisClassBuffers<T> buffers(grid, params, x_major, *pool, options.information_weights);
+      sweep(buffers, nullptr);
+      buffers.AddInto(surface.mi, *pool);
+    }
   }
   for (T& value : surface.mi) value = std::max(value, T(0));
   return surface;

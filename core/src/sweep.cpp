@@ -312,60 +312,108 @@ class SpillHandOff {
   std::vector<std::atomic<int>> pending_;  // per window: itself + successors unfinished
 };
 
+// The set-aside samples of one job's windows, and their hand-off.
+template <typename T>
+class JobSpills {
+ public:
+  explicit JobSpills(const SweepJob<T>& job)
+      : job_(job), at_(job.windows.size() + 1, 0), hand_off_(job.windows) {
+    for (std::size_t w = 0; w < job.windows.size(); ++w) {
+      at_[w + 1] = at_[w] + Steps(w) * job.layouts.size();
+    }
+    values_.assign(at_.back(), T(0));
+  }
+
+  // Where window w's kernel task for layout l sets its samples aside.
+  [[nodiscard]] T* For(std::size_t w, std::size_t l) {
+    return values_.data() + at_[w] + l * Steps(w);
+  }
+
+  void Finished(std::size_t w) {
+    hand_off_.Finished(w, [&](std::size_t u) { Add(u); });
+  }
+
+ private:
+  [[nodiscard]] std::size_t Steps(std::size_t w) const {
+    return static_cast<std::size_t>(job_.windows[w].step_end - job_.windows[w].step_begin);
+  }
+
+  void Add(std::size_t w) {
+    const SweepWindow& window = job_.windows[w];
+    for (std::size_t l = 0; l < job_.layouts.size(); ++l) {
+      const T* set_aside = For(w, l);
+      const std::vector<LayoutStep>& lead = job_.layouts[l].phases[0].steps;
+      for (std::size_t st = 0; st < Steps(w); ++st) {
+        if (set_aside[st] == T(0)) continue;
+        const LayoutStep& step = lead[static_cast<std::size_t>(window.step_begin) + st];
+        job_.buffers->AddSample(step.major, window.ray_last + step.sample_row, set_aside[st]);
+      }
+    }
+  }
+
+  const SweepJob<T>& job_;
+  std::vector<std::size_t> at_;  // window w's values start at at_[w]
+  std::vector<T> values_;
+  SpillHandOff hand_off_;
+};
+
+template <typename T>
+void SweepOneWindow(const SweepJob<T>& job, std::size_t w, T weight, T blocked_b1,
+                    JobSpills<T>& spills) {
+  const SweepWindow& window = job.windows[w];
+  SweepTask<T> task;
+  task.rates = job.buffers->Rates();
+  task.out = job.buffers->Out();
+  task.weight = weight;
+  task.blocked_b1 = blocked_b1;
+  task.ray_first = window.ray_first;
+  task.ray_last = window.ray_last;
+  task.step_begin = window.step_begin;
+  task.step_end = window.step_end;
+  for (std::size_t l = 0; l < job.layouts.size(); ++l) {
+    task.minor_size = job.layouts[l].minor_size;
+    task.phases = job.layouts[l].phases.data();
+    task.phase_count = static_cast<int>(job.layouts[l].phases.size());
+    task.spill = spills.For(w, l);
+    SweepRays(task);
+  }
+  spills.Finished(w);
+}
+
 }  // namespace
 
 template <typename T>
-void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
-                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool,
-                  const std::function<void()>& alongside) {
-  std::vector<std::size_t> spill_at(windows.size() + 1, 0);
-  for (std::size_t w = 0; w < windows.size(); ++w) {
-    const auto steps = static_cast<std::size_t>(windows[w].step_end - windows[w].step_begin);
-    spill_at[w + 1] = spill_at[w] + steps * layouts.size();
+void SweepJobs(std::span<const SweepJob<T>> jobs, T weight, T blocked_b1, ThreadPool& pool) {
+  // Job j's items start at first_item[j]: its `alongside` first, handed out with the job's
+  // windows, then the windows in order.
+  std::vector<std::size_t> first_item(jobs.size() + 1, 0);
+  std::vector<JobSpills<T>> spills;
+  spills.reserve(jobs.size());
+  for (std::size_t j = 0; j < jobs.size(); ++j) {
+    first_item[j + 1] = first_item[j] + (jobs[j].alongside ? 1 : 0) + jobs[j].windows.size();
+    spills.emplace_back(jobs[j]);
   }
-  std::vector<T> spill(spill_at.back(), T(0));
-  const auto add_spill = [&](std::size_t w) {
-    const SweepWindow& window = windows[w];
-    const auto steps = static_cast<std::size_t>(window.step_end - window.step_begin);
-    for (std::size_t l = 0; l < layouts.size(); ++l) {
-      const T* set_aside = spill.data() + spill_at[w] + l * steps;
-      const std::vector<LayoutStep>& lead = layouts[l].phases[0].steps;
-      for (std::size_t st = 0; st < steps; ++st) {
-        if (set_aside[st] == T(0)) continue;
-        const LayoutStep& step = lead[window.step_begin + st];
-        buffers.AddSample(step.major, window.ray_last + step.sample_row, set_aside[st]);
+  pool.ParallelFor(first_item.back(), [&](std::size_t item) {
+    std::size_t j = 0;
+    while (item >= first_item[j + 1]) ++j;
+    const SweepJob<T>& job = jobs[j];
+    std::size_t w = item - first_item[j];
+    if (job.alongside) {
+      if (w == 0) {
+        job.alongside();
+        return;
       }
+      --w;
     }
-  };
-  SpillHandOff hand_off(windows);
-  // `alongside` is item 0, handed out first, so that it overlaps the windows.
-  const std::size_t first_window = alongside ? 1 : 0;
-  pool.ParallelFor(windows.size() + first_window, [&](std::size_t item) {
-    if (item < first_window) {
-      alongside();
-      return;
-    }
-    const std::size_t w = item - first_window;
-    const SweepWindow& window = windows[w];
-    SweepTask<T> task;
-    task.rates = buffers.Rates();
-    task.out = buffers.Out();
-    task.weight = weight;
-    task.blocked_b1 = blocked_b1;
-    task.ray_first = window.ray_first;
-    task.ray_last = window.ray_last;
-    task.step_begin = window.step_begin;
-    task.step_end = window.step_end;
-    const auto steps = static_cast<std::size_t>(window.step_end - window.step_begin);
-    for (std::size_t l = 0; l < layouts.size(); ++l) {
-      task.minor_size = layouts[l].minor_size;
-      task.phases = layouts[l].phases.data();
-      task.phase_count = static_cast<int>(layouts[l].phases.size());
-      task.spill = spill.data() + spill_at[w] + l * steps;
-      SweepRays(task);
-    }
-    hand_off.Finished(w, add_spill);
+    SweepOneWindow(job, w, weight, blocked_b1, spills[j]);
   });
+}
+
+template <typename T>
+void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
+                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool) {
+  const SweepJob<T> job{layouts, windows, &buffers, {}};
+  SweepJobs(std::span(&job, 1), weight, blocked_b1, pool);
 }
 
 namespace {
@@ -381,50 +429,113 @@ std::vector<AngleLayout> GroupLayouts(std::span<const int> group, int width, int
   }
   return layouts;
 }
+
+// The beam groups of one axis class that `beams` lists, and the layouts of the group being
+// swept and of the next.
+template <typename T>
+class ClassSweep {
+ public:
+  ClassSweep(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
+             const LayoutOptions& layout, std::span<const int> beams)
+      : buffers_(buffers), width_(width), height_(height), params_(params), layout_(layout) {
+    std::vector<bool> listed(static_cast<std::size_t>(params.beams), false);
+    for (const int j : beams) listed[static_cast<std::size_t>(j)] = true;
+    for (std::vector<int>& group : BeamGroups(params.beams, buffers.x_major())) {
+      std::erase_if(group, [&](int j) { return !listed[static_cast<std::size_t>(j)]; });
+      if (!group.empty()) groups_.push_back(std::move(group));
+    }
+    if (!groups_.empty()) current_ = LayoutsOf(0);
+  }
+
+  [[nodiscard]] std::size_t Groups() const { return groups_.size(); }
+
+  // The job of group g (the groups go in order); its `alongside` builds the next group's
+  // layouts: built in between, they were a serial part of every group that left the other
+  // threads idle (a sixth of the time at 250 x 250).
+  SweepJob<T> Job(std::size_t g) {
+    windows_ = FullWindows(current_[0]);
+    std::function<void()> build_next;
+    if (g + 1 < groups_.size()) build_next = [this, g] { next_ = LayoutsOf(g + 1); };
+    return {current_, windows_, &buffers_, std::move(build_next)};
+  }
+
+  // Group g has been swept: returns its beams.
+  int Done(std::size_t g) {
+    current_ = std::move(next_);
+    return static_cast<int>(groups_[g].size());
+  }
+
+ private:
+  [[nodiscard]] std::vector<AngleLayout> LayoutsOf(std::size_t g) const {
+    return GroupLayouts(groups_[g], width_, height_, params_, layout_, buffers_.x_major());
+  }
+
+  AxisClassBuffers<T>& buffers_;
+  int width_;
+  int height_;
+  const MiParams& params_;
+  LayoutOptions layout_;
+  std::vector<std::vector<int>> groups_;
+  std::vector<AngleLayout> current_;
+  std::vector<AngleLayout> next_;
+  std::vector<SweepWindow> windows_;
+};
 }  // namespace
 
 template <typename T>
-int SweepBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
-               const LayoutOptions& layout, std::span<const int> beams, T weight, ThreadPool& pool,
-               const std::function<void(int)>& beams_done) {
+int SweepBeams(std::span<AxisClassBuffers<T>* const> classes, int width, int height,
+               const MiParams& params, const LayoutOptions& layout, std::span<const int> beams,
+               T weight, ThreadPool& pool, const std::function<void(int)>& beams_done) {
   const T blocked_b1 = BeamState<T>::Blocked(params.ln_lambda).b1;
-  std::vector<bool> listed(static_cast<std::size_t>(params.beams), false);
-  for (const int j : beams) listed[static_cast<std::size_t>(j)] = true;
-  std::vector<std::vector<int>> groups;
-  for (std::vector<int>& group : BeamGroups(params.beams, buffers.x_major())) {
-    std::erase_if(group, [&](int j) { return !listed[static_cast<std::size_t>(j)]; });
-    if (!group.empty()) groups.push_back(std::move(group));
+  std::vector<ClassSweep<T>> sweeps;
+  sweeps.reserve(classes.size());
+  std::size_t groups = 0;
+  for (AxisClassBuffers<T>* buffers : classes) {
+    sweeps.emplace_back(*buffers, width, height, params, layout, beams);
+    groups = std::max(groups, sweeps.back().Groups());
   }
-  if (groups.empty()) return 0;
-  const auto layouts_of = [&](std::size_t g) {
-    return GroupLayouts(groups[g], width, height, params, layout, buffers.x_major());
-  };
-  std::vector<AngleLayout> current = layouts_of(0);
+  // Group g of every class in one loop: the classes write separate buffers, so the loop has
+  // more items and each thread's contiguous share stays mostly in one class (its rates, sums
+  // and layouts then stay in that core's cache).
   int done = 0;
-  for (std::size_t g = 0; g < groups.size(); ++g) {
-    // The next group's layouts are built while this one is swept: built in between, they were
-    // a serial part of every group that left the other threads idle (a sixth of the time at
-    // 250 x 250).
-    std::vector<AngleLayout> next;
-    std::function<void()> build_next;
-    if (g + 1 < groups.size()) build_next = [&] { next = layouts_of(g + 1); };
-    SweepWindows<T>(current, FullWindows(current[0]), buffers, weight, blocked_b1, pool,
-                    build_next);
-    done += static_cast<int>(current.size());
+  std::vector<SweepJob<T>> jobs;
+  for (std::size_t g = 0; g < groups; ++g) {
+    jobs.clear();
+    for (ClassSweep<T>& sweep : sweeps) {
+      if (g < sweep.Groups()) jobs.push_back(sweep.Job(g));
+    }
+    SweepJobs<T>(jobs, weight, blocked_b1, pool);
+    for (ClassSweep<T>& sweep : sweeps) {
+      if (g < sweep.Groups()) done += sweep.Done(g);
+    }
     if (beams_done) beams_done(done);
-    current = std::move(next);
   }
   return done;
 }
 
 template <typename T>
-int SweepAllBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
-                  const LayoutOptions& layout, ThreadPool& pool,
-                  const std::function<void(int)>& beams_done) {
-  std::vector<int> all(static_cast<std::size_t>(params.beams));
+int SweepBeamsInBothClasses(AxisClassBuffers<T>& x_major, AxisClassBuffers<T>& y_major, int width,
+                            int height, const MiParams& params, const LayoutOptions& layout,
+                            std::span<const int> beams, T weight, ThreadPool& pool,
+                            const std::function<void(int)>& beams_done) {
+  AxisClassBuffers<T>* both[] = {&x_major, &y_major};
+  if (pool.size() > 1) {
+    return SweepBeams<T>(both, width, height, params, layout, beams, weight, pool, beams_done);
+  }
+  int done = 0;
+  for (AxisClassBuffers<T>* buffers : both) {
+    done += SweepBeams<T>(std::span(&buffers, 1), width, height, params, layout, beams, weight,
+                          pool, [&](int in_class) {
+                            if (beams_done) beams_done(done + in_class);
+                          });
+  }
+  return done;
+}
+
+std::vector<int> AllBeams(int beams) {
+  std::vector<int> all(static_cast<std::size_t>(beams));
   std::iota(all.begin(), all.end(), 0);
-  return SweepBeams(buffers, width, height, params, layout, std::span<const int>(all),
-                    static_cast<T>(kFullCircle / params.beams), pool, beams_done);
+  return all;
 }
 
 bool BeamIsXMajor(int j, int beams) {
@@ -447,19 +558,23 @@ template class LargeBuffer<float>;
 template class LargeBuffer<double>;
 template class AxisClassBuffers<float>;
 template class AxisClassBuffers<double>;
+template void SweepJobs(std::span<const SweepJob<float>>, float, float, ThreadPool&);
+template void SweepJobs(std::span<const SweepJob<double>>, double, double, ThreadPool&);
 template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
-                           AxisClassBuffers<float>&, float, float, ThreadPool&,
-                           const std::function<void()>&);
+                           AxisClassBuffers<float>&, float, float, ThreadPool&);
 template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
-                           AxisClassBuffers<double>&, double, double, ThreadPool&,
-                           const std::function<void()>&);
-template int SweepBeams(AxisClassBuffers<float>&, int, int, const MiParams&, const LayoutOptions&,
-                        std::span<const int>, float, ThreadPool&, const std::function<void(int)>&);
-template int SweepBeams(AxisClassBuffers<double>&, int, int, const MiParams&, const LayoutOptions&,
-                        std::span<const int>, double, ThreadPool&, const std::function<void(int)>&);
-template int SweepAllBeams(AxisClassBuffers<float>&, int, int, const MiParams&,
-                           const LayoutOptions&, ThreadPool&, const std::function<void(int)>&);
-template int SweepAllBeams(AxisClassBuffers<double>&, int, int, const MiParams&,
-                           const LayoutOptions&, ThreadPool&, const std::function<void(int)>&);
+                           AxisClassBuffers<double>&, double, double, ThreadPool&);
+template int SweepBeams(std::span<AxisClassBuffers<float>* const>, int, int, const MiParams&,
+                        const LayoutOptions&, std::span<const int>, float, ThreadPool&,
+                        const std::function<void(int)>&);
+template int SweepBeams(std::span<AxisClassBuffers<double>* const>, int, int, const MiParams&,
+                        const LayoutOptions&, std::span<const int>, double, ThreadPool&,
+                        const std::function<void(int)>&);
+template int SweepBeamsInBothClasses(AxisClassBuffers<float>&, AxisClassBuffers<float>&, int, int,
+                                     const MiParams&, const LayoutOptions&, std::span<const int>,
+                                     float, ThreadPool&, const std::function<void(int)>&);
+template int SweepBeamsInBothClasses(AxisClassBuffers<double>&, AxisClassBuffers<double>&, int, int,
+                                     const MiParams&, const LayoutOptions&, std::span<const int>,
+                                     double, ThreadPool&, const std::function<void(int)>&);
 
 }  // namespace fcmi::detail

@@ -142,33 +142,52 @@ void ReleaseCachedBuffers();
 // Windows that cover all rays of a layout over all of its steps, in chunks.
 [[nodiscard]] std::vector<SweepWindow> FullWindows(const AngleLayout& layout);
 
-// Sweeps every window over each of `layouts` in turn (layouts of one ray geometry, such as
-// theta and theta + pi), adding weight * sample_weight * d1 into buffers.Out(). Windows must
-// not share a (ray, step); the result is then the same for any thread count. `alongside`,
-// when set, runs on the pool with the windows (work that must not touch the buffers).
+// One axis class's part of a parallel loop: every window swept over each of `layouts` in turn
+// (layouts of one ray geometry, such as theta and theta + pi), adding weight * sample_weight * d1
+// into buffers->Out(). Windows must not share a (ray, step); the result is then the same for
+// any thread count. `alongside`, when set, runs on the pool with the windows (work that must
+// not touch the buffers).
+template <typename T>
+struct SweepJob {
+  std::span<const AngleLayout> layouts;
+  std::span<const SweepWindow> windows;
+  AxisClassBuffers<T>* buffers = nullptr;
+  std::function<void()> alongside;
+};
+
+// Runs jobs of different buffers in one parallel loop, each job's items contiguous.
+template <typename T>
+void SweepJobs(std::span<const SweepJob<T>> jobs, T weight, T blocked_b1, ThreadPool& pool);
+
+// One job on its own.
 template <typename T>
 void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
-                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool,
-                  const std::function<void()>& alongside = {});
+                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool);
 
 struct LayoutOptions {
   int rays_per_cell = 2;
   SampleRule sample_rule = SampleRule::kCentreLine;
 };
 
-// Sweeps the beams of `beams` that belong to the buffers' axis class (theta and theta + pi
-// together when both are listed), each with `weight`, adding into buffers.Out().
-// beams_done(n) reports the beams swept so far in this call; returns their number.
+// Sweeps the beams of `beams` into the buffers of their axis class, among `classes` (theta and
+// theta + pi together when both are listed), each with `weight`: beams of a class missing from
+// `classes` are skipped. The classes' beam groups are swept side by side, one loop per group
+// index. beams_done(n) reports the beams swept so far in this call; returns their number.
 template <typename T>
-int SweepBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
-               const LayoutOptions& layout, std::span<const int> beams, T weight, ThreadPool& pool,
-               const std::function<void(int)>& beams_done = {});
+int SweepBeams(std::span<AxisClassBuffers<T>* const> classes, int width, int height,
+               const MiParams& params, const LayoutOptions& layout, std::span<const int> beams,
+               T weight, ThreadPool& pool, const std::function<void(int)>& beams_done = {});
 
-// The full pass of one axis class: every beam of that class, each with weight 2 pi / beams.
+// SweepBeams over both classes: side by side when the pool has more than one thread, else one
+// class after the other (one thread's caches then hold one class's rates and sums at a time).
 template <typename T>
-int SweepAllBeams(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
-                  const LayoutOptions& layout, ThreadPool& pool,
-                  const std::function<void(int)>& beams_done = {});
+int SweepBeamsInBothClasses(AxisClassBuffers<T>& x_major, AxisClassBuffers<T>& y_major, int width,
+                            int height, const MiParams& params, const LayoutOptions& layout,
+                            std::span<const int> beams, T weight, ThreadPool& pool,
+                            const std::function<void(int)>& beams_done = {});
+
+// Every beam index, 0..beams-1.
+[[nodiscard]] std::vector<int> AllBeams(int beams);
 
 // The axis class of beam j, the same for j and j + beams / 2 (either axis is valid at 45
 // degrees, where rounding could pick differently for the two).

@@ -127,7 +127,9 @@ TEST(Surface, ReportsProgressUpToOne) {
   SurfaceOptions options;
   options.progress = [&](double f) { seen.push_back(f); };
   (void)ComputeSurface(grid, MiParams{.beams = 20}, options);
-  ASSERT_GE(seen.size(), 10U);
+  // A report after every loop: with several threads, one loop sweeps a beam pair of each axis
+  // class, so the 10 pairs of 20 beams take 5.
+  ASSERT_GE(seen.size(), 5U);
   EXPECT_TRUE(std::is_sorted(seen.begin(), seen.end()));
   EXPECT_DOUBLE_EQ(seen.back(), 1.0);
 }
