@@ -153,11 +153,10 @@ void BM_MemoryPerCell(benchmark::State& state) {
   for (auto _ : state) {
     // Memory kept from earlier surfaces would be reused and not counted.
     ReleaseCachedMemory();
-    support::ResetPeakMemory();
-    const std::size_t before = support::StatusBytes("VmRSS:");
+    const support::PeakMemoryProbe probe;
     const Surface<float> surface = ComputeSurface(grid, MiParams{.beams = 8});
-    per_cell = static_cast<double>(support::StatusBytes("VmHWM:") - before) /
-               static_cast<double>(grid.geometry().CellCount());
+    per_cell =
+        static_cast<double>(probe.AddedBytes()) / static_cast<double>(grid.geometry().CellCount());
     benchmark::DoNotOptimize(surface.mi.data());
   }
   state.counters["bytes_per_cell"] = per_cell;

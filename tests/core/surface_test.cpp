@@ -278,12 +278,11 @@ TEST(Surface, PeakMemoryStaysUnder24BytesPerCell) {
   const OccupancyGrid grid = testing::RandomMap(2000, 2000, 4);
   // Memory kept from earlier surfaces would be reused and not counted.
   ReleaseCachedMemory();
-  support::ResetPeakMemory();
-  const std::size_t before = support::StatusBytes("VmRSS:");
-  if (before == 0) GTEST_SKIP() << "no /proc/self/status";
+  const support::PeakMemoryProbe probe;
+  if (!probe.Available()) GTEST_SKIP() << "no /proc/self/status";
   const Surface<float> surface = ComputeSurface(grid, MiParams{.beams = 4});
-  const double per_cell = static_cast<double>(support::StatusBytes("VmHWM:") - before) /
-                          static_cast<double>(grid.geometry().CellCount());
+  const double per_cell =
+      static_cast<double>(probe.AddedBytes()) / static_cast<double>(grid.geometry().CellCount());
   std::printf("[memory] %.1f bytes per cell beyond the input\n", per_cell);
   EXPECT_LE(per_cell, 24.0);
   EXPECT_GE(per_cell, 4.0);  // the surface itself: the measurement sees allocations
