@@ -46,30 +46,22 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
   const auto weight = static_cast<T>(kFullCircle / params.beams);
   const detail::LayoutOptions layout{options.rays_per_cell, options.sample_rule};
   int done = 0;
-  const auto sweep = [&](AxisClassBuffers<T>& x_major, AxisClassBuffers<T>* y_major) {
-    const auto report = [&](int beams_swept) {
-      if (options.progress)
-        options.progress(static_cast<double>(done + beams_swept) / params.beams);
-    };
-    if (y_major != nullptr) {
-      done += detail::SweepBeamsInBothClasses(x_major, *y_major, grid.width(), grid.height(),
-                                              params, layout, beams, weight, *pool, report);
-    } else {
-      AxisClassBuffers<T>* one[] = {&x_major};
-      done += detail::SweepBeams<T>(one, grid.width(), grid.height(), params, layout, beams, weight,
-                                    *pool, report);
-    }
+  const auto report = [&](int beams_swept) {
+    if (options.progress) options.progress(static_cast<double>(done + beams_swept) / params.beams);
   };
   if (pool->size() > 1 && grid.geometry().CellCount() <= kSideBySideMaxCells) {
     AxisClassBuffers<T> x_major(grid, params, true, *pool, options.information_weights);
     AxisClassBuffers<T> y_major(grid, params, false, *pool, options.information_weights);
-    sweep(x_major, &y_major);
+    detail::SweepBeamsInBothClasses(x_major, y_major, grid.width(), grid.height(), params, layout,
+                                    beams, weight, *pool, report);
     x_major.AddInto(surface.mi, *pool);
     y_major.AddInto(surface.mi, *pool);
   } else {
     for (const bool x_major : {true, false}) {
       AxisClassBuffers<T> buffers(grid, params, x_major, *pool, options.information_weights);
-      sweep(buffers, nullptr);
+      AxisClassBuffers<T>* const one[] = {&buffers};
+      done += detail::SweepBeams<T>(one, grid.width(), grid.height(), params, layout, beams, weight,
+                                    *pool, report);
       buffers.AddInto(surface.mi, *pool);
     }
   }
