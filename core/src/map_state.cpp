@@ -327,16 +327,28 @@ RefreshStats MapState::Refresh() {
     return stats;
   }
   const double blocked_b1 = BeamState<double>::Blocked(params_.ln_lambda).b1;
+  // A beam of each axis class per loop: they write separate sums, and each class's beams still
+  // go in order. Half the loops, whose handing out costs more than the work of a small change.
+  std::vector<const BeamPlan*> by_class[2];
+  for (const BeamPlan& plan : plans) {
+    if (!plan.windows.empty()) by_class[plan.layout->x_major ? 0 : 1].push_back(&plan);
+  }
+  const std::size_t loops = std::max(by_class[0].size(), by_class[1].size());
   std::size_t swept = 0;
   auto sweep = [&](double weight) {
-    for (const BeamPlan& plan : plans) {
+    std::vector<detail::SweepJob<double>> jobs;
+    for (std::size_t i = 0; i < loops; ++i) {
       if (options_.progress) {
-        options_.progress(0.5 * static_cast<double>(swept++) / static_cast<double>(plans.size()));
+        options_.progress(0.5 * static_cast<double>(swept++) / static_cast<double>(loops));
       }
-      if (plan.windows.empty()) continue;
-      detail::SweepWindows<double>(std::span(plan.layout, 1), plan.windows,
-                                   engine_->Buffers(plan.layout->x_major), weight, blocked_b1,
-                                   *engine_->pool);
+      jobs.clear();
+      for (const std::vector<const BeamPlan*>& plans_of_class : by_class) {
+        if (i >= plans_of_class.size()) continue;
+        const BeamPlan& plan = *plans_of_class[i];
+        jobs.push_back(
+            {std::span(plan.layout, 1), plan.windows, &engine_->Buffers(plan.layout->x_major), {}});
+      }
+      detail::SweepJobs<double>(jobs, weight, blocked_b1, *engine_->pool);
     }
   };
   sweep(-dtheta);  // the old samples, with the old rates

@@ -409,13 +409,6 @@ void SweepJobs(std::span<const SweepJob<T>> jobs, T weight, T blocked_b1, Thread
   });
 }
 
-template <typename T>
-void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
-                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool) {
-  const SweepJob<T> job{layouts, windows, &buffers, {}};
-  SweepJobs(std::span(&job, 1), weight, blocked_b1, pool);
-}
-
 namespace {
 std::vector<AngleLayout> GroupLayouts(std::span<const int> group, int width, int height,
                                       const MiParams& params, const LayoutOptions& layout,
@@ -560,10 +553,6 @@ template class AxisClassBuffers<float>;
 template class AxisClassBuffers<double>;
 template void SweepJobs(std::span<const SweepJob<float>>, float, float, ThreadPool&);
 template void SweepJobs(std::span<const SweepJob<double>>, double, double, ThreadPool&);
-template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
-                           AxisClassBuffers<float>&, float, float, ThreadPool&);
-template void SweepWindows(std::span<const AngleLayout>, std::span<const SweepWindow>,
-                           AxisClassBuffers<double>&, double, double, ThreadPool&);
 template int SweepBeams(std::span<AxisClassBuffers<float>* const>, int, int, const MiParams&,
                         const LayoutOptions&, std::span<const int>, float, ThreadPool&,
                         const std::function<void(int)>&);

@@ -159,11 +159,6 @@ struct SweepJob {
 template <typename T>
 void SweepJobs(std::span<const SweepJob<T>> jobs, T weight, T blocked_b1, ThreadPool& pool);
 
-// One job on its own.
-template <typename T>
-void SweepWindows(std::span<const AngleLayout> layouts, std::span<const SweepWindow> windows,
-                  AxisClassBuffers<T>& buffers, T weight, T blocked_b1, ThreadPool& pool);
-
 struct LayoutOptions {
   int rays_per_cell = 2;
   SampleRule sample_rule = SampleRule::kCentreLine;
