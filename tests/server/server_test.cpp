@@ -99,8 +99,9 @@ class Server : public ServerTest {
       const v1::MapInfo info = Info(id);
       return info.surface_ready() && info.surface_version() >= version;
     };
-    // Sanitized builds compute several times slower: allow a minute.
-    for (int i = 0; i < 12000 && !ready(); ++i) {
+    // Sanitized builds compute many times slower (the 900 x 900 map below takes 40 s under
+    // AddressSanitizer, more on a loaded machine): allow three minutes.
+    for (int i = 0; i < 36000 && !ready(); ++i) {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
     ASSERT_TRUE(ready()) << id << " has no surface of version " << version;
