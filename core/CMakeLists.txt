@@ -10,7 +10,6 @@ add_library(fcmi_core
   src/surface_kernel.cpp
   src/rate_kernel.cpp
   src/sweep.cpp
-  src/layout_cache.cpp
   src/incremental_plan.cpp
   src/map_state.cpp
   src/field_of_view.cpp

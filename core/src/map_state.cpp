@@ -4,12 +4,10 @@
 #include <atomic>
 #include <cmath>
 #include <limits>
-#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <utility>
-#include <vector>
 
 #include "fcmi/oracle.hpp"
 #include "fcmi/thread_pool.hpp"
@@ -94,35 +92,23 @@ struct MapState::Engine {
       : pool(options.pool != nullptr ? options.pool : &own_pool.emplace(options.threads)),
         x_major(grid, params, true, *pool),
         y_major(grid, params, false, *pool) {
-    // Every change touches nearly every angle, so the layouts are kept. They come from the
-    // layout cache, which full passes read too: one copy serves both.
-    std::vector<std::pair<std::vector<int>, bool>> beam_groups;
-    for (const bool x : {true, false}) {
-      for (std::vector<int>& group : detail::BeamGroups(params.beams, x)) {
-        beam_groups.emplace_back(std::move(group), x);
-      }
-    }
-    groups.resize(beam_groups.size());
-    const detail::LayoutOptions layout_options{options.rays_per_cell, options.sample_rule};
-    pool->ParallelFor(groups.size(), [&](std::size_t g) {
-      groups[g] = detail::GroupLayouts(beam_groups[g].first, params.beams, grid.width(),
-                                       grid.height(), layout_options, beam_groups[g].second);
-    });
+    // Every change touches nearly every angle, so the layouts are built once.
+    const double dtheta = kFullCircle / params.beams;
     layouts.resize(static_cast<std::size_t>(params.beams));
-    for (std::size_t g = 0; g < groups.size(); ++g) {
-      for (std::size_t i = 0; i < beam_groups[g].first.size(); ++i) {
-        layouts[static_cast<std::size_t>(beam_groups[g].first[i])] = &(*groups[g])[i];
-      }
-    }
-    for (const AngleLayout* layout : layouts) {
-      full_work += detail::WindowWork(*layout, detail::FullWindows(*layout));
+    pool->ParallelFor(layouts.size(), [&](std::size_t j) {
+      const int beam = static_cast<int>(j);
+      layouts[j] =
+          BuildAngleLayout(grid.width(), grid.height(), dtheta * beam, options.rays_per_cell,
+                           options.sample_rule, detail::BeamIsXMajor(beam, params.beams));
+    });
+    for (const AngleLayout& layout : layouts) {
+      full_work += detail::WindowWork(layout, detail::FullWindows(layout));
     }
   }
   Engine(const Engine& other)
       : pool(other.own_pool ? &own_pool.emplace(other.own_pool->size()) : other.pool),
         x_major(other.x_major),
         y_major(other.y_major),
-        groups(other.groups),
         layouts(other.layouts),
         full_work(other.full_work) {}
 
@@ -132,9 +118,8 @@ struct MapState::Engine {
   ThreadPool* pool;
   detail::AxisClassBuffers<double> x_major;
   detail::AxisClassBuffers<double> y_major;
-  std::vector<std::shared_ptr<const std::vector<AngleLayout>>> groups;  // per beam group
-  std::vector<const AngleLayout*> layouts;                              // one per beam, in `groups`
-  double full_work = 0.0;                                               // WindowWork of a full pass
+  std::vector<AngleLayout> layouts;  // one per beam
+  double full_work = 0.0;            // WindowWork of a full pass
 };
 
 MapState::MapState(OccupancyGrid grid, const MiParams& params, const MapStateOptions& options)
@@ -312,7 +297,7 @@ RefreshStats MapState::Refresh() {
     std::atomic<double> planned{0.0};
     auto plan = [&](std::size_t j) {
       if (planned.load(std::memory_order_relaxed) > work_limit) return;
-      const AngleLayout& layout = *engine_->layouts[j];
+      const AngleLayout& layout = engine_->layouts[j];
       plans[j] = {&layout, detail::PlanWindows(layout, layout.x_major ? by_x : by_y,
                                                engine_->Buffers(layout.x_major).Rates())};
       planned.fetch_add(2.0 * detail::WindowWork(layout, plans[j].windows),

@@ -231,10 +231,7 @@ void AxisClassBuffers<T>::ClearOut(ThreadPool& pool) {
   });
 }
 
-void ReleaseCachedBuffers() {
-  BlockCache::Instance().Release();
-  ReleaseCachedLayouts();
-}
+void ReleaseCachedBuffers() { BlockCache::Instance().Release(); }
 
 RaySpan LayoutRays(const AngleLayout& layout) {
   RaySpan rays{layout.phases[0].ray_begin, layout.phases[0].ray_end};
@@ -413,6 +410,18 @@ void SweepJobs(std::span<const SweepJob<T>> jobs, T weight, T blocked_b1, Thread
 }
 
 namespace {
+std::vector<AngleLayout> GroupLayouts(std::span<const int> group, int width, int height,
+                                      const MiParams& params, const LayoutOptions& layout,
+                                      bool x_major) {
+  const double dtheta = kFullCircle / params.beams;
+  std::vector<AngleLayout> layouts;
+  layouts.reserve(group.size());
+  for (const int j : group) {
+    layouts.push_back(BuildAngleLayout(width, height, dtheta * j, layout.rays_per_cell,
+                                       layout.sample_rule, x_major));
+  }
+  return layouts;
+}
 
 // The beam groups of one axis class that `beams` lists, and the layouts of the group being
 // swept and of the next.
@@ -433,14 +442,14 @@ class ClassSweep {
 
   [[nodiscard]] std::size_t Groups() const { return groups_.size(); }
 
-  // The job of group g (the groups go in order); its `alongside` finds or builds the next
-  // group's layouts: built in between, they were a serial part of every group that left the
-  // other threads idle (a sixth of the time at 250 x 250).
+  // The job of group g (the groups go in order); its `alongside` builds the next group's
+  // layouts: built in between, they were a serial part of every group that left the other
+  // threads idle (a sixth of the time at 250 x 250).
   SweepJob<T> Job(std::size_t g) {
-    windows_ = FullWindows((*current_)[0]);
+    windows_ = FullWindows(current_[0]);
     std::function<void()> build_next;
     if (g + 1 < groups_.size()) build_next = [this, g] { next_ = LayoutsOf(g + 1); };
-    return {*current_, windows_, &buffers_, std::move(build_next)};
+    return {current_, windows_, &buffers_, std::move(build_next)};
   }
 
   // Group g has been swept: returns its beams.
@@ -450,8 +459,8 @@ class ClassSweep {
   }
 
  private:
-  [[nodiscard]] std::shared_ptr<const std::vector<AngleLayout>> LayoutsOf(std::size_t g) const {
-    return GroupLayouts(groups_[g], params_.beams, width_, height_, layout_, buffers_.x_major());
+  [[nodiscard]] std::vector<AngleLayout> LayoutsOf(std::size_t g) const {
+    return GroupLayouts(groups_[g], width_, height_, params_, layout_, buffers_.x_major());
   }
 
   AxisClassBuffers<T>& buffers_;
@@ -460,8 +469,8 @@ class ClassSweep {
   const MiParams& params_;
   LayoutOptions layout_;
   std::vector<std::vector<int>> groups_;
-  std::shared_ptr<const std::vector<AngleLayout>> current_;
-  std::shared_ptr<const std::vector<AngleLayout>> next_;
+  std::vector<AngleLayout> current_;
+  std::vector<AngleLayout> next_;
   std::vector<SweepWindow> windows_;
 };
 }  // namespace

@@ -15,7 +15,6 @@
 #include "fcmi/grid.hpp"
 #include "fcmi/params.hpp"
 #include "fcmi/ray_layout.hpp"
-#include "layout_cache.hpp"
 #include "rate_kernel.hpp"
 #include "surface_kernel.hpp"
 
@@ -135,7 +134,7 @@ struct RaySpan {
   int first = 0;
   int last = 0;
 };
-// Frees the memory LargeBuffer keeps for reuse, and the kept layouts.
+// Frees the memory LargeBuffer keeps for reuse.
 void ReleaseCachedBuffers();
 
 [[nodiscard]] RaySpan LayoutRays(const AngleLayout& layout);
@@ -159,6 +158,11 @@ struct SweepJob {
 // Runs jobs of different buffers in one parallel loop, each job's items contiguous.
 template <typename T>
 void SweepJobs(std::span<const SweepJob<T>> jobs, T weight, T blocked_b1, ThreadPool& pool);
+
+struct LayoutOptions {
+  int rays_per_cell = 2;
+  SampleRule sample_rule = SampleRule::kCentreLine;
+};
 
 // Sweeps the beams of `beams` into the buffers of their axis class, among `classes` (theta and
 // theta + pi together when both are listed), each with `weight`: beams of a class missing from

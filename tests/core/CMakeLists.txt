@@ -13,7 +13,6 @@ fcmi_add_test(core_tests
   viewpoints_test.cpp
   rates_test.cpp
   straight_sweep_test.cpp
-  layout_cache_test.cpp
   LIBS fcmi_core fcmi_io fcmi_support)
 # The SIMD kernels are internal to the core; their tests read their headers.
 target_include_directories(core_tests PRIVATE ${PROJECT_SOURCE_DIR}/core/src)

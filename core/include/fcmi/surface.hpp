@@ -54,10 +54,9 @@ struct Surface {
 [[nodiscard]] Surface<double> ComputeSurfaceF64(const OccupancyGrid& grid, const MiParams& params,
                                                 const SurfaceOptions& options = {});
 
-// The passes keep the working memory of their last surfaces (at most 256 MiB) and the ray
-// layouts of their map sizes (at most 64 MiB) for the next ones of the same size, which then
-// skip the page faults of fresh memory and the layouts' building. This gives both back, for
-// example after the last surface of a large map.
+// The passes keep the working memory of their last surfaces (at most 256 MiB) for the next
+// ones of the same size, which then skip the page faults of fresh memory. This gives it back,
+// for example after the last surface of a large map.
 void ReleaseCachedMemory();
 
 // Name of the SIMD instruction set the fast pass dispatches to on this CPU.
