@@ -49,7 +49,8 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
   const auto report = [&](int beams_swept) {
     if (options.progress) options.progress(static_cast<double>(done + beams_swept) / params.beams);
   };
-  if (pool->size() > 1 && grid.geometry().CellCount() <= kSideBySideMaxCells) {
+  if (detail::SweepsClassesSideBySide(*pool) &&
+      grid.geometry().CellCount() <= kSideBySideMaxCells) {
     AxisClassBuffers<T> x_major(grid, params, true, *pool, options.information_weights);
     AxisClassBuffers<T> y_major(grid, params, false, *pool, options.information_weights);
     detail::SweepBeamsInBothClasses(x_major, y_major, grid.width(), grid.height(), params, layout,

@@ -6,10 +6,10 @@
 #include <atomic>
 #include <cmath>
 #include <cstdlib>
-#include <map>
 #include <mutex>
 #include <new>
 #include <numeric>
+#include <utility>
 
 #include "fcmi/cell_rates.hpp"
 #include "fcmi/oracle.hpp"
@@ -279,12 +279,18 @@ class SpillHandOff {
  public:
   explicit SpillHandOff(std::span<const SweepWindow> windows)
       : predecessors_(windows.size()), pending_(windows.size()) {
-    std::multimap<int, std::size_t> by_first_ray;
-    for (std::size_t w = 0; w < windows.size(); ++w) by_first_ray.emplace(windows[w].ray_first, w);
+    // (first ray, window), sorted: the windows starting at a ray are one run of it.
+    std::vector<std::pair<int, std::size_t>> by_first_ray;
+    by_first_ray.reserve(windows.size());
+    for (std::size_t w = 0; w < windows.size(); ++w)
+      by_first_ray.emplace_back(windows[w].ray_first, w);
+    std::sort(by_first_ray.begin(), by_first_ray.end());
     for (std::size_t u = 0; u < windows.size(); ++u) {
       int successors = 0;
-      const auto [begin, end] = by_first_ray.equal_range(windows[u].ray_last);
-      for (auto it = begin; it != end; ++it) {
+      const int ray = windows[u].ray_last;
+      auto it = std::lower_bound(by_first_ray.begin(), by_first_ray.end(),
+                                 std::pair<int, std::size_t>{ray, 0});
+      for (; it != by_first_ray.end() && it->first == ray; ++it) {
         const SweepWindow& next = windows[it->second];
         if (next.step_begin >= windows[u].step_end || windows[u].step_begin >= next.step_end) {
           continue;
@@ -512,7 +518,7 @@ int SweepBeamsInBothClasses(AxisClassBuffers<T>& x_major, AxisClassBuffers<T>& y
                             std::span<const int> beams, T weight, ThreadPool& pool,
                             const std::function<void(int)>& beams_done) {
   AxisClassBuffers<T>* both[] = {&x_major, &y_major};
-  if (pool.size() > 1) {
+  if (SweepsClassesSideBySide(pool)) {
     return SweepBeams<T>(both, width, height, params, layout, beams, weight, pool, beams_done);
   }
   int done = 0;
@@ -524,6 +530,8 @@ int SweepBeamsInBothClasses(AxisClassBuffers<T>& x_major, AxisClassBuffers<T>& y
   }
   return done;
 }
+
+bool SweepsClassesSideBySide(const ThreadPool& pool) { return pool.size() > 1; }
 
 std::vector<int> AllBeams(int beams) {
   std::vector<int> all(static_cast<std::size_t>(beams));

@@ -173,8 +173,12 @@ int SweepBeams(std::span<AxisClassBuffers<T>* const> classes, int width, int hei
                const MiParams& params, const LayoutOptions& layout, std::span<const int> beams,
                T weight, ThreadPool& pool, const std::function<void(int)>& beams_done = {});
 
-// SweepBeams over both classes: side by side when the pool has more than one thread, else one
-// class after the other (one thread's caches then hold one class's rates and sums at a time).
+// Whether SweepBeamsInBothClasses puts the classes side by side on this pool: when it has more
+// than one thread. One thread sweeps one class after the other (its caches then hold one
+// class's rates and sums at a time).
+[[nodiscard]] bool SweepsClassesSideBySide(const ThreadPool& pool);
+
+// SweepBeams over both classes, side by side or one after the other (above).
 template <typename T>
 int SweepBeamsInBothClasses(AxisClassBuffers<T>& x_major, AxisClassBuffers<T>& y_major, int width,
                             int height, const MiParams& params, const LayoutOptions& layout,
