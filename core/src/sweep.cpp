@@ -318,47 +318,87 @@ class SpillHandOff {
   std::vector<std::atomic<int>> pending_;  // per window: itself + successors unfinished
 };
 
-// The set-aside samples of one job's windows, and their hand-off.
+}  // namespace
+
+StepRange TouchedSteps(const AngleLayout& layout, const SweepWindow& window) {
+  StepRange touched{window.step_end, window.step_begin};
+  for (const PhaseLayout& phase : layout.phases) {
+    const auto first = phase.steps.begin() + window.step_begin;
+    const auto last = phase.steps.begin() + window.step_end;
+    if (first == last) continue;
+    // Some ray of the window reaches row 0, and some starts below the last row.
+    const auto reaches = [&](const LayoutStep& s) { return s.max_row > -window.ray_last; };
+    const auto within = [&](const LayoutStep& s) {
+      return s.min_row < layout.minor_size - window.ray_first;
+    };
+    const auto not_reaches = [&](const LayoutStep& s) { return !reaches(s); };
+    const auto not_within = [&](const LayoutStep& s) { return !within(s); };
+    const bool rising = first->min_row <= (last - 1)->min_row;
+    const auto begin = rising ? std::partition_point(first, last, not_reaches)
+                              : std::partition_point(first, last, not_within);
+    const auto end = rising ? std::partition_point(first, last, within)
+                            : std::partition_point(first, last, reaches);
+    if (begin >= end) continue;
+    touched.begin = std::min(touched.begin, static_cast<int>(begin - phase.steps.begin()));
+    touched.end = std::max(touched.end, static_cast<int>(end - phase.steps.begin()));
+  }
+  if (touched.begin >= touched.end) return {window.step_begin, window.step_begin};
+  return touched;
+}
+
+namespace {
+
+// The set-aside samples of one job's windows, and their hand-off. Each window sweeps each
+// layout over the steps where its rays cross the grid only: on a long, thin grid most
+// windows cross it in a few of its many steps.
 template <typename T>
 class JobSpills {
  public:
-  explicit JobSpills(const SweepJob<T>& job)
-      : job_(job), at_(job.windows.size() + 1, 0), hand_off_(job.windows) {
+  explicit JobSpills(const SweepJob<T>& job) : job_(job), hand_off_(job.windows) {
+    const std::size_t layouts = job.layouts.size();
+    ranges_.reserve(job.windows.size() * layouts);
+    at_.assign(job.windows.size() * layouts + 1, 0);
     for (std::size_t w = 0; w < job.windows.size(); ++w) {
-      at_[w + 1] = at_[w] + Steps(w) * job.layouts.size();
+      for (std::size_t l = 0; l < layouts; ++l) {
+        ranges_.push_back(TouchedSteps(job.layouts[l], job.windows[w]));
+        const std::size_t i = ranges_.size() - 1;
+        at_[i + 1] = at_[i] + static_cast<std::size_t>(ranges_[i].end - ranges_[i].begin);
+      }
     }
     values_.assign(at_.back(), T(0));
   }
 
-  // Where window w's kernel task for layout l sets its samples aside.
-  [[nodiscard]] T* For(std::size_t w, std::size_t l) {
-    return values_.data() + at_[w] + l * Steps(w);
-  }
+  // The steps window w sweeps layout l over.
+  [[nodiscard]] StepRange Range(std::size_t w, std::size_t l) const { return ranges_[Index(w, l)]; }
+  // Where window w's kernel task for layout l sets its samples aside, one per step of Range.
+  [[nodiscard]] T* For(std::size_t w, std::size_t l) { return values_.data() + at_[Index(w, l)]; }
 
   void Finished(std::size_t w) {
     hand_off_.Finished(w, [&](std::size_t u) { Add(u); });
   }
 
  private:
-  [[nodiscard]] std::size_t Steps(std::size_t w) const {
-    return static_cast<std::size_t>(job_.windows[w].step_end - job_.windows[w].step_begin);
+  [[nodiscard]] std::size_t Index(std::size_t w, std::size_t l) const {
+    return w * job_.layouts.size() + l;
   }
 
   void Add(std::size_t w) {
     const SweepWindow& window = job_.windows[w];
     for (std::size_t l = 0; l < job_.layouts.size(); ++l) {
       const T* set_aside = For(w, l);
+      const StepRange range = Range(w, l);
       const std::vector<LayoutStep>& lead = job_.layouts[l].phases[0].steps;
-      for (std::size_t st = 0; st < Steps(w); ++st) {
+      for (int st = 0; st < range.end - range.begin; ++st) {
         if (set_aside[st] == T(0)) continue;
-        const LayoutStep& step = lead[static_cast<std::size_t>(window.step_begin) + st];
+        const LayoutStep& step = lead[static_cast<std::size_t>(range.begin + st)];
         job_.buffers->AddSample(step.major, window.ray_last + step.sample_row, set_aside[st]);
       }
     }
   }
 
   const SweepJob<T>& job_;
-  std::vector<std::size_t> at_;  // window w's values start at at_[w]
+  std::vector<StepRange> ranges_;  // per window and layout
+  std::vector<std::size_t> at_;    // where each range's values start
   std::vector<T> values_;
   SpillHandOff hand_off_;
 };
@@ -374,9 +414,11 @@ void SweepOneWindow(const SweepJob<T>& job, std::size_t w, T weight, T blocked_b
   task.blocked_b1 = blocked_b1;
   task.ray_first = window.ray_first;
   task.ray_last = window.ray_last;
-  task.step_begin = window.step_begin;
-  task.step_end = window.step_end;
   for (std::size_t l = 0; l < job.layouts.size(); ++l) {
+    const StepRange steps = spills.Range(w, l);
+    if (steps.begin == steps.end) continue;
+    task.step_begin = steps.begin;
+    task.step_end = steps.end;
     task.minor_size = job.layouts[l].minor_size;
     task.phases = job.layouts[l].phases.data();
     task.phase_count = static_cast<int>(job.layouts[l].phases.size());

@@ -129,6 +129,16 @@ struct SweepWindow {
   int step_end = 0;
 };
 
+struct StepRange {
+  int begin = 0;
+  int end = 0;
+};
+
+// The steps of the window's range at which some ray of the window crosses the grid in some
+// phase: one run, as a ray's rows move one way along the walk. Outside it the window's rays
+// stay blocked and sample nothing. Empty (begin == end) when there are none.
+[[nodiscard]] StepRange TouchedSteps(const AngleLayout& layout, const SweepWindow& window);
+
 // The rays every phase of a layout covers, [first, last).
 struct RaySpan {
   int first = 0;

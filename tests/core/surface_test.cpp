@@ -112,12 +112,20 @@ TEST(Surface, FiniteAndNonNegativeForExtremeProbabilities) {
 }
 
 TEST(Surface, DegenerateShapes) {
-  for (const auto& [w, h] : {std::pair{1, 1}, {1, 40}, {40, 1}, {2, 2}, {3, 70}}) {
+  // Long thin grids have many windows of rays that each cross the grid in a few steps only.
+  ThreadPool two(2);
+  for (const auto& [w, h] :
+       {std::pair{1, 1}, {1, 40}, {40, 1}, {2, 2}, {3, 70}, {3000, 2}, {1, 2500}, {1200, 5}}) {
     const OccupancyGrid grid = testing::RandomMap(w, h, 8);
     const MiParams params{.beams = 30};
-    const Surface<double> fast = ComputeSurfaceF64(grid, params);
     const Surface<double> ref = ComputeSurfaceReference(grid, params, 2);
-    EXPECT_LT(MaxErrorOverMax(fast.mi, ref.mi), 1e-9) << w << "x" << h;
+    for (ThreadPool* pool : {static_cast<ThreadPool*>(nullptr), &two}) {
+      SurfaceOptions options;
+      options.pool = pool;
+      options.threads = 1;
+      const Surface<double> fast = ComputeSurfaceF64(grid, params, options);
+      EXPECT_LT(MaxErrorOverMax(fast.mi, ref.mi), 1e-9) << w << "x" << h;
+    }
   }
 }
 
