@@ -43,6 +43,11 @@ OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id, const CellR
   v1::GetMapRequest request;
   request.set_map_id(id);
   request.set_include_cells(true);
+  v1::Region* asked = request.mutable_region();
+  asked->set_x(static_cast<std::uint32_t>(region.x));
+  asked->set_y(static_cast<std::uint32_t>(region.y));
+  asked->set_width(static_cast<std::uint32_t>(region.width));
+  asked->set_height(static_cast<std::uint32_t>(region.height));
   v1::GetMapResponse reply;
   auto context = remote.Context();
   remote.Check(remote.stub().GetMap(context.get(), request, &reply), "get " + id);
@@ -50,11 +55,13 @@ OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id, const CellR
   const auto width = static_cast<int>(g.width());
   std::vector<float> cells;
   cells.reserve(static_cast<std::size_t>(region.width) * region.height);
-  for (int y = region.y; y < region.y + region.height; ++y) {
-    for (int x = region.x; x < region.x + region.width; ++x) {
-      const float v = reply.cells().values(y * width + x);
-      cells.push_back(v == -1.0F ? OccupancyGrid::kUnknown : v);
-    }
+  if (static_cast<std::size_t>(reply.cells().values_size()) != cells.capacity()) {
+    throw std::runtime_error("the server sent " + std::to_string(reply.cells().values_size()) +
+                             " cells of map " + id + " for a region of " +
+                             std::to_string(cells.capacity()));
+  }
+  for (const float v : reply.cells().values()) {
+    cells.push_back(v == -1.0F ? OccupancyGrid::kUnknown : v);
   }
   // The region's own geometry: its corner cell's world pose.
   GridGeometry full{width,

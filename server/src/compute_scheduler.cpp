@@ -1,5 +1,7 @@
 #include "compute_scheduler.hpp"
 
+#include <spdlog/spdlog.h>
+
 #include <chrono>
 
 namespace fcmi::server {
@@ -55,7 +57,15 @@ void ComputeScheduler::Loop() {
       observer = observer_;
     }
     const auto start = std::chrono::steady_clock::now();
-    task();
+    // Tasks report their own failures; one that escapes must not end the compute thread,
+    // which every map's surfaces depend on.
+    try {
+      task();
+    } catch (const std::exception& e) {
+      spdlog::error("a compute task failed: {}", e.what());
+    } catch (...) {
+      spdlog::error("a compute task failed");
+    }
     if (observer) {
       observer(std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count());
     }

@@ -38,6 +38,12 @@ GridGeometry ToGeometry(const v1::GridGeometry& g, const ServerLimits& limits) {
   Require(cells <= limits.max_cells_per_map, StatusCode::RESOURCE_EXHAUSTED,
           "geometry: " + Str(cells) + " cells exceed the limit of " +
               Str(limits.max_cells_per_map) + " per map");
+  // A surface is sent in chunks of whole rows of at most 1 MiB: one row of floats and best
+  // headings must fit.
+  constexpr std::uint32_t kMaxSide = 65536;
+  Require(g.width() <= kMaxSide && g.height() <= kMaxSide, StatusCode::INVALID_ARGUMENT,
+          "geometry: " + Str(g.width()) + " x " + Str(g.height()) + " cells; a side may have at " +
+              "most " + Str(kMaxSide) + " cells");
   Require(std::isfinite(g.resolution()) && g.resolution() > 0.0, StatusCode::INVALID_ARGUMENT,
           "geometry.resolution must be a positive number of metres");
   Require(std::isfinite(g.origin().x()) && std::isfinite(g.origin().y()) &&
@@ -259,7 +265,12 @@ ViewpointQuery ToViewpointQuery(const v1::GetViewpointsRequest& request,
   return query;
 }
 
-std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request) {
+std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request,
+                                  const ServerLimits& limits) {
+  Require(static_cast<std::size_t>(request.claimed_size()) <= limits.max_poses,
+          StatusCode::INVALID_ARGUMENT,
+          "claimed: " + std::to_string(request.claimed_size()) + " poses exceed the limit of " +
+              std::to_string(limits.max_poses));
   std::vector<ClaimedPose> claims;
   for (int i = 0; i < request.claimed_size(); ++i) {
     const v1::Pose& p = request.claimed(i);

@@ -79,7 +79,9 @@ struct FieldOfViewRequest {
 [[nodiscard]] ViewpointQuery ToViewpointQuery(const v1::GetViewpointsRequest& request,
                                               const GridGeometry& geometry,
                                               const ServerLimits& limits);
-[[nodiscard]] std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request);
+// Throws INVALID_ARGUMENT past limits.max_poses claims: each costs a scan of its own.
+[[nodiscard]] std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request,
+                                                const ServerLimits& limits);
 void FillViewpoint(const Viewpoint& v, v1::Viewpoint* out);
 
 }  // namespace fcmi::server

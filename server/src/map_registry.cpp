@@ -67,6 +67,11 @@ bool MapEntry::deleted() const {
   return deleted_;
 }
 
+std::string MapEntry::failure() const {
+  const std::scoped_lock lock(mutex_);
+  return failure_;
+}
+
 std::pair<OccupancyGrid, std::uint64_t> MapEntry::LatestGrid() const {
   const std::scoped_lock lock(mutex_);
   return {latest_, version_};
@@ -122,14 +127,16 @@ void MapRegistry::Delete(const std::string& id) {
     const std::scoped_lock lock(mutex_);
     const auto it = maps_.find(id);
     Require(it != maps_.end(), StatusCode::NOT_FOUND, "no map " + id);
-    if (store_ != nullptr) Stored([&] { store_->DeleteMap(id); });
     entry = it->second;
+    {
+      // Under the map's lock an update is either stored before the deletion (and deleted with
+      // the map) or refused after it: none may land in the store for a map that is gone.
+      const std::scoped_lock entry_lock(entry->mutex_);
+      if (store_ != nullptr) Stored([&] { store_->DeleteMap(id); });
+      entry->deleted_ = true;
+    }
     maps_.erase(it);
     total_cells_ -= entry->config().geometry.CellCount();
-  }
-  {
-    const std::scoped_lock lock(entry->mutex_);
-    entry->deleted_ = true;
   }
   entry->changed_.notify_all();
 }
@@ -165,13 +172,27 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
     if (store_ != nullptr) Stored([&] { store_->AppendUpdate(entry.id(), version, update); });
     ApplyUpdate(update, entry.latest_);
     entry.version_ = version;
-    entry.pending_.push_back(std::move(update));
+    QueueForRefresh(entry, std::move(update));
     if (store_ != nullptr && version >= entry.compacted_version_ + kCompactEvery) {
       CompactStored(entry);
     }
   }
   ScheduleRefresh(entry_ptr);
   return version;
+}
+
+void MapRegistry::QueueForRefresh(MapEntry& entry, MapUpdate update) {
+  if (entry.pending_whole_) return;  // latest_ holds it already
+  std::uint64_t cells = update.cells.size();
+  for (const CellPatch& patch : update.patches) cells += patch.values.size();
+  entry.pending_cells_ += cells;
+  if (entry.pending_cells_ > entry.config().geometry.CellCount()) {
+    entry.pending_.clear();
+    entry.pending_.shrink_to_fit();
+    entry.pending_whole_ = true;
+    return;
+  }
+  entry.pending_.push_back(std::move(update));
 }
 
 void MapRegistry::CompactStored(MapEntry& entry) {
@@ -203,14 +224,24 @@ void MapRegistry::Refresh(MapEntry& entry) {
     entry.refresh_queued_ = false;
     if (entry.deleted_) return;
     pending.swap(entry.pending_);
+    if (entry.pending_whole_) {
+      const GridGeometry& g = entry.config().geometry;
+      MapUpdate whole;
+      whole.patches.push_back(
+          {0, 0, g.width, g.height, {entry.latest_.cells().begin(), entry.latest_.cells().end()}});
+      pending = {std::move(whole)};
+    }
+    entry.pending_cells_ = 0;
+    entry.pending_whole_ = false;
     version = entry.version_;
     if (!entry.state_) initial = entry.latest_;
   }
   MapStateOptions options;
   options.pool = &scheduler_.pool();
-  // A shutdown does not wait for a long pass: the surface is recomputed at the next start.
-  options.progress = [this](double /*done*/) {
-    if (scheduler_.stopping()) throw TaskCancelled();
+  // A shutdown does not wait for a long pass (the surface is recomputed at the next start),
+  // nor does a deleted map keep the compute thread from the others.
+  options.progress = [this, &entry](double /*done*/) {
+    if (scheduler_.stopping() || entry.deleted()) throw TaskCancelled();
   };
   try {
     if (initial) {
@@ -220,15 +251,25 @@ void MapRegistry::Refresh(MapEntry& entry) {
       for (const MapUpdate& update : pending) entry.state_->Submit(update);
       entry.state_->Refresh();
     }
+    auto snapshot = std::make_shared<MapSnapshot>(
+        MapSnapshot{version, entry.state_->grid(), ToFloatSurface(entry.state_->surface())});
+    const std::scoped_lock lock(entry.mutex_);
+    entry.snapshot_ = std::move(snapshot);
+    entry.failure_.clear();
   } catch (const TaskCancelled&) {
     entry.state_.reset();
     return;
-  }
-  auto snapshot = std::make_shared<MapSnapshot>(
-      MapSnapshot{version, entry.state_->grid(), ToFloatSurface(entry.state_->surface())});
-  {
+  } catch (const std::exception& e) {
+    // One map's failure must not take the others down; its next update starts it afresh.
+    entry.state_.reset();
+    const std::string reason = dynamic_cast<const std::bad_alloc*>(&e) != nullptr
+                                   ? std::string("the server ran out of memory")
+                                   : std::string(e.what());
+    spdlog::error("map {}: the surface at version {} could not be computed: {}", entry.id(),
+                  version, reason);
     const std::scoped_lock lock(entry.mutex_);
-    entry.snapshot_ = std::move(snapshot);
+    entry.failure_ = "the surface of map " + entry.id() + " at version " + std::to_string(version) +
+                     " could not be computed: " + reason;
   }
   entry.changed_.notify_all();
 }

@@ -43,6 +43,9 @@ class MapEntry {
                                                              std::chrono::milliseconds timeout);
   [[nodiscard]] std::uint64_t version() const;
   [[nodiscard]] bool deleted() const;
+  // Why the latest surface could not be computed (the server ran out of memory, say); empty
+  // when it was. The next update tries again.
+  [[nodiscard]] std::string failure() const;
   // The grid at version(), copied under the lock, with that version.
   [[nodiscard]] std::pair<OccupancyGrid, std::uint64_t> LatestGrid() const;
   // The map state behind the latest snapshot. Only tasks on the compute thread may use it.
@@ -59,9 +62,15 @@ class MapEntry {
   std::uint64_t compacted_version_ = 0;  // of the store's snapshot, as far as known
   OccupancyGrid latest_;
   std::vector<MapUpdate> pending_;
+  std::uint64_t pending_cells_ = 0;
+  // Set once the queued updates hold more cells than the map: they are dropped, and the next
+  // refresh takes the whole latest grid as one update, so memory stays bounded while a long
+  // pass runs.
+  bool pending_whole_ = false;
   std::shared_ptr<const MapSnapshot> snapshot_;
   bool refresh_queued_ = false;
   bool deleted_ = false;
+  std::string failure_;
   std::unique_ptr<MapState> state_;  // the compute thread's alone
 };
 
@@ -93,6 +102,8 @@ class MapRegistry {
  private:
   void ScheduleRefresh(const std::shared_ptr<MapEntry>& entry);
   void Refresh(MapEntry& entry);
+  // Keeps an accepted update for the next refresh; entry.mutex_ held.
+  static void QueueForRefresh(MapEntry& entry, MapUpdate update);
   // Replaces the map's stored snapshot with its latest grid; entry.mutex_ held.
   void CompactStored(MapEntry& entry);
 

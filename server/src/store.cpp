@@ -312,12 +312,16 @@ class SqliteStore final : public Store {
     RequireWritable();
     Writer cells;
     cells.PutFloats(grid.cells());
+    Transaction transaction(*this);
+    // A new map starts its log afresh, whatever a map of that ID once left behind.
+    Statement(db_, "DELETE FROM updates WHERE id = ?").Text(1, id).Run(path_);
     Statement insert(db_, "INSERT INTO maps (id, config, cells, version) VALUES (?, ?, ?, ?)");
     insert.Text(1, id)
         .Bytes(2, Sealed(EncodeConfig(config)))
         .Bytes(3, Sealed(cells.str()))
         .Int(4, version)
         .Run(path_);
+    transaction.Commit();
   }
 
   void AppendUpdate(const std::string& id, std::uint64_t version,

@@ -3,6 +3,7 @@
 // registry, scheduler and store. Built under ThreadSanitizer by scripts/sanitized-tests.sh
 // (gRPC's own threads are not in play here, so its uninstrumented code cannot hide a race).
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 
 #include <algorithm>
 #include <atomic>
@@ -207,6 +208,130 @@ TEST(RegistryConcurrency, WritersReadersAndDeletionsKeepEveryUpdateInOrder) {
   ASSERT_TRUE(stored.contains("shared"));
   EXPECT_EQ(stored.at("shared").second, final_version);
   EXPECT_EQ(CellsOf(stored.at("shared").first), CellsOf(log.Replay(initial)));
+}
+
+// Rows the store holds for a map's update log, read straight from its database file.
+int StoredUpdateRows(const fs::path& dir, const std::string& id) {
+  sqlite3* db = nullptr;
+  const std::string path = (dir / "fcmi.sqlite3").string();
+  if (sqlite3_open_v2(path.c_str(), &db, SQLITE_OPEN_READONLY, nullptr) != SQLITE_OK) {
+    sqlite3_close(db);
+    return -1;
+  }
+  sqlite3_stmt* query = nullptr;
+  int rows = -1;
+  if (sqlite3_prepare_v2(db, "SELECT COUNT(*) FROM updates WHERE id = ?", -1, &query, nullptr) ==
+      SQLITE_OK) {
+    sqlite3_bind_text(query, 1, id.c_str(), -1, SQLITE_TRANSIENT);
+    if (sqlite3_step(query) == SQLITE_ROW) rows = sqlite3_column_int(query, 0);
+  }
+  sqlite3_finalize(query);
+  sqlite3_close(db);
+  return rows;
+}
+
+TEST(RegistryConcurrency, UpdatesRacingADeletionLeaveNothingInTheStore) {
+  const TempDir dir;
+  auto store = Store::Open(dir.path.string());
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(ServerLimits{}, scheduler, store.get());
+  for (int round = 0; round < 8; ++round) {
+    const auto entry = registry.Create("raced", SmallConfig(), RandomGrid(round));
+    std::atomic<int> accepted{0};
+    std::vector<std::thread> writers;
+    for (int w = 0; w < 3; ++w) {
+      writers.emplace_back([&, w] {
+        std::mt19937 rng(round * 10 + w);
+        try {
+          for (;;) {
+            registry.Update(entry, RandomPatch(rng), std::nullopt);
+            ++accepted;
+          }
+        } catch (const RpcError& e) {
+          EXPECT_EQ(e.status().error_code(), grpc::StatusCode::NOT_FOUND);
+        }
+      });
+    }
+    while (accepted.load() < 20) std::this_thread::yield();
+    registry.Delete("raced");
+    for (std::thread& writer : writers) writer.join();
+    EXPECT_EQ(StoredUpdateRows(dir.path, "raced"), 0) << "round " << round;
+  }
+  // A map of an ID used before starts with an empty log.
+  const OccupancyGrid fresh = RandomGrid(99);
+  const auto entry = registry.Create("raced", SmallConfig(), fresh);
+  std::mt19937 rng(5);
+  const MapUpdate update = RandomPatch(rng);
+  EXPECT_EQ(registry.Update(entry, update, std::nullopt), 1U);
+  OccupancyGrid expected = fresh;
+  ApplyUpdate(update, expected);
+  std::vector<std::pair<std::string, std::uint64_t>> loaded;
+  Store::Open(dir.path.string())
+      ->LoadAll([&](const std::string& id, const MapConfig&, const OccupancyGrid& grid,
+                    std::uint64_t version) {
+        loaded.emplace_back(id, version);
+        EXPECT_EQ(CellsOf(grid), CellsOf(expected));
+      });
+  ASSERT_EQ(loaded.size(), 1U);
+  EXPECT_EQ(loaded[0].second, 1U);
+}
+
+TEST(RegistryConcurrency, AMapWhoseSurfaceFailsLeavesTheOthersServed) {
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(ServerLimits{}, scheduler, nullptr);
+  MapConfig broken = SmallConfig();
+  broken.params.beams = 0;  // the map state refuses it on the compute thread
+  const auto bad = registry.Create("bad", broken, RandomGrid(1));
+  const auto good = registry.Create("good", SmallConfig(), RandomGrid(2));
+  const auto snapshot = good->WaitNewer(std::nullopt, std::chrono::seconds(60));
+  ASSERT_NE(snapshot, nullptr);
+  EXPECT_EQ(bad->Snapshot(), nullptr);
+  EXPECT_NE(bad->failure().find("could not be computed"), std::string::npos) << bad->failure();
+  EXPECT_TRUE(good->failure().empty());
+}
+
+// Updates queued behind a long pass, more cells than the map holds, are folded in as the
+// whole latest grid: the surface that follows is still the surface of the final grid.
+TEST(RegistryConcurrency, UpdatesQueuedBehindALongPassConvergeToTheFinalGrid) {
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(ServerLimits{}, scheduler, nullptr);
+  const OccupancyGrid initial = RandomGrid(3);
+  const auto entry = registry.Create("busy", SmallConfig(), initial);
+  ASSERT_NE(entry->WaitNewer(std::nullopt, std::chrono::seconds(60)), nullptr);
+  std::atomic<bool> release{false};
+  std::atomic<bool> blocking{false};
+  std::thread blocker([&] {
+    (void)scheduler.Run<int>(
+        [&](const std::atomic<bool>&) {
+          blocking = true;
+          while (!release.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          return 0;
+        },
+        {});
+  });
+  while (!blocking.load()) std::this_thread::yield();
+  std::mt19937 rng(11);
+  OccupancyGrid expected = initial;
+  std::uint64_t version = 0;
+  for (int i = 0; i < 400; ++i) {  // about 3600 cells into a 1280-cell map
+    const MapUpdate update = RandomPatch(rng);
+    ApplyUpdate(update, expected);
+    version = registry.Update(entry, update, std::nullopt);
+  }
+  release = true;
+  blocker.join();
+  const auto snapshot = AwaitVersion(*entry, version);
+  ASSERT_NE(snapshot, nullptr);
+  EXPECT_EQ(CellsOf(snapshot->grid), CellsOf(expected));
+  const Surface<double> full = ComputeSurfaceF64(expected, SmallConfig().params);
+  EXPECT_LT(testing::MaxErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
+}
+
+TEST(ComputeScheduler, ATaskThatThrowsDoesNotStopTheThread) {
+  ComputeScheduler scheduler(1);
+  scheduler.Post([] { throw std::runtime_error("boom"); });
+  const int value = scheduler.Run<int>([](const std::atomic<bool>&) { return 42; }, {});
+  EXPECT_EQ(value, 42);
 }
 
 }  // namespace

@@ -107,13 +107,16 @@ TEST_F(Security, TokensWithRolesAndMapPrefixes) {
   ASSERT_TRUE(CreateWith(*stub_, "admin-secret", "other").ok());
   EXPECT_EQ(CreateWith(*stub_, "fleet-a-secret", "fleet-b.2").error_code(),
             StatusCode::PERMISSION_DENIED);
+  // A generated ID would lie outside the fleet's prefixes: a scoped token names its maps.
+  EXPECT_EQ(CreateWith(*stub_, "fleet-a-secret", "").error_code(), StatusCode::PERMISSION_DENIED);
+  EXPECT_TRUE(CreateWith(*stub_, "admin-secret", "").ok());
   // A fleet sees its own maps only.
   v1::ListMapsResponse seen;
   ASSERT_TRUE(List(*stub_, "fleet-a-secret", &seen).ok());
   ASSERT_EQ(seen.maps_size(), 1);
   EXPECT_EQ(seen.maps(0).map_id(), "fleet-a.1");
   ASSERT_TRUE(List(*stub_, "admin-secret", &seen).ok());
-  EXPECT_EQ(seen.maps_size(), 3);
+  EXPECT_EQ(seen.maps_size(), 4);
   {
     grpc::ClientContext context;
     context.AddMetadata("authorization", "Bearer fleet-a-secret");

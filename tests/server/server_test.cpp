@@ -203,6 +203,23 @@ TEST_F(Server, CreateGetListDelete) {
     }
   }
 
+  // A region of the cells, row-major over the region.
+  {
+    grpc::ClientContext context;
+    get.mutable_region()->set_x(5);
+    get.mutable_region()->set_y(7);
+    get.mutable_region()->set_width(9);
+    get.mutable_region()->set_height(4);
+    v1::GetMapResponse part;
+    ASSERT_TRUE(stub_->GetMap(&context, get, &part).ok());
+    ASSERT_EQ(part.cells().values_size(), 36);
+    for (int y = 0; y < 4; ++y) {
+      for (int x = 0; x < 9; ++x) {
+        EXPECT_EQ(part.cells().values(y * 9 + x), got.cells().values((7 + y) * 40 + 5 + x));
+      }
+    }
+  }
+
   std::vector<std::string> ids;
   std::string token;
   do {
@@ -293,6 +310,35 @@ TEST_F(Server, MapCountAndCellBudgetsAreEnforced) {
   const grpc::Status s = Create(MapRequest("c", grid));
   EXPECT_EQ(s.error_code(), StatusCode::RESOURCE_EXHAUSTED);
   EXPECT_NE(s.error_message().find("budget"), std::string::npos);
+}
+
+TEST_F(Server, MapCellsOverTheMessageLimitAreRefusedWithAWayOut) {
+  options_.limits.max_message_bytes = std::size_t{1} << 20;
+  Start();
+  v1::CreateMapRequest create;
+  create.set_map_id("big");
+  create.mutable_geometry()->set_width(600);
+  create.mutable_geometry()->set_height(600);
+  create.mutable_geometry()->set_resolution(0.05);
+  create.mutable_settings()->mutable_sensor()->set_beams(8);
+  ASSERT_TRUE(Create(create).ok());
+  v1::GetMapRequest get;
+  get.set_map_id("big");
+  get.set_include_cells(true);
+  {
+    grpc::ClientContext context;
+    v1::GetMapResponse reply;
+    const grpc::Status whole = stub_->GetMap(&context, get, &reply);
+    EXPECT_EQ(whole.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+    EXPECT_NE(whole.error_message().find("smaller region"), std::string::npos)
+        << whole.error_message();
+  }
+  get.mutable_region()->set_width(600);
+  get.mutable_region()->set_height(300);
+  grpc::ClientContext context;
+  v1::GetMapResponse half;
+  ASSERT_TRUE(stub_->GetMap(&context, get, &half).ok());
+  EXPECT_EQ(half.cells().values_size(), 180000);
 }
 
 TEST_F(Server, UpdatesCountVersionsAndCheckThem) {
@@ -789,6 +835,27 @@ TEST_F(Server, CatalogOfBadRequests) {
        viewpoints([](auto& r) { r.mutable_field_of_view()->set_fov(7.0); })},
       {"NaN claim", StatusCode::INVALID_ARGUMENT,
        viewpoints([&](auto& r) { r.add_claimed()->set_x(nan); })},
+      {"too many claimed poses", StatusCode::INVALID_ARGUMENT, viewpoints([](auto& r) {
+         for (int i = 0; i < 10001; ++i) r.add_claimed()->set_x(1.0);
+       })},
+      {"side over 65536", StatusCode::INVALID_ARGUMENT, create([&](auto& r) {
+         r.set_map_id("long");
+         r.mutable_geometry()->set_width(70000);
+         r.mutable_geometry()->set_height(1);
+         r.clear_cells();
+       })},
+      {"map cells region outside", StatusCode::INVALID_ARGUMENT,
+       [&] {
+         v1::GetMapRequest r;
+         r.set_map_id("victim");
+         r.set_include_cells(true);
+         r.mutable_region()->set_x(39);
+         r.mutable_region()->set_width(2);
+         r.mutable_region()->set_height(1);
+         grpc::ClientContext context;
+         v1::GetMapResponse reply;
+         return stub_->GetMap(&context, r, &reply);
+       }},
       {"region outside", StatusCode::INVALID_ARGUMENT, viewpoints([](auto& r) {
          r.mutable_region()->set_x(30);
          r.mutable_region()->set_width(20);

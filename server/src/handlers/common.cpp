@@ -48,6 +48,8 @@ std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, 
   while (true) {
     if (auto snapshot = entry.WaitNewer(std::nullopt, kPoll)) return snapshot;
     Require(!entry.deleted(), StatusCode::NOT_FOUND, "map " + entry.id() + " was deleted");
+    const std::string failure = entry.failure();
+    Require(failure.empty(), StatusCode::RESOURCE_EXHAUSTED, failure);
     ThrowIfEnded(context);
     ThrowIfStopping(service);
   }
@@ -121,8 +123,9 @@ void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, Ma
   Require(!fov.heading, StatusCode::INVALID_ARGUMENT,
           "field_of_view.heading_rad: viewpoints choose their headings; ask for best_heading");
   FleetOptions fleet;
-  fleet.claimed = ToClaims(request);
+  fleet.claimed = ToClaims(request, service.limits);
   fleet.fov = fov.fov;
+  fleet.pool = &service.scheduler.pool();
   const bool plain = !request.conditioned() && fleet.claimed.empty();
   std::vector<Viewpoint> picks;
   std::uint64_t version = snapshot.version;
@@ -141,6 +144,7 @@ void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, Ma
                 ComputeBestHeading(snapshot.grid, config.params, fov.fov, 1, options);
             return {TopViewpoints(best, snapshot.grid, query), snapshot.version};
           }
+          fleet.progress = AbortWhen(cancelled);
           // The map state behind the latest snapshot: conditioned picks start from it.
           const MapState* state = entry.StateForCompute();
           const auto current = entry.Snapshot();

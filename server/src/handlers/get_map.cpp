@@ -9,12 +9,26 @@ grpc::Status GetMap(ServiceContext& service, const v1::GetMapRequest& request,
     const auto entry = service.registry.Find(request.map_id());
     FillInfo(*entry, reply->mutable_info());
     if (!request.include_cells()) return;
+    const CellRect region =
+        ToRegion(request.region(), request.has_region(), entry->config().geometry, "region");
+    // Refused up front, with a way out, rather than failing in gRPC's send with its own words.
+    constexpr std::size_t kReplyOverhead = 4096;
+    const std::size_t cells = static_cast<std::size_t>(region.width) * region.height;
+    Require(cells * sizeof(float) + kReplyOverhead <= service.limits.max_message_bytes,
+            grpc::StatusCode::RESOURCE_EXHAUSTED,
+            "the " + std::to_string(cells) + " cells asked for take about " +
+                std::to_string(cells * sizeof(float)) + " bytes, over this server's message " +
+                "limit of " + std::to_string(service.limits.max_message_bytes) +
+                " bytes: ask for a smaller region");
     auto [grid, version] = entry->LatestGrid();
     reply->mutable_info()->set_version(version);
     auto* values = reply->mutable_cells()->mutable_values();
-    values->Reserve(static_cast<int>(grid.cells().size()));
-    for (const float v : grid.cells()) {
-      values->Add(OccupancyGrid::IsUnknown(v) ? -1.0F : v);
+    values->Reserve(static_cast<int>(cells));
+    for (int y = region.y; y < region.y + region.height; ++y) {
+      for (int x = region.x; x < region.x + region.width; ++x) {
+        const float v = grid.at(x, y);
+        values->Add(OccupancyGrid::IsUnknown(v) ? -1.0F : v);
+      }
     }
   });
 }
