@@ -116,6 +116,9 @@ std::vector<Viewpoint> PickViewpoints(const ComputeArgs& args, const OccupancyGr
     FleetOptions fleet;
     fleet.fov = LimitedFieldOfView(args) ? args.fov_deg * kRadiansPerDegree : kFullCircle;
     fleet.heading_step = args.heading_step;
+    fleet.rays_per_cell = args.rays_per_cell;
+    std::optional<ThreadPool> pool;
+    if (LimitedFieldOfView(args)) fleet.pool = &pool.emplace(args.threads);
     return computed.state ? ConditionedViewpoints(*computed.state, query, fleet)
                           : ConditionedViewpoints(grid, params, query, fleet);
   }

@@ -16,12 +16,20 @@ namespace {
 
 // printf into a std::string; the summary is a handful of lines.
 [[gnu::format(printf, 2, 3)]] void Append(std::string& out, const char* format, ...) {
-  std::array<char, 512> buffer{};
   va_list args;
   va_start(args, format);
-  std::vsnprintf(buffer.data(), buffer.size(), format, args);
+  va_list measure;
+  va_copy(measure, args);
+  const int length = std::vsnprintf(nullptr, 0, format, measure);
+  va_end(measure);
+  if (length > 0) {
+    // Sized to the line: a path can be thousands of bytes long.
+    const std::size_t at = out.size();
+    out.resize(at + static_cast<std::size_t>(length) + 1);
+    std::vsnprintf(out.data() + at, static_cast<std::size_t>(length) + 1, format, args);
+    out.resize(at + static_cast<std::size_t>(length));
+  }
   va_end(args);
-  out += buffer.data();
 }
 
 void AppendTopTable(std::string& out, const ComputeReport& report) {

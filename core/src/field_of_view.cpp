@@ -100,9 +100,9 @@ BeamWindow FieldOfViewWindow(int beams, double fov) {
   const double dtheta = kFullCircle / beams;
   const double half = fov / 2.0 / dtheta;
   const double tolerance = kBoundaryTolerance / dtheta;
-  const int first = static_cast<int>(std::ceil(-half - tolerance));
-  // Offset 0 always lies inside, so the window is never empty.
-  const int last = static_cast<int>(std::ceil(half - tolerance)) - 1;
+  // Offset 0 always lies inside, so the window is never empty, however narrow the view.
+  const int first = std::min(0, static_cast<int>(std::ceil(-half - tolerance)));
+  const int last = std::max(0, static_cast<int>(std::ceil(half - tolerance)) - 1);
   return {first, last - first + 1};
 }
 

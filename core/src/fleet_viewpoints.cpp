@@ -135,8 +135,16 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
     pending.insert(pending.end(), changed.begin(), changed.end());
     taken.push_back(start);
   };
+  // Claims first, then picks, each one unit of work.
+  const double units = static_cast<double>(fleet.claimed.size()) + query.k;
+  double units_done = 0;
+  const auto report = [&](double share_of_unit) {
+    if (fleet.progress) fleet.progress((units_done + share_of_unit) / units);
+  };
   for (const ClaimedPose& claim : fleet.claimed) {
+    report(0);
     take_in(grid.WorldToGrid(claim.position), claim.heading.value_or(0.0) - geometry.origin.yaw);
+    ++units_done;
   }
   // 360 degrees: a private copy of the map state, kept current incrementally. A limited field
   // of view: the best-heading sweep redone with the weights before each pick.
@@ -149,6 +157,7 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   }
   std::vector<Viewpoint> picked;
   while (static_cast<int>(picked.size()) < query.k) {
+    report(0);
     std::optional<std::size_t> best;
     std::optional<double> grid_heading;
     if (!limited) {
@@ -165,6 +174,9 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
       }
       SurfaceOptions options;
       options.information_weights = weights;
+      options.pool = fleet.pool;
+      options.rays_per_cell = fleet.rays_per_cell;
+      if (fleet.progress) options.progress = report;
       const BestHeadingSurface surface =
           ComputeBestHeading(grid, params, fleet.fov, fleet.heading_step, options);
       best = BestCandidate<float>(surface.mi, mask, geometry, taken, query.min_separation_m);
@@ -179,6 +191,7 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
     v.cell_y = static_cast<int>(*best / static_cast<std::size_t>(geometry.width));
     v.world = grid.CellCentreWorld(v.cell_x, v.cell_y);
     take_in({v.cell_x + 0.5, v.cell_y + 0.5}, grid_heading.value_or(0.0));
+    ++units_done;
   }
   return picked;
 }

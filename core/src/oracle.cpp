@@ -45,7 +45,8 @@ bool InFieldOfView(double theta, double heading, double fov) {
   if (fov >= kFullCircle - kTolerance) return true;
   double offset = std::fmod(theta - (heading - fov / 2.0) + kTolerance, kFullCircle);
   if (offset < 0) offset += kFullCircle;
-  return offset < fov;
+  // However narrow the field, the beam along the heading is in it.
+  return offset < std::max(fov, 2.0 * kTolerance);
 }
 
 double PoseEvaluator::Evaluate(GridPoint start, double heading, double fov, int beams) const {

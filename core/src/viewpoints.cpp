@@ -91,7 +91,9 @@ bool FarEnough(const GridGeometry& geometry, int x, int y, std::span<const GridP
   return std::none_of(taken.begin(), taken.end(), [&](const GridPoint& p) {
     const double dx = p.x - (x + 0.5);
     const double dy = p.y - (y + 0.5);
-    return dx * dx + dy * dy < min_cells * min_cells;
+    // A cell already taken is never taken again, even with no separation asked for.
+    const bool same_cell = std::floor(p.x) == x && std::floor(p.y) == y;
+    return same_cell || dx * dx + dy * dy < min_cells * min_cells;
   });
 }
 

@@ -47,6 +47,12 @@ TEST(FieldOfViewWindow, RejectsEmptyOrOverfullFields) {
                std::invalid_argument);
   // A narrow field still holds the beam it points along.
   EXPECT_EQ(FieldOfViewWindow(8, 0.1).count, 1);
+  for (const double tiny : {1e-8, 1e-10, 1e-300}) {
+    EXPECT_EQ(FieldOfViewWindow(200, tiny).count, 1) << tiny;
+    EXPECT_EQ(FieldOfViewWindow(200, tiny).first, 0) << tiny;
+    EXPECT_TRUE(InFieldOfView(0.3, 0.3, tiny)) << tiny;
+    EXPECT_FALSE(InFieldOfView(0.3 + kFullCircle / 200, 0.3, tiny)) << tiny;
+  }
 }
 
 TEST(HeadingSurface, FourQuadrantsAddUpToTheFullCircle) {

@@ -7,6 +7,7 @@
 #include <limits>
 #include <numbers>
 #include <random>
+#include <set>
 
 #include "error_figures.hpp"
 #include "fcmi/distance_transform.hpp"
@@ -282,6 +283,55 @@ TEST(ConditionedViewpoints, ClaimedPosesConditionTheFirstPick) {
   ASSERT_EQ(limited.size(), 2U);
   EXPECT_TRUE(limited[0].heading.has_value());
   EXPECT_TRUE(limited[1].heading.has_value());
+}
+
+// With no separation asked for, a cell is still taken at most once, and a limited field of
+// view between picks uses the ray density asked for: the first conditioned pick is the plain
+// best of that surface.
+TEST(ConditionedViewpoints, NoSeparationNeverRepeatsACell) {
+  const OccupancyGrid grid = testing::RandomMap(12, 10, 4);
+  const MiParams params{.beams = 16};
+  ViewpointQuery query;
+  query.k = 200;  // more than the 120 cells
+  query.min_separation_m = 0.0;
+  query.candidates.require_known_free = false;
+  for (const double fov : {kFullCircle, std::numbers::pi / 2}) {
+    FleetOptions fleet;
+    fleet.fov = fov;
+    fleet.rays_per_cell = 1;
+    const std::vector<Viewpoint> picks = ConditionedViewpoints(grid, params, query, fleet);
+    std::set<std::pair<int, int>> cells;
+    for (const Viewpoint& v : picks) EXPECT_TRUE(cells.insert({v.cell_x, v.cell_y}).second);
+    EXPECT_LE(picks.size(), grid.geometry().CellCount());
+    if (fov < kFullCircle) {
+      SurfaceOptions options;
+      options.rays_per_cell = 1;
+      const BestHeadingSurface best = ComputeBestHeading(grid, params, fov, 1, options);
+      query.k = 1;
+      const Viewpoint top = TopViewpoints(best, grid, query).at(0);
+      query.k = 200;
+      ASSERT_FALSE(picks.empty());
+      EXPECT_EQ(picks[0].cell_x, top.cell_x);
+      EXPECT_EQ(picks[0].cell_y, top.cell_y);
+    }
+  }
+}
+
+TEST(ConditionedViewpoints, ProgressCanAbandonTheSelection) {
+  const OccupancyGrid grid = testing::RandomMap(20, 20, 5);
+  ViewpointQuery query;
+  query.k = 5;
+  query.candidates.require_known_free = false;
+  FleetOptions fleet;
+  int calls = 0;
+  fleet.progress = [&](double done) {
+    EXPECT_GE(done, 0.0);
+    EXPECT_LE(done, 1.0);
+    if (++calls == 3) throw std::runtime_error("abandoned");
+  };
+  EXPECT_THROW((void)ConditionedViewpoints(grid, MiParams{.beams = 16}, query, fleet),
+               std::runtime_error);
+  EXPECT_EQ(calls, 3);
 }
 
 }  // namespace

@@ -291,7 +291,25 @@ TEST_F(CliTest, BadInputFilesFailWithOneLine) {
 TEST_F(CliTest, UnwritableOutputFailsWithOneLine) {
   ExpectError({"compute", (kMaps / "bucket.yaml").string(), "--beams", "8", "--out",
                (dir_ / "no" / "dir" / "s.npy").string()},
-              1, "cannot open for writing");
+              1, "No such file or directory");
+}
+
+// An output through a link replaces the link's target and keeps the link; a device is written
+// in place, never replaced by a file.
+TEST_F(CliTest, OutputsFollowLinksAndWriteDevicesInPlace) {
+  const fs::path target = dir_ / "real.npy";
+  testing::WriteFile(target, "old");
+  const fs::path link = dir_ / "link.npy";
+  fs::create_symlink(target, link);
+  const std::string map = (kMaps / "bucket.yaml").string();
+  const RunResult run =
+      Fcmi({"compute", map, "--beams", "8", "--out", link.string(), "--png", "/dev/null"});
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_TRUE(fs::is_symlink(link));
+  EXPECT_GT(fs::file_size(target), 100U);
+  EXPECT_TRUE(fs::is_character_file("/dev/null"));
+  EXPECT_FALSE(fs::exists(dir_ / "link.npy.tmp"));
+  EXPECT_FALSE(fs::exists(dir_ / "real.npy.tmp"));
 }
 
 TEST_F(CliTest, BadOptionValuesAreUsageErrors) {

@@ -145,6 +145,27 @@ TEST_F(MapImageTest, EightBitPgm) {
   EXPECT_EQ(grid.at(2, 0), 0.0F);
 }
 
+// Samples are read relative to the white level: a PGM with maxval 100 (or 1023 in 16 bits)
+// reads as the same map as one with maxval 255.
+TEST_F(MapImageTest, PgmSamplesAreScaledToTheirMaxval) {
+  testing::WritePgm(dir_ / "full.pgm", 3, 1, 255, {0, 205, 254});
+  const OccupancyGrid full = LoadMapYaml(Yaml("full.pgm"));
+  testing::WritePgm(dir_ / "m100.pgm", 3, 1, 100, {0, 80, 100});
+  const OccupancyGrid m100 = LoadMapYaml(Yaml("m100.pgm"));
+  testing::WritePgm(dir_ / "m1023.pgm", 3, 1, 1023, {0, 822, 1023});
+  const OccupancyGrid m1023 = LoadMapYaml(Yaml("m1023.pgm"));
+  for (int x = 0; x < 3; ++x) {
+    EXPECT_EQ(m100.at(x, 0), full.at(x, 0)) << x;
+    EXPECT_EQ(m1023.at(x, 0), full.at(x, 0)) << x;
+  }
+  EXPECT_EQ(m100.at(2, 0), 0.0F);  // white is free
+}
+
+TEST_F(MapImageTest, PgmMaxvalZeroIsRejected) {
+  testing::WritePgm(dir_ / "zero.pgm", 2, 1, 0, {0, 0});
+  EXPECT_THROW((void)LoadMapYaml(Yaml("zero.pgm")), MapError);
+}
+
 // Alpha 0 means unknown whatever the colour; any other alpha leaves the colour in charge.
 TEST_F(MapImageTest, GreyAlphaZeroIsUnknown) {
   testing::WritePng8(dir_ / "ga.png", 4, 1, 2, {0, 0, 0, 255, 0, 128, 255, 0});

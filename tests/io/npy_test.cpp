@@ -273,7 +273,7 @@ TEST_F(NpyTest, WriteErrors) {
   EXPECT_NE(ErrorOf([&] {
               WriteNpy(dir_ / "no" / "such" / "dir.npy", data, 1, 2);
               return 0;
-            }).find("cannot open for writing"),
+            }).find("No such file or directory"),
             std::string::npos);
   EXPECT_THROW(WriteNpy(dir_ / "x.npy", data, 2, 2), std::invalid_argument);
 }

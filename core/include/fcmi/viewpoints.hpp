@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <optional>
 #include <span>
 #include <vector>
@@ -81,6 +82,12 @@ struct FleetOptions {
   std::vector<ClaimedPose> claimed;
   double fov = kFullCircle;  // the robots' sensor field of view
   int heading_step = 1;      // headings considered, in beams, when fov < 2 pi
+  int rays_per_cell = 2;     // of the surfaces between picks when fov < 2 pi
+  // Pool for the surfaces between picks with a limited field of view; null: a pool of its own.
+  ThreadPool* pool = nullptr;
+  // Called with the share of the work done (claims taken in, then picks), also from inside
+  // each pick's surface; may throw to abandon the selection.
+  std::function<void(double)> progress;
 };
 
 // Greedy selection for a fleet. After each pick (and first for every claimed pose), the map

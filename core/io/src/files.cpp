@@ -1,6 +1,10 @@
 #include "files.hpp"
 
-#include <fstream>
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cstring>
 #include <string>
 #include <system_error>
 
@@ -33,22 +37,66 @@ std::string Message(const fs::path& path, std::string_view problem) {
   return text;
 }
 
-void WriteFileAtomically(const fs::path& path, std::string_view bytes) {
+namespace {
+
+std::string SystemError(const std::string& what) { return what + ": " + std::strerror(errno); }
+
+// Writes all bytes to an open descriptor and closes it; false with errno set on failure.
+bool WriteAllAndClose(int fd, std::string_view bytes) {
+  std::size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const int saved = n < 0 ? errno : ENOSPC;
+      ::close(fd);
+      errno = saved;
+      return false;
+    }
+    done += static_cast<std::size_t>(n);
+  }
+  return ::close(fd) == 0;
+}
+
+// A device, a pipe or the like (/dev/stdout, a FIFO) is written in place: replacing it by a
+// file would break it, and it has no contents to keep whole.
+void WriteInPlace(const fs::path& path, std::string_view bytes) {
+  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(Message(path, SystemError("cannot open for writing")));
+  if (!WriteAllAndClose(fd, bytes)) throw IoError(Message(path, SystemError("write failed")));
+}
+
+}  // namespace
+
+void WriteFileAtomically(const fs::path& requested, std::string_view bytes) {
+  std::error_code error;
+  // A link is followed: its target gets the new contents, and the link stays.
+  fs::path path = requested;
+  if (fs::is_symlink(fs::symlink_status(requested, error))) {
+    const fs::path target = fs::weakly_canonical(requested, error);
+    if (!error) path = target;
+  }
+  const fs::file_status status = fs::status(path, error);
+  if (fs::exists(status) && !fs::is_regular_file(status)) {
+    if (fs::is_directory(status)) throw IoError(Message(requested, "is a directory"));
+    WriteInPlace(path, bytes);
+    return;
+  }
   fs::path temporary = path;
   temporary += ".tmp";
-  std::ofstream out(temporary, std::ios::binary | std::ios::trunc);
-  if (!out) {
-    throw IoError(Message(path, "cannot open for writing (does the directory exist?)"));
+  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
+  if (fd < 0) {
+    throw IoError(
+        Message(requested, SystemError("cannot create " + temporary.filename().string())));
   }
-  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
-  out.close();
-  if (!out) {
-    FailAndClean(path, temporary, "write failed (is the disk full?)");
+  if (!WriteAllAndClose(fd, bytes)) {
+    FailAndClean(requested, temporary, SystemError("write failed"));
   }
-  std::error_code error;
+  // A file written anew keeps the permissions of the one it replaces.
+  if (fs::exists(status)) fs::permissions(temporary, status.permissions(), error);
   fs::rename(temporary, path, error);
   if (error) {
-    FailAndClean(path, temporary, "cannot write: " + error.message());
+    FailAndClean(requested, temporary, "cannot write: " + error.message());
   }
 }
 

@@ -56,6 +56,23 @@ void SwapBytes(DecodedImage& image) {
   }
 }
 
+// Brings samples of a PNM whose white level is not the full range (maxval 100, or 1023 in a
+// 16-bit file) onto 0..65535, as map_server reads them relative to maxval.
+void ScaleToMaxval(DecodedImage& image, const detail::PnmHeader& header) {
+  const long full = header.sixteen_bit ? 65535 : 255;
+  if (header.maxval == full) return;
+  const std::size_t count = static_cast<std::size_t>(image.width) *
+                            static_cast<std::size_t>(image.height) *
+                            static_cast<std::size_t>(image.channels);
+  for (std::size_t i = 0; i < count; ++i) {
+    // 8-bit samples arrive widened by repeating the byte (v * 257).
+    const double sample = header.sixteen_bit ? image.pixels[i] : image.pixels[i] / 257.0;
+    const double scaled = std::round(std::min(sample, static_cast<double>(header.maxval)) *
+                                     65535.0 / static_cast<double>(header.maxval));
+    image.pixels[i] = static_cast<std::uint16_t>(scaled);
+  }
+}
+
 // The most pixels a map image may have (8192 x 8192): stb_image allocates the whole image
 // before it reads the data, so a few header bytes could otherwise ask for gigabytes.
 constexpr std::uint64_t kMaxImagePixels = std::uint64_t{1} << 26;
@@ -92,6 +109,10 @@ DecodedImage Decode(const fs::path& image) {
   }
   const std::optional<detail::PnmHeader> pnm = detail::ReadPnmHeader(image);
   if (pnm) {
+    if (pnm->maxval < 1 || pnm->maxval > 65535) {
+      Fail(image, "cannot decode map image: PNM maxval " + std::to_string(pnm->maxval) +
+                      " is outside 1..65535");
+    }
     CheckPnmLength(image, *pnm);
   }
   CheckImageSize(image, pnm.has_value());
@@ -105,6 +126,7 @@ DecodedImage Decode(const fs::path& image) {
   if (pnm && pnm->sixteen_bit && detail::StbSwapsPnm16()) {
     SwapBytes(decoded);
   }
+  if (pnm) ScaleToMaxval(decoded, *pnm);
   return decoded;
 }
 

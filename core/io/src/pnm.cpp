@@ -93,6 +93,7 @@ std::optional<PnmHeader> ReadPnmHeader(const std::filesystem::path& path) {
   header.height = static_cast<int>(*height);
   header.channels = text[1] == '5' ? 1 : 3;
   header.sixteen_bit = *maxval > 255;
+  header.maxval = *maxval;
   header.data_offset = *offset;
   return header;
 }

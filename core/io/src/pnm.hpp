@@ -14,6 +14,7 @@ struct PnmHeader {
   int height = 0;
   int channels = 0;  // 1 for P5, 3 for P6
   bool sixteen_bit = false;
+  long maxval = 255;  // the white level; samples are 0..maxval
   std::uint64_t data_offset = 0;
 
   [[nodiscard]] std::uint64_t DataBytes() const {
