@@ -390,7 +390,8 @@ class JobSpills {
       const std::vector<LayoutStep>& lead = job_.layouts[l].phases[0].steps;
       for (int st = 0; st < range.end - range.begin; ++st) {
         if (set_aside[st] == T(0)) continue;
-        const LayoutStep& step = lead[static_cast<std::size_t>(range.begin + st)];
+        const LayoutStep& step =
+            lead[static_cast<std::size_t>(range.begin) + static_cast<std::size_t>(st)];
         job_.buffers->AddSample(step.major, window.ray_last + step.sample_row, set_aside[st]);
       }
     }
