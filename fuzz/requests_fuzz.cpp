@@ -85,7 +85,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (v1::GetViewpointsRequest r; Parse(data, size, r)) {
     try {
       (void)ToViewpointQuery(r, config.geometry, c.limits);
-      (void)ToClaims(r);
+      (void)ToClaims(r, c.limits);
       (void)ToFieldOfView(r.field_of_view(), r.has_field_of_view(), config, "field_of_view");
     } catch (const RpcError&) {
     }
