@@ -41,10 +41,8 @@ class SurfaceCommand final : public RemoteCommand {
       for (const double v : r) {
         if (v < 0) throw UsageError("--roi must not be negative");
       }
-      request.mutable_region()->set_x(static_cast<std::uint32_t>(r[0]));
-      request.mutable_region()->set_y(static_cast<std::uint32_t>(r[1]));
-      request.mutable_region()->set_width(static_cast<std::uint32_t>(r[2]));
-      request.mutable_region()->set_height(static_cast<std::uint32_t>(r[3]));
+      *request.mutable_region() = RegionMessage({static_cast<int>(r[0]), static_cast<int>(r[1]),
+                                                 static_cast<int>(r[2]), static_cast<int>(r[3])});
     }
     request.set_encoding(encoding_ == "uint16" ? v1::SURFACE_ENCODING_UINT16
                                                : v1::SURFACE_ENCODING_FLOAT32);

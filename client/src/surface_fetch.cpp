@@ -39,15 +39,20 @@ FetchedSurface FetchSurface(Remote& remote, const v1::GetSurfaceRequest& request
   return surface;
 }
 
+v1::Region RegionMessage(const CellRect& region) {
+  v1::Region message;
+  message.set_x(static_cast<std::uint32_t>(region.x));
+  message.set_y(static_cast<std::uint32_t>(region.y));
+  message.set_width(static_cast<std::uint32_t>(region.width));
+  message.set_height(static_cast<std::uint32_t>(region.height));
+  return message;
+}
+
 OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id, const CellRect& region) {
   v1::GetMapRequest request;
   request.set_map_id(id);
   request.set_include_cells(true);
-  v1::Region* asked = request.mutable_region();
-  asked->set_x(static_cast<std::uint32_t>(region.x));
-  asked->set_y(static_cast<std::uint32_t>(region.y));
-  asked->set_width(static_cast<std::uint32_t>(region.width));
-  asked->set_height(static_cast<std::uint32_t>(region.height));
+  *request.mutable_region() = RegionMessage(region);
   v1::GetMapResponse reply;
   auto context = remote.Context();
   remote.Check(remote.stub().GetMap(context.get(), request, &reply), "get " + id);

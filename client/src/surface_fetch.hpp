@@ -23,6 +23,9 @@ struct FetchedSurface {
 void AddChunk(const v1::SurfaceChunk& chunk, FetchedSurface& surface);
 
 // The map's cells over a region, for drawing.
+// The protocol's form of a region.
+[[nodiscard]] v1::Region RegionMessage(const CellRect& region);
+
 [[nodiscard]] OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id,
                                             const CellRect& region);
 

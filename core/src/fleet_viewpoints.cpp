@@ -1,6 +1,7 @@
 // Conditioned, greedy viewpoint selection for several robots.
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -9,6 +10,7 @@
 #include "fcmi/field_of_view.hpp"
 #include "fcmi/map_state.hpp"
 #include "fcmi/ray_trace.hpp"
+#include "fcmi/thread_pool.hpp"
 #include "fcmi/viewpoints.hpp"
 #include "viewpoint_selection.hpp"
 
@@ -150,10 +152,13 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   // of view: the best-heading sweep redone with the weights before each pick.
   std::optional<MapState> conditioned;
   std::vector<float> weights;
+  std::optional<ThreadPool> own_pool;
+  ThreadPool* pool = fleet.pool;
   if (!limited) {
     conditioned.emplace(state != nullptr ? state->Clone() : MapState(grid, params));
   } else {
     weights.assign(geometry.CellCount(), 1.0F);
+    if (pool == nullptr) pool = &own_pool.emplace();  // one for every pick
   }
   std::vector<Viewpoint> picked;
   while (static_cast<int>(picked.size()) < query.k) {
@@ -174,7 +179,7 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
       }
       SurfaceOptions options;
       options.information_weights = weights;
-      options.pool = fleet.pool;
+      options.pool = pool;
       options.rays_per_cell = fleet.rays_per_cell;
       if (fleet.progress) options.progress = report;
       const BestHeadingSurface surface =

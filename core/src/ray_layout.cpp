@@ -133,9 +133,9 @@ PhaseLayout BuildPhase(const PhaseGeometry& g, int major_size, int minor_size) {
   for (int i = 0; i < major_size; ++i) {
     const int major = g.walk_down ? major_size - 1 - i : i;
     phase.steps.push_back(BuildStep(g, major));
-    const LayoutStep& step = phase.steps.back();
-    begin = i == 0 ? -step.max_row : std::min(begin, -step.max_row);
-    end = i == 0 ? minor_size - step.min_row : std::max(end, minor_size - step.min_row);
+    const RayRange rays = RaysInGrid(phase.steps.back(), minor_size);
+    begin = i == 0 ? rays.first : std::min(begin, rays.first);
+    end = i == 0 ? rays.last : std::max(end, rays.last);
   }
   phase.ray_begin = begin;
   phase.ray_end = end;

@@ -355,8 +355,9 @@ struct VectorSpan {
 
 template <typename T>
 VectorSpan StepVectors(const SweepTask<T>& task, const LayoutStep& step, int lanes) {
-  const int lo = std::max(task.ray_first, -step.max_row);
-  const int hi = std::min(task.ray_last, task.minor_size - step.min_row);
+  const RayRange rays = RaysInGrid(step, task.minor_size);
+  const int lo = std::max(task.ray_first, rays.first);
+  const int hi = std::min(task.ray_last, rays.last);
   if (lo >= hi) return {};
   const int begin = ((lo - task.ray_first) / lanes) * lanes;
   return {begin, begin + (hi - task.ray_first - begin + lanes - 1) / lanes * lanes};

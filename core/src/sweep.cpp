@@ -326,18 +326,21 @@ StepRange TouchedSteps(const AngleLayout& layout, const SweepWindow& window) {
     const auto first = phase.steps.begin() + window.step_begin;
     const auto last = phase.steps.begin() + window.step_end;
     if (first == last) continue;
-    // Some ray of the window reaches row 0, and some starts below the last row.
-    const auto reaches = [&](const LayoutStep& s) { return s.max_row > -window.ray_last; };
-    const auto within = [&](const LayoutStep& s) {
-      return s.min_row < layout.minor_size - window.ray_first;
+    // The rays in the grid lie wholly above or below the window's before and after the run.
+    const auto above = [&](const LayoutStep& s) {
+      return RaysInGrid(s, layout.minor_size).first >= window.ray_last;
     };
-    const auto not_reaches = [&](const LayoutStep& s) { return !reaches(s); };
-    const auto not_within = [&](const LayoutStep& s) { return !within(s); };
-    const bool rising = first->min_row <= (last - 1)->min_row;
-    const auto begin = rising ? std::partition_point(first, last, not_reaches)
-                              : std::partition_point(first, last, not_within);
-    const auto end = rising ? std::partition_point(first, last, within)
-                            : std::partition_point(first, last, reaches);
+    const auto below = [&](const LayoutStep& s) {
+      return RaysInGrid(s, layout.minor_size).last <= window.ray_first;
+    };
+    const auto not_above = [&](const LayoutStep& s) { return !above(s); };
+    const auto not_below = [&](const LayoutStep& s) { return !below(s); };
+    // Along the walk the rays in the grid move one way.
+    const bool falling = first->min_row <= (last - 1)->min_row;
+    const auto begin = falling ? std::partition_point(first, last, above)
+                               : std::partition_point(first, last, below);
+    const auto end = falling ? std::partition_point(first, last, not_below)
+                             : std::partition_point(first, last, not_above);
     if (begin >= end) continue;
     touched.begin = std::min(touched.begin, static_cast<int>(begin - phase.steps.begin()));
     touched.end = std::max(touched.end, static_cast<int>(end - phase.steps.begin()));

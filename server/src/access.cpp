@@ -81,8 +81,13 @@ grpc::Status AccessPolicy::Check(const grpc::ServerContext& context, Access acce
     if (SameSecret(token, known)) found = &known_grant;
   }
   if (found == nullptr) return {grpc::StatusCode::UNAUTHENTICATED, "unknown token"};
-  if (access == Access::kWrite && !found->write) {
+  if (access != Access::kRead && !found->write) {
     return {grpc::StatusCode::PERMISSION_DENIED, "this token may only read"};
+  }
+  if (access == Access::kCreate && map_id.empty() && !found->prefixes.empty()) {
+    return {grpc::StatusCode::PERMISSION_DENIED,
+            "this token may create maps only under its ID prefixes (" + found->prefixes.front() +
+                "...): set map_id"};
   }
   if (!map_id.empty() && !found->Covers(map_id)) {
     return {grpc::StatusCode::PERMISSION_DENIED, "this token may not use map " + map_id};

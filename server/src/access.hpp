@@ -12,7 +12,9 @@
 
 namespace fcmi::server {
 
-enum class Access { kRead, kWrite };
+// kCreate is a write whose map ID may be left to the server: only a token for every map may
+// leave it, as a generated ID would lie outside a scoped token's prefixes.
+enum class Access { kRead, kWrite, kCreate };
 
 struct TokenGrant {
   bool write = false;

@@ -265,12 +265,15 @@ ViewpointQuery ToViewpointQuery(const v1::GetViewpointsRequest& request,
   return query;
 }
 
+void RequirePoseCount(int count, const ServerLimits& limits, const std::string& field) {
+  Require(static_cast<std::size_t>(count) <= limits.max_poses, StatusCode::INVALID_ARGUMENT,
+          field + ": " + std::to_string(count) + " poses exceed the limit of " +
+              std::to_string(limits.max_poses));
+}
+
 std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request,
                                   const ServerLimits& limits) {
-  Require(static_cast<std::size_t>(request.claimed_size()) <= limits.max_poses,
-          StatusCode::INVALID_ARGUMENT,
-          "claimed: " + std::to_string(request.claimed_size()) + " poses exceed the limit of " +
-              std::to_string(limits.max_poses));
+  RequirePoseCount(request.claimed_size(), limits, "claimed");
   std::vector<ClaimedPose> claims;
   for (int i = 0; i < request.claimed_size(); ++i) {
     const v1::Pose& p = request.claimed(i);

@@ -79,7 +79,10 @@ struct FieldOfViewRequest {
 [[nodiscard]] ViewpointQuery ToViewpointQuery(const v1::GetViewpointsRequest& request,
                                               const GridGeometry& geometry,
                                               const ServerLimits& limits);
-// Throws INVALID_ARGUMENT past limits.max_poses claims: each costs a scan of its own.
+// Throws INVALID_ARGUMENT naming `field` when a request lists more than limits.max_poses
+// poses: each costs a scan of its own.
+void RequirePoseCount(int count, const ServerLimits& limits, const std::string& field);
+// Throws INVALID_ARGUMENT past limits.max_poses claims.
 [[nodiscard]] std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request,
                                                 const ServerLimits& limits);
 void FillViewpoint(const Viewpoint& v, v1::Viewpoint* out);

@@ -20,17 +20,8 @@ class FcmiService final : public v1::Fcmi::Service {
 
   grpc::Status CreateMap(grpc::ServerContext* context, const v1::CreateMapRequest* request,
                          v1::MapInfo* reply) override {
-    return Call("CreateMap", *context, Access::kWrite, request->map_id(), [&] {
-      // A generated ID would fall outside a scoped token's prefixes: such a token names its maps.
-      const TokenGrant* grant = nullptr;
-      if (request->map_id().empty() && policy_->Check(*context, Access::kWrite, "", &grant).ok() &&
-          grant != nullptr && !grant->prefixes.empty()) {
-        return grpc::Status(grpc::StatusCode::PERMISSION_DENIED,
-                            "this token may create maps only under its ID prefixes (" +
-                                grant->prefixes.front() + "...): set map_id");
-      }
-      return server::CreateMap(context_, *request, reply);
-    });
+    return Call("CreateMap", *context, Access::kCreate, request->map_id(),
+                [&] { return server::CreateMap(context_, *request, reply); });
   }
   grpc::Status GetMap(grpc::ServerContext* context, const v1::GetMapRequest* request,
                       v1::GetMapResponse* reply) override {

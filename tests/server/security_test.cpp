@@ -108,8 +108,10 @@ TEST_F(Security, TokensWithRolesAndMapPrefixes) {
   EXPECT_EQ(CreateWith(*stub_, "fleet-a-secret", "fleet-b.2").error_code(),
             StatusCode::PERMISSION_DENIED);
   // A generated ID would lie outside the fleet's prefixes: a scoped token names its maps.
-  EXPECT_EQ(CreateWith(*stub_, "fleet-a-secret", "").error_code(), StatusCode::PERMISSION_DENIED);
-  EXPECT_TRUE(CreateWith(*stub_, "admin-secret", "").ok());
+  const std::string generated_id;  // empty: the server picks one
+  EXPECT_EQ(CreateWith(*stub_, "fleet-a-secret", generated_id).error_code(),
+            StatusCode::PERMISSION_DENIED);
+  EXPECT_TRUE(CreateWith(*stub_, "admin-secret", generated_id).ok());
   // A fleet sees its own maps only.
   v1::ListMapsResponse seen;
   ASSERT_TRUE(List(*stub_, "fleet-a-secret", &seen).ok());

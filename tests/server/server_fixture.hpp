@@ -68,6 +68,11 @@ class ServerTest : public ::testing::Test {
     return status;
   }
 
+  grpc::Status GetMap(const v1::GetMapRequest& request, v1::GetMapResponse* reply) {
+    grpc::ClientContext context;
+    return stub_->GetMap(&context, request, reply);
+  }
+
   ServerOptions options_;
   std::string data_dir_;
   std::unique_ptr<FcmiServer> server_;

@@ -205,13 +205,12 @@ TEST_F(Server, CreateGetListDelete) {
 
   // A region of the cells, row-major over the region.
   {
-    grpc::ClientContext context;
     get.mutable_region()->set_x(5);
     get.mutable_region()->set_y(7);
     get.mutable_region()->set_width(9);
     get.mutable_region()->set_height(4);
     v1::GetMapResponse part;
-    ASSERT_TRUE(stub_->GetMap(&context, get, &part).ok());
+    ASSERT_TRUE(GetMap(get, &part).ok());
     ASSERT_EQ(part.cells().values_size(), 36);
     for (int y = 0; y < 4; ++y) {
       for (int x = 0; x < 9; ++x) {
@@ -326,18 +325,16 @@ TEST_F(Server, MapCellsOverTheMessageLimitAreRefusedWithAWayOut) {
   get.set_map_id("big");
   get.set_include_cells(true);
   {
-    grpc::ClientContext context;
     v1::GetMapResponse reply;
-    const grpc::Status whole = stub_->GetMap(&context, get, &reply);
+    const grpc::Status whole = GetMap(get, &reply);
     EXPECT_EQ(whole.error_code(), StatusCode::RESOURCE_EXHAUSTED);
     EXPECT_NE(whole.error_message().find("smaller region"), std::string::npos)
         << whole.error_message();
   }
   get.mutable_region()->set_width(600);
   get.mutable_region()->set_height(300);
-  grpc::ClientContext context;
   v1::GetMapResponse half;
-  ASSERT_TRUE(stub_->GetMap(&context, get, &half).ok());
+  ASSERT_TRUE(GetMap(get, &half).ok());
   EXPECT_EQ(half.cells().values_size(), 180000);
 }
 
@@ -852,9 +849,8 @@ TEST_F(Server, CatalogOfBadRequests) {
          r.mutable_region()->set_x(39);
          r.mutable_region()->set_width(2);
          r.mutable_region()->set_height(1);
-         grpc::ClientContext context;
          v1::GetMapResponse reply;
-         return stub_->GetMap(&context, r, &reply);
+         return GetMap(r, &reply);
        }},
       {"region outside", StatusCode::INVALID_ARGUMENT, viewpoints([](auto& r) {
          r.mutable_region()->set_x(30);

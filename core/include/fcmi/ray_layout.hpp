@@ -43,6 +43,16 @@ struct LayoutStep {
          a.pieces[a.half_piece].width == b.pieces[b.half_piece].width;
 }
 
+// The rays k of a phase whose pieces in this step lie in some minor row of the grid:
+// [first, last), those with 0 <= k + row < minor_size for a piece row.
+struct RayRange {
+  std::int32_t first = 0;
+  std::int32_t last = 0;
+};
+[[nodiscard]] inline RayRange RaysInGrid(const LayoutStep& step, int minor_size) {
+  return {-step.max_row, minor_size - step.min_row};
+}
+
 struct PhaseLayout {
   std::vector<LayoutStep> steps;  // walk order: from the far end towards the sensor
   std::int32_t ray_begin = 0;     // rays k in [ray_begin, ray_end) touch the grid

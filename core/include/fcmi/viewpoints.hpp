@@ -83,7 +83,8 @@ struct FleetOptions {
   double fov = kFullCircle;  // the robots' sensor field of view
   int heading_step = 1;      // headings considered, in beams, when fov < 2 pi
   int rays_per_cell = 2;     // of the surfaces between picks when fov < 2 pi
-  // Pool for the surfaces between picks with a limited field of view; null: a pool of its own.
+  // Pool for the surfaces between picks with a limited field of view; null: one of its own,
+  // one thread per core, for all picks.
   ThreadPool* pool = nullptr;
   // Called with the share of the work done (claims taken in, then picks), also from inside
   // each pick's surface; may throw to abandon the selection.

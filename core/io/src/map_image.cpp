@@ -46,10 +46,13 @@ void CheckPnmLength(const fs::path& image, const detail::PnmHeader& header) {
   }
 }
 
+std::size_t SampleCount(const DecodedImage& image) {
+  return static_cast<std::size_t>(image.width) * static_cast<std::size_t>(image.height) *
+         static_cast<std::size_t>(image.channels);
+}
+
 void SwapBytes(DecodedImage& image) {
-  const std::size_t count = static_cast<std::size_t>(image.width) *
-                            static_cast<std::size_t>(image.height) *
-                            static_cast<std::size_t>(image.channels);
+  const std::size_t count = SampleCount(image);
   for (std::size_t i = 0; i < count; ++i) {
     const std::uint16_t v = image.pixels[i];
     image.pixels[i] = static_cast<std::uint16_t>((v >> 8) | (v << 8));
@@ -61,9 +64,7 @@ void SwapBytes(DecodedImage& image) {
 void ScaleToMaxval(DecodedImage& image, const detail::PnmHeader& header) {
   const long full = header.sixteen_bit ? 65535 : 255;
   if (header.maxval == full) return;
-  const std::size_t count = static_cast<std::size_t>(image.width) *
-                            static_cast<std::size_t>(image.height) *
-                            static_cast<std::size_t>(image.channels);
+  const std::size_t count = SampleCount(image);
   for (std::size_t i = 0; i < count; ++i) {
     // 8-bit samples arrive widened by repeating the byte (v * 257).
     const double sample = header.sixteen_bit ? image.pixels[i] : image.pixels[i] / 257.0;

@@ -25,7 +25,9 @@ std::function<void(double)> AbortWhen(const std::atomic<bool>& cancelled) {
   };
 }
 
-std::vector<float> Crop(const std::vector<float>& full, int width, const CellRect& r) {
+}  // namespace
+
+std::vector<float> Crop(std::span<const float> full, int width, const CellRect& r) {
   std::vector<float> out;
   out.reserve(static_cast<std::size_t>(r.width) * r.height);
   for (int y = r.y; y < r.y + r.height; ++y) {
@@ -34,8 +36,6 @@ std::vector<float> Crop(const std::vector<float>& full, int width, const CellRec
   }
   return out;
 }
-
-}  // namespace
 
 void ThrowIfStopping(const ServiceContext& service) {
   if (!service.scheduler.stopping()) return;

@@ -6,6 +6,8 @@
 
 #include <chrono>
 #include <memory>
+#include <span>
+#include <vector>
 
 #include "convert.hpp"
 #include "handlers.hpp"
@@ -40,6 +42,9 @@ std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, 
 // Throws UNAVAILABLE once the server is shutting down: long waits end then, not at the end of
 // the grace period.
 void ThrowIfStopping(const ServiceContext& service);
+
+// The values of a region of a row-major grid `width` wide, row-major.
+[[nodiscard]] std::vector<float> Crop(std::span<const float> full, int width, const CellRect& r);
 
 // Fills MapInfo from an entry.
 void FillInfo(const MapEntry& entry, v1::MapInfo* info);

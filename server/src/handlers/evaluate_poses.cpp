@@ -10,10 +10,7 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
                            v1::EvaluatePosesResponse* reply) {
   return Guarded([&] {
     ValidateMapId(request.map_id());
-    Require(static_cast<std::size_t>(request.poses_size()) <= service.limits.max_poses,
-            grpc::StatusCode::INVALID_ARGUMENT,
-            "poses: " + std::to_string(request.poses_size()) + " exceed the limit of " +
-                std::to_string(service.limits.max_poses));
+    RequirePoseCount(request.poses_size(), service.limits, "poses");
     const auto entry = service.registry.Find(request.map_id());
     const MapConfig& config = entry->config();
     v1::FieldOfView fov_message;

@@ -24,11 +24,8 @@ grpc::Status GetMap(ServiceContext& service, const v1::GetMapRequest& request,
     reply->mutable_info()->set_version(version);
     auto* values = reply->mutable_cells()->mutable_values();
     values->Reserve(static_cast<int>(cells));
-    for (int y = region.y; y < region.y + region.height; ++y) {
-      for (int x = region.x; x < region.x + region.width; ++x) {
-        const float v = grid.at(x, y);
-        values->Add(OccupancyGrid::IsUnknown(v) ? -1.0F : v);
-      }
+    for (const float v : Crop(grid.cells(), grid.width(), region)) {
+      values->Add(OccupancyGrid::IsUnknown(v) ? -1.0F : v);
     }
   });
 }
