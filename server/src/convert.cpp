@@ -18,17 +18,17 @@ float OccupancyOrUnknown(float value) { return value == -1.0F ? OccupancyGrid::k
 
 void Fail(grpc::StatusCode code, const std::string& message) { throw RpcError(code, message); }
 
-void ValidateMapId(const std::string& id) {
+void ValidateMapId(const std::string& id, const std::string& field) {
   Require(!id.empty() && id.size() <= kMaxIdLength, StatusCode::INVALID_ARGUMENT,
-          "map_id must be 1 to 64 characters, got " + Str(id.size()));
+          field + " must be 1 to 64 characters, got " + Str(id.size()));
   for (const char c : id) {
     const bool ok = (c >= 'a' && c <= 'z') || (c >= 'A' && c <= 'Z') || (c >= '0' && c <= '9') ||
                     c == '.' || c == '_' || c == '-';
     Require(ok, StatusCode::INVALID_ARGUMENT,
-            "map_id may only hold letters, digits, '.', '_' and '-'");
+            field + " may only hold letters, digits, '.', '_' and '-'");
   }
   Require(id.front() != '.' && id.front() != '-', StatusCode::INVALID_ARGUMENT,
-          "map_id must not start with '.' or '-'");
+          field + " must not start with '.' or '-'");
 }
 
 GridGeometry ToGeometry(const v1::GridGeometry& g, const ServerLimits& limits) {
@@ -221,15 +221,17 @@ CellRect ToRegion(const v1::Region& region, bool present, const GridGeometry& ge
           static_cast<int>(region.width()), static_cast<int>(region.height())};
 }
 
+double ToFieldOfViewAngle(double fov, const MapConfig& config, const std::string& field) {
+  if (fov == 0.0) return config.fov;
+  Require(fov > 0.0 && fov <= kFullCircle + 1e-9, StatusCode::INVALID_ARGUMENT,
+          field + " must be in (0, 2 pi] radians");
+  return std::min(fov, kFullCircle);
+}
+
 FieldOfViewRequest ToFieldOfView(const v1::FieldOfView& fov, bool present, const MapConfig& config,
                                  const std::string& field) {
   FieldOfViewRequest out;
-  out.fov = config.fov;
-  if (present && fov.fov() != 0.0) {
-    Require(fov.fov() > 0.0 && fov.fov() <= kFullCircle + 1e-9, StatusCode::INVALID_ARGUMENT,
-            field + ".fov must be in (0, 2 pi] radians");
-    out.fov = std::min(fov.fov(), kFullCircle);
-  }
+  out.fov = present ? ToFieldOfViewAngle(fov.fov(), config, field + ".fov") : config.fov;
   if (present && fov.heading_case() == v1::FieldOfView::kHeadingRad) {
     Require(std::isfinite(fov.heading_rad()), StatusCode::INVALID_ARGUMENT,
             field + ".heading_rad must be finite");

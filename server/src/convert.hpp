@@ -47,7 +47,8 @@ struct MapConfig {
 
 // INVALID_ARGUMENT unless the ID is 1-64 characters of [A-Za-z0-9._-], not starting with '.'
 // or '-'.
-void ValidateMapId(const std::string& id);
+// `field` names the ID in errors: map IDs are also page tokens.
+void ValidateMapId(const std::string& id, const std::string& field = "map_id");
 
 [[nodiscard]] GridGeometry ToGeometry(const v1::GridGeometry& g, const ServerLimits& limits);
 [[nodiscard]] MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limits);
@@ -73,6 +74,9 @@ struct FieldOfViewRequest {
   double fov = kFullCircle;
   std::optional<double> heading;  // world frame
 };
+// A requested field of view in radians, 0 meaning the map's own; `field` names it in errors.
+[[nodiscard]] double ToFieldOfViewAngle(double fov, const MapConfig& config,
+                                        const std::string& field);
 [[nodiscard]] FieldOfViewRequest ToFieldOfView(const v1::FieldOfView& fov, bool present,
                                                const MapConfig& config, const std::string& field);
 

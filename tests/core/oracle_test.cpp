@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 
 #include "fcmi/ray_trace.hpp"
@@ -32,6 +33,31 @@ TEST(TraceRay, LengthsAddUpToTheDistanceToTheEdge) {
     EXPECT_NEAR(total, std::min(tx, ty), 1e-9);
     EXPECT_GT(cells, 0);
   }
+}
+
+// Points outside the grid, however far, and NaN anywhere give an empty ray: converting them to
+// cell indices first would be undefined (the sanitized build runs this test).
+TEST(TraceRay, FarAndNonFinitePointsCrossNothing) {
+  const GridGeometry g{20, 10, 1.0, {}};
+  const double nan = std::nan("");
+  const double inf = std::numeric_limits<double>::infinity();
+  const GridPoint points[] = {{1e300, 4.5}, {-1e300, 4.5}, {4.5, 1e18},  {4.5, -3e9},
+                              {nan, 4.5},   {4.5, nan},    {inf, 4.5},   {4.5, -inf},
+                              {20.0, 4.5},  {4.5, 10.0},   {-1e-12, 0.5}};
+  for (const GridPoint& p : points) {
+    int visits = 0;
+    TraceRay(g, p, 0.3, [&](std::size_t, double) { ++visits; });
+    EXPECT_EQ(visits, 0) << p.x << ", " << p.y;
+  }
+  for (const double theta : {nan, inf, -inf}) {
+    int visits = 0;
+    TraceRay(g, {7.5, 4.5}, theta, [&](std::size_t, double) { ++visits; });
+    EXPECT_EQ(visits, 0) << theta;
+  }
+  const OccupancyGrid grid = testing::RandomMap(20, 10, 3);
+  const PoseEvaluator oracle(grid, MiParams{.beams = 16});
+  EXPECT_EQ(oracle.Evaluate({1e300, -1e300}), 0.0);
+  EXPECT_EQ(oracle.EvaluateWorld({nan, 2.0}, 0.0, 1.0), 0.0);
 }
 
 TEST(PoseEvaluator, KnownMapHoldsNoInformation) {

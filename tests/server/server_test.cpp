@@ -743,6 +743,7 @@ TEST_F(Server, CatalogOfBadRequests) {
     std::string name;
     StatusCode expected;
     std::function<grpc::Status()> call;
+    std::string names_field;  // the field the message must name, when set
   };
   auto create = [&](auto edit) {
     return [&, edit] {
@@ -829,7 +830,19 @@ TEST_F(Server, CatalogOfBadRequests) {
       {"negative clearance", StatusCode::INVALID_ARGUMENT,
        viewpoints([](auto& r) { r.set_clearance_m(-1); })},
       {"bad fov", StatusCode::INVALID_ARGUMENT,
-       viewpoints([](auto& r) { r.mutable_field_of_view()->set_fov(7.0); })},
+       viewpoints([](auto& r) { r.mutable_field_of_view()->set_fov(7.0); }),
+       "field_of_view.fov must"},
+      {"bad pose fov", StatusCode::INVALID_ARGUMENT,
+       [&] {
+         v1::EvaluatePosesRequest r;
+         r.set_map_id("victim");
+         r.add_poses()->set_x(1.0);
+         r.set_fov(-1.0);
+         grpc::ClientContext context;
+         v1::EvaluatePosesResponse reply;
+         return stub_->EvaluatePoses(&context, r, &reply);
+       },
+       "fov must be in (0, 2 pi]"},
       {"NaN claim", StatusCode::INVALID_ARGUMENT,
        viewpoints([&](auto& r) { r.add_claimed()->set_x(nan); })},
       {"too many claimed poses", StatusCode::INVALID_ARGUMENT, viewpoints([](auto& r) {
@@ -887,6 +900,15 @@ TEST_F(Server, CatalogOfBadRequests) {
          v1::ListMapsResponse reply;
          return stub_->ListMaps(&context, r, &reply);
        }},
+      {"list bad page token", StatusCode::INVALID_ARGUMENT,
+       [&] {
+         grpc::ClientContext context;
+         v1::ListMapsRequest r;
+         r.set_page_token("../victim");
+         v1::ListMapsResponse reply;
+         return stub_->ListMaps(&context, r, &reply);
+       },
+       "page_token may only hold"},
       {"empty watch", StatusCode::INVALID_ARGUMENT,
        [&] {
          grpc::ClientContext context;
@@ -902,6 +924,10 @@ TEST_F(Server, CatalogOfBadRequests) {
     EXPECT_EQ(status.error_code(), c.expected) << c.name << ": " << status.error_message();
     if (c.expected != StatusCode::OK) {
       EXPECT_FALSE(status.error_message().empty()) << c.name;
+    }
+    if (!c.names_field.empty()) {
+      EXPECT_EQ(status.error_message().rfind(c.names_field, 0), 0U)
+          << c.name << ": " << status.error_message();
     }
   }
   // Still healthy, and the bystander untouched.

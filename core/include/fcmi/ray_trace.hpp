@@ -13,6 +13,10 @@ namespace fcmi {
 // ray leaves the grid. Lengths are in cells. O(ray length).
 template <typename Visit>
 void TraceRay(const GridGeometry& geometry, GridPoint start, double theta, Visit&& visit) {
+  // Checked before the conversion to int, which is undefined for NaN and far-off points.
+  const bool inside =
+      start.x >= 0.0 && start.y >= 0.0 && start.x < geometry.width && start.y < geometry.height;
+  if (!inside || !std::isfinite(theta)) return;
   const double dx = std::cos(theta);
   const double dy = std::sin(theta);
   int cx = static_cast<int>(std::floor(start.x));

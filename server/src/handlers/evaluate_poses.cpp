@@ -13,9 +13,7 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
     RequirePoseCount(request.poses_size(), service.limits, "poses");
     const auto entry = service.registry.Find(request.map_id());
     const MapConfig& config = entry->config();
-    v1::FieldOfView fov_message;
-    fov_message.set_fov(request.fov());
-    const double fov = ToFieldOfView(fov_message, true, config, "fov").fov;
+    const double fov = ToFieldOfViewAngle(request.fov(), config, "fov");
     for (int i = 0; i < request.poses_size(); ++i) {
       const v1::Pose& p = request.poses(i);
       Require(std::isfinite(p.x()) && std::isfinite(p.y()) &&

@@ -13,7 +13,7 @@ grpc::Status ListMaps(ServiceContext& service, const v1::ListMapsRequest& reques
     Require(request.page_size() <= kMaxPage, grpc::StatusCode::INVALID_ARGUMENT,
             "page_size must be at most " + std::to_string(kMaxPage));
     // The page token is the last ID of the previous page.
-    if (!request.page_token().empty()) ValidateMapId(request.page_token());
+    if (!request.page_token().empty()) ValidateMapId(request.page_token(), "page_token");
     const std::size_t size = request.page_size() == 0 ? kDefaultPage : request.page_size();
     // One more than the page tells whether another page follows.
     const auto maps = service.registry.List(request.page_token(), size + 1);
