@@ -76,13 +76,13 @@ class WindowSums {
   AxisClassBuffers<float> y_major_;
 };
 
-// Beams in `a` but not in `b` (both windows of one width, as lists).
-std::vector<int> Difference(const std::vector<int>& a, const std::vector<int>& b) {
-  std::vector<int> sorted_b = b;
-  std::sort(sorted_b.begin(), sorted_b.end());
+// The beams of `list` outside the window at `heading_index`: O(list), as a best-heading sweep
+// asks for every heading.
+std::vector<int> OutsideWindow(const std::vector<int>& list, const BeamWindow& window, int beams,
+                               int heading_index) {
   std::vector<int> out;
-  for (const int j : a) {
-    if (!std::binary_search(sorted_b.begin(), sorted_b.end(), j)) out.push_back(j);
+  for (const int j : list) {
+    if (Wrap(j - heading_index - window.first, beams) >= window.count) out.push_back(j);
   }
   return out;
 }
@@ -165,6 +165,7 @@ BestHeadingSurface ComputeBestHeading(const OccupancyGrid& grid, const MiParams&
                           std::vector<std::int32_t>(cells, 0)};
   std::vector<float> current(cells);
   std::vector<int> previous;
+  int previous_heading = 0;
   const int headings = (params.beams + heading_step - 1) / heading_step;
   for (int k = 0; k < headings; ++k) {
     const int heading = k * heading_step;
@@ -173,9 +174,11 @@ BestHeadingSurface ComputeBestHeading(const OccupancyGrid& grid, const MiParams&
     auto report = [&](int /*swept*/) {
       if (options.progress) options.progress(done);
     };
-    sums.Add(Difference(beams, previous), 1.0F, report);
-    sums.Add(Difference(previous, beams), -1.0F, report);
+    sums.Add(k == 0 ? beams : OutsideWindow(beams, window, params.beams, previous_heading), 1.0F,
+             report);
+    sums.Add(OutsideWindow(previous, window, params.beams, heading), -1.0F, report);
     previous = beams;
+    previous_heading = heading;
     sums.Read(current);
     for (std::size_t i = 0; i < cells; ++i) {
       if (current[i] > best.mi[i]) {

@@ -483,12 +483,7 @@ class ClassSweep {
   ClassSweep(AxisClassBuffers<T>& buffers, int width, int height, const MiParams& params,
              const LayoutOptions& layout, std::span<const int> beams)
       : buffers_(buffers), width_(width), height_(height), params_(params), layout_(layout) {
-    std::vector<bool> listed(static_cast<std::size_t>(params.beams), false);
-    for (const int j : beams) listed[static_cast<std::size_t>(j)] = true;
-    for (std::vector<int>& group : BeamGroups(params.beams, buffers.x_major())) {
-      std::erase_if(group, [&](int j) { return !listed[static_cast<std::size_t>(j)]; });
-      if (!group.empty()) groups_.push_back(std::move(group));
-    }
+    groups_ = BeamGroups(params.beams, buffers.x_major(), beams);
     if (!groups_.empty()) current_ = LayoutsOf(0);
   }
 
@@ -591,12 +586,24 @@ bool BeamIsXMajor(int j, int beams) {
 }
 
 std::vector<std::vector<int>> BeamGroups(int beams, bool x_major) {
-  std::vector<std::vector<int>> groups;
+  return BeamGroups(beams, x_major, AllBeams(beams));
+}
+
+std::vector<std::vector<int>> BeamGroups(int beams, bool x_major, std::span<const int> listed) {
+  // O(listed), not O(beams): a best-heading sweep asks for a beam or two at a time.
   const bool paired = beams % 2 == 0;
-  const int count = paired ? beams / 2 : beams;
-  for (int j = 0; j < count; ++j) {
-    if (BeamIsXMajor(j, beams) != x_major) continue;
-    groups.push_back(paired ? std::vector<int>{j, j + beams / 2} : std::vector<int>{j});
+  std::vector<std::pair<int, int>> members;  // (the group's first beam, the beam)
+  members.reserve(listed.size());
+  for (const int j : listed) {
+    const int lead = paired ? j % (beams / 2) : j;
+    if (BeamIsXMajor(lead, beams) == x_major) members.emplace_back(lead, j);
+  }
+  std::sort(members.begin(), members.end());
+  members.erase(std::unique(members.begin(), members.end()), members.end());
+  std::vector<std::vector<int>> groups;
+  for (std::size_t i = 0; i < members.size(); ++i) {
+    if (i == 0 || members[i].first != members[i - 1].first) groups.emplace_back();
+    groups.back().push_back(members[i].second);
   }
   return groups;
 }

@@ -204,5 +204,8 @@ int SweepBeamsInBothClasses(AxisClassBuffers<T>& x_major, AxisClassBuffers<T>& y
 
 // Beam indices grouped for one sweep each: theta and theta + pi share a ray geometry.
 [[nodiscard]] std::vector<std::vector<int>> BeamGroups(int beams, bool x_major);
+// The same groups, in the same order, holding only the listed beams (each once).
+[[nodiscard]] std::vector<std::vector<int>> BeamGroups(int beams, bool x_major,
+                                                       std::span<const int> listed);
 
 }  // namespace fcmi::detail

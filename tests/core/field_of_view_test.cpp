@@ -2,14 +2,17 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <numbers>
 #include <random>
 #include <set>
+#include <utility>
 
 #include "error_figures.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/thread_pool.hpp"
+#include "sweep.hpp"
 #include "test_maps.hpp"
 
 namespace fcmi {
@@ -72,8 +75,9 @@ TEST(HeadingSurface, FourQuadrantsAddUpToTheFullCircle) {
 
 TEST(BestHeading, EqualsTheBestOfEveryHeadingSurface) {
   const OccupancyGrid grid = testing::RandomRooms(70, 50, 4);
-  const MiParams params{.beams = 36};
-  for (const int step : {1, 4}) {
+  // Odd beam counts have no theta + pi pairs; a step wider than the window shares no beams.
+  for (const auto& [beams, step] : {std::pair{36, 1}, {36, 4}, {36, 12}, {35, 1}, {35, 3}}) {
+    const MiParams params{.beams = beams};
     const BestHeadingSurface best = ComputeBestHeading(grid, params, kPi / 2, step);
     std::vector<float> top(grid.geometry().CellCount(), -1.0F);
     std::vector<std::vector<float>> by_heading(static_cast<std::size_t>(params.beams));
@@ -89,6 +93,31 @@ TEST(BestHeading, EqualsTheBestOfEveryHeadingSurface) {
       ASSERT_EQ(h % step, 0);
       // The heading it names gives that MI.
       ASSERT_NEAR(by_heading[h][i], top[i], 2e-5 * peak) << "step " << step << " cell " << i;
+    }
+  }
+}
+
+// The groups of a list of beams are those of every beam with the others left out, in order.
+TEST(BeamGroups, OfListedBeamsKeepTheOrderOfAllGroups) {
+  for (const int beams : {1, 2, 7, 36, 200, 201}) {
+    std::mt19937 random(static_cast<unsigned>(beams));
+    for (const bool x_major : {true, false}) {
+      std::vector<int> listed;
+      std::vector<bool> chosen(static_cast<std::size_t>(beams), false);
+      for (int j = 0; j < beams; ++j) {
+        if (random() % 3 == 0) {
+          listed.push_back(j);
+          chosen[static_cast<std::size_t>(j)] = true;
+        }
+      }
+      std::shuffle(listed.begin(), listed.end(), random);
+      if (!listed.empty()) listed.push_back(listed.front());  // a repeat counts once
+      std::vector<std::vector<int>> expected;
+      for (std::vector<int> group : detail::BeamGroups(beams, x_major)) {
+        std::erase_if(group, [&](int j) { return !chosen[static_cast<std::size_t>(j)]; });
+        if (!group.empty()) expected.push_back(group);
+      }
+      EXPECT_EQ(detail::BeamGroups(beams, x_major, listed), expected) << beams << " " << x_major;
     }
   }
 }
