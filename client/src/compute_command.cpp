@@ -138,6 +138,12 @@ std::string HeatmapTitle(Semantics semantics) {
   return semantics == Semantics::kPerMetre ? "MI (metres)" : "MI (cells)";
 }
 
+io::HeatmapOptions HeatmapOptionsFor(const MiParams& params) {
+  io::HeatmapOptions options;
+  options.title = HeatmapTitle(params.semantics);
+  return options;
+}
+
 void WriteOutputs(const ComputeArgs& args, const OccupancyGrid& grid, const MiParams& params,
                   const ComputedSurface& computed, const std::vector<Viewpoint>& top) {
   if (!args.out.empty()) {
@@ -148,9 +154,7 @@ void WriteOutputs(const ComputeArgs& args, const OccupancyGrid& grid, const MiPa
                  grid.width());
   }
   if (!args.png.empty()) {
-    io::HeatmapOptions options;
-    options.title = HeatmapTitle(params.semantics);
-    io::WriteHeatmapPng(args.png, computed.surface, grid, top, options);
+    io::WriteHeatmapPng(args.png, computed.surface, grid, top, HeatmapOptionsFor(params));
   }
 }
 
@@ -247,6 +251,9 @@ int ComputeCommand::Run() const {
   }
   const OccupancyGrid grid = LoadInput(args_, resolution_option_->count() > 0);
   const MiParams params = ParamsFrom(args_);
+  // A map too large to draw fails before the compute and before --out is written.
+  if (!args_.png.empty())
+    (void)io::ComputeHeatmapLayout(grid.geometry(), HeatmapOptionsFor(params));
   const ComputedSurface computed = Compute(grid, params, args_, heading_given);
   const double separation = separation_option_->count() > 0
                                 ? args_.min_separation_m

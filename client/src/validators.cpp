@@ -1,6 +1,5 @@
 #include "validators.hpp"
 
-#include <cerrno>
 #include <cmath>
 #include <cstdlib>
 #include <limits>
@@ -17,9 +16,10 @@ std::optional<double> ParseNumber(const std::string& text) {
     return std::nullopt;
   }
   char* end = nullptr;
-  errno = 0;
   const double value = std::strtod(text.c_str(), &end);
-  if (end != text.c_str() + text.size() || errno == ERANGE || std::isnan(value)) {
+  // ERANGE also flags underflow (1e-320), whose tiny result is still the number meant; an
+  // overflow comes back as inf, which the range check refuses.
+  if (end != text.c_str() + text.size() || std::isnan(value)) {
     return std::nullopt;
   }
   return value;
@@ -40,7 +40,9 @@ CLI::Validator Interval(double lo, double hi, bool open_lo) {
               return "'" + text + "' is not a number";
             }
             const bool above = open_lo ? *value > lo : *value >= lo;
-            if (!above || *value > hi) {
+            // An unbounded range is open at infinity: inf is no usable distance or rate.
+            const bool below = std::isinf(hi) ? *value < hi : *value <= hi;
+            if (!above || !below) {
               return "value " + text + " is outside " + description;
             }
             return "";

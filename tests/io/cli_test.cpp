@@ -179,6 +179,21 @@ TEST_F(CliTest, JsonSummary) {
   EXPECT_EQ(run.out.find("\"rank\": 3"), std::string::npos);
 }
 
+// JSON is UTF-8: a file name's bytes that are not become U+FFFD, valid UTF-8 passes through.
+TEST_F(CliTest, JsonSummaryOfNamesInAnyEncoding) {
+  for (const auto& [name, expected] :
+       {std::pair<std::string, std::string>{"caf\xe9.npy", "caf\\ufffd.npy"},
+        {"caf\xc3\xa9_\xe2\x82\xac.npy", "caf\xc3\xa9_\xe2\x82\xac.npy"},
+        {"bad\xed\xa0\x80.npy", "bad\\ufffd\\ufffd\\ufffd.npy"}}) {
+    const fs::path map = Npy(
+        name,
+        testing::NpyBytes(1, Dict("<f4", "(2, 2)"), testing::FloatBytes({0.5F, 0.5F, 0.5F, 0.5F})));
+    const RunResult run = Fcmi({"compute", map.string(), "--beams", "8", "--json"});
+    ASSERT_EQ(run.status, 0) << run.err;
+    EXPECT_NE(run.out.find(expected), std::string::npos) << run.out;
+  }
+}
+
 TEST_F(CliTest, FieldOfViewBestHeadingAndItsPicture) {
   const fs::path surface = dir_ / "s.npy";
   const fs::path headings = dir_ / "h.npy";
@@ -288,6 +303,19 @@ TEST_F(CliTest, BadInputFilesFailWithOneLine) {
   ExpectError({"compute", (dir_ / "map.bmp").string()}, 1, "unrecognised map format");
 }
 
+// A map too wide to draw is refused before anything is computed or written.
+TEST_F(CliTest, HeatmapTooLargeFailsBeforeAnyOutput) {
+  const std::vector<float> row(40000, 0.5F);
+  const fs::path map =
+      Npy("wide.npy", testing::NpyBytes(1, Dict("<f4", "(1, 40000)"), testing::FloatBytes(row)));
+  const fs::path out = dir_ / "wide_mi.npy";
+  ExpectError({"compute", map.string(), "--beams", "8", "--out", out.string(), "--png",
+               (dir_ / "wide.png").string()},
+              1, "too large");
+  EXPECT_FALSE(fs::exists(out));
+  EXPECT_FALSE(fs::exists(dir_ / "wide.png"));
+}
+
 TEST_F(CliTest, UnwritableOutputFailsWithOneLine) {
   ExpectError({"compute", (kMaps / "bucket.yaml").string(), "--beams", "8", "--out",
                (dir_ / "no" / "dir" / "s.npy").string()},
@@ -355,6 +383,13 @@ TEST_F(CliTest, BadOptionValuesAreUsageErrors) {
   ExpectError({"compute", map, "--beams", "16", "--heading-step", "17"}, 2, "--heading-step");
   ExpectError({"compute"}, 2, "input");
   ExpectError({"explode"}, 2);
+  // Infinite distances and scales are refused up front, naming the option.
+  for (const char* option : {"--resolution", "--clearance", "--min-separation"}) {
+    ExpectError({"compute", map, option, "inf"}, 2, std::string(option) + ": value inf is outside");
+    ExpectError({"compute", map, option, "1e999"}, 2, option);
+  }
+  // A number too small for a normal double is still that number, not "not a number".
+  ExpectError({"compute", map, "--ln-lambda", "-1e-320"}, 2, "value -1e-320 is outside");
 }
 
 }  // namespace

@@ -266,6 +266,10 @@ TEST_F(NpyTest, OutOfRangeValues) {
     EXPECT_NE(message.find("element [1][1]"), std::string::npos) << message;
     EXPECT_NE(message.find("[0, 1]"), std::string::npos) << message;
   }
+  // The value as it reads back, not rounded onto the range's end.
+  const std::string message =
+      GridError(NpyBytes(1, Dict("<f8", "(1, 2)"), DoubleBytes({0.5, 1.0000001})));
+  EXPECT_NE(message.find("= 1.0000001 is not"), std::string::npos) << message;
 }
 
 TEST_F(NpyTest, WriteErrors) {

@@ -1,9 +1,10 @@
 #include "fcmi/io/map_io.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
+#include <charconv>
 #include <cmath>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <system_error>
@@ -28,10 +29,11 @@ std::string LowerExtension(const fs::path& path) {
   return extension;
 }
 
+// The shortest text that reads back as exactly this value: 1.0000001 must not print as 1.
 std::string Describe(double value) {
-  std::ostringstream out;
-  out << value;
-  return out.str();
+  std::array<char, 32> text{};
+  const auto result = std::to_chars(text.data(), text.data() + text.size(), value);
+  return {text.data(), result.ptr};
 }
 
 // NaN marks unknown cells; anything else must already be a probability.
