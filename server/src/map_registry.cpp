@@ -83,19 +83,33 @@ MapRegistry::MapRegistry(const ServerLimits& limits, ComputeScheduler& scheduler
 std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapConfig& config,
                                               OccupancyGrid grid) {
   const std::uint64_t cells = config.geometry.CellCount();
-  std::shared_ptr<MapEntry> entry;
   {
     const std::scoped_lock lock(mutex_);
-    Require(!maps_.contains(id), StatusCode::ALREADY_EXISTS, "map " + id + " already exists");
-    Require(maps_.size() < limits_.max_maps, StatusCode::RESOURCE_EXHAUSTED,
+    Require(!maps_.contains(id) && !creating_.contains(id), StatusCode::ALREADY_EXISTS,
+            "map " + id + " already exists");
+    Require(maps_.size() + creating_.size() < limits_.max_maps, StatusCode::RESOURCE_EXHAUSTED,
             "the server already holds the limit of " + std::to_string(limits_.max_maps) + " maps");
     Require(total_cells_ + cells <= limits_.max_total_cells, StatusCode::RESOURCE_EXHAUSTED,
             "map " + id + " would take the server past its budget of " +
                 std::to_string(limits_.max_total_cells) + " cells");
-    if (store_ != nullptr) Stored([&] { store_->PutMap(id, config, grid, 0); });
-    entry = std::make_shared<MapEntry>(id, config, std::move(grid));
-    maps_.emplace(id, entry);
+    creating_.insert(id);
     total_cells_ += cells;
+  }
+  // The ID and its cells are reserved, so the store write runs without the registry's lock:
+  // writing a large map must not hold up the calls on every other map.
+  try {
+    if (store_ != nullptr) Stored([&] { store_->PutMap(id, config, grid, 0); });
+  } catch (...) {
+    const std::scoped_lock lock(mutex_);
+    creating_.erase(id);
+    total_cells_ -= cells;
+    throw;
+  }
+  auto entry = std::make_shared<MapEntry>(id, config, std::move(grid));
+  {
+    const std::scoped_lock lock(mutex_);
+    creating_.erase(id);
+    maps_.emplace(id, entry);
   }
   ScheduleRefresh(entry);
   return entry;
@@ -122,21 +136,24 @@ std::shared_ptr<MapEntry> MapRegistry::Find(const std::string& id) const {
 }
 
 void MapRegistry::Delete(const std::string& id) {
-  std::shared_ptr<MapEntry> entry;
+  const std::shared_ptr<MapEntry> entry = Find(id);
   {
+    // Under the map's lock an update is either stored before the deletion (and deleted with
+    // the map) or refused after it: none may land in the store for a map that is gone. The
+    // registry's lock is not held here, so the store write holds up only this map.
+    const std::scoped_lock entry_lock(entry->mutex_);
+    Require(!entry->deleted_, StatusCode::NOT_FOUND, "no map " + id);
+    if (store_ != nullptr) Stored([&] { store_->DeleteMap(id); });
+    entry->deleted_ = true;
+  }
+  {
+    // Until here the ID stays taken, so a new map of it cannot start before the old is gone.
     const std::scoped_lock lock(mutex_);
     const auto it = maps_.find(id);
-    Require(it != maps_.end(), StatusCode::NOT_FOUND, "no map " + id);
-    entry = it->second;
-    {
-      // Under the map's lock an update is either stored before the deletion (and deleted with
-      // the map) or refused after it: none may land in the store for a map that is gone.
-      const std::scoped_lock entry_lock(entry->mutex_);
-      if (store_ != nullptr) Stored([&] { store_->DeleteMap(id); });
-      entry->deleted_ = true;
+    if (it != maps_.end() && it->second == entry) {
+      maps_.erase(it);
+      total_cells_ -= entry->config().geometry.CellCount();
     }
-    maps_.erase(it);
-    total_cells_ -= entry->config().geometry.CellCount();
   }
   entry->changed_.notify_all();
 }

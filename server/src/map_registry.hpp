@@ -6,6 +6,7 @@
 #include <memory>
 #include <mutex>
 #include <optional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -112,7 +113,9 @@ class MapRegistry {
   Store* store_;
   mutable std::mutex mutex_;
   std::map<std::string, std::shared_ptr<MapEntry>> maps_;
-  std::uint64_t total_cells_ = 0;
+  // IDs whose creation is writing to the store: taken, but not yet served.
+  std::set<std::string> creating_;
+  std::uint64_t total_cells_ = 0;  // of the maps served and being created
 };
 
 }  // namespace fcmi::server

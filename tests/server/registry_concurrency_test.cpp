@@ -8,7 +8,10 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <condition_variable>
 #include <filesystem>
+#include <functional>
+#include <future>
 #include <map>
 #include <mutex>
 #include <random>
@@ -325,6 +328,150 @@ TEST(RegistryConcurrency, UpdatesQueuedBehindALongPassConvergeToTheFinalGrid) {
   EXPECT_EQ(CellsOf(snapshot->grid), CellsOf(expected));
   const Surface<double> full = ComputeSurfaceF64(expected, SmallConfig().params);
   EXPECT_LT(testing::MaxErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
+}
+
+// The real store, whose writes of one map ID can be held at a gate: a slow disk, on demand.
+class GatedStore : public Store {
+ public:
+  GatedStore(std::unique_ptr<Store> inner, std::string gated_id)
+      : inner_(std::move(inner)), gated_id_(std::move(gated_id)) {}
+  [[nodiscard]] bool read_only() const override { return inner_->read_only(); }
+  [[nodiscard]] const std::string& path() const override { return inner_->path(); }
+  void PutMap(const std::string& id, const MapConfig& config, const OccupancyGrid& grid,
+              std::uint64_t version) override {
+    Pass(id);
+    inner_->PutMap(id, config, grid, version);
+  }
+  void AppendUpdate(const std::string& id, std::uint64_t version,
+                    const MapUpdate& update) override {
+    Pass(id);
+    inner_->AppendUpdate(id, version, update);
+  }
+  void DeleteMap(const std::string& id) override {
+    Pass(id);
+    inner_->DeleteMap(id);
+  }
+  void Compact(const std::string& id, const OccupancyGrid& grid, std::uint64_t version) override {
+    inner_->Compact(id, grid, version);
+  }
+  void LoadAll(const Visitor& visit) override { inner_->LoadAll(visit); }
+
+  // The next write of the gated ID waits, from when it arrives until Open.
+  void Close() {
+    const std::scoped_lock lock(mutex_);
+    closed_ = true;
+    waiting_ = false;
+  }
+  void AwaitWriter() {
+    std::unique_lock lock(mutex_);
+    changed_.wait(lock, [&] { return waiting_; });
+  }
+  void Open() {
+    const std::scoped_lock lock(mutex_);
+    closed_ = false;
+    changed_.notify_all();
+  }
+  // The next write of the gated ID fails as on a full disk.
+  void FailNextWrite() {
+    const std::scoped_lock lock(mutex_);
+    fail_next_ = true;
+  }
+
+ private:
+  void Pass(const std::string& id) {
+    if (id != gated_id_) return;
+    std::unique_lock lock(mutex_);
+    waiting_ = true;
+    changed_.notify_all();
+    changed_.wait(lock, [&] { return !closed_; });
+    if (fail_next_) {
+      fail_next_ = false;
+      throw StoreError(StoreFailure::kFull, "no space left (a test's failure)");
+    }
+  }
+
+  std::unique_ptr<Store> inner_;
+  std::string gated_id_;
+  std::mutex mutex_;
+  std::condition_variable changed_;
+  bool closed_ = false;
+  bool waiting_ = false;
+  bool fail_next_ = false;
+};
+
+grpc::StatusCode CodeOf(const std::function<void()>& call) {
+  try {
+    call();
+  } catch (const RpcError& e) {
+    return e.status().error_code();
+  }
+  return grpc::StatusCode::OK;
+}
+
+// A map's creation or deletion waiting on the store holds up that map only: calls on the
+// others go on, and its ID stays taken until the write is done.
+TEST(RegistryConcurrency, AStoreWriteForOneMapDoesNotHoldUpTheOthers) {
+  const TempDir dir;
+  GatedStore store(Store::Open(dir.path.string()), "slow");
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(ServerLimits{}, scheduler, &store);
+  (void)registry.Create("other", SmallConfig(), RandomGrid(1));
+  auto calls_on_other = [&] {
+    std::mt19937 rng(3);
+    (void)registry.Update(registry.Find("other"), RandomPatch(rng), std::nullopt);
+    return registry.List("", 10).size();
+  };
+  constexpr auto kPatience = std::chrono::seconds(20);
+
+  store.Close();
+  auto creation = std::async(std::launch::async,
+                             [&] { (void)registry.Create("slow", SmallConfig(), RandomGrid(2)); });
+  store.AwaitWriter();
+  auto served = std::async(std::launch::async, calls_on_other);
+  if (served.wait_for(kPatience) != std::future_status::ready) {
+    ADD_FAILURE() << "calls on another map waited for a creation's store write";
+    store.Open();
+    return;
+  }
+  EXPECT_EQ(CodeOf([&] { (void)registry.Create("slow", SmallConfig(), RandomGrid(4)); }),
+            grpc::StatusCode::ALREADY_EXISTS);
+  EXPECT_EQ(CodeOf([&] { (void)registry.Find("slow"); }), grpc::StatusCode::NOT_FOUND);
+  store.Open();
+  creation.get();
+  EXPECT_EQ(served.get(), 1U);  // "other" only: "slow" was not served yet
+  EXPECT_EQ(registry.Find("slow")->id(), "slow");
+
+  store.Close();
+  auto deletion = std::async(std::launch::async, [&] { registry.Delete("slow"); });
+  store.AwaitWriter();
+  auto served_again = std::async(std::launch::async, calls_on_other);
+  if (served_again.wait_for(kPatience) != std::future_status::ready) {
+    ADD_FAILURE() << "calls on another map waited for a deletion's store write";
+    store.Open();
+    return;
+  }
+  EXPECT_EQ(CodeOf([&] { (void)registry.Create("slow", SmallConfig(), RandomGrid(5)); }),
+            grpc::StatusCode::ALREADY_EXISTS);
+  store.Open();
+  deletion.get();
+  EXPECT_EQ(served_again.get(), 2U);
+  EXPECT_EQ(CodeOf([&] { (void)registry.Find("slow"); }), grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(CodeOf([&] { registry.Delete("slow"); }), grpc::StatusCode::NOT_FOUND);
+}
+
+// A failed store write gives the ID and its place under the limits back.
+TEST(RegistryConcurrency, AFailedCreationLeavesTheIdFree) {
+  const TempDir dir;
+  GatedStore store(Store::Open(dir.path.string()), "unlucky");
+  ComputeScheduler scheduler(1);
+  ServerLimits limits;
+  limits.max_maps = 1;
+  MapRegistry registry(limits, scheduler, &store);
+  store.FailNextWrite();
+  EXPECT_EQ(CodeOf([&] { (void)registry.Create("unlucky", SmallConfig(), RandomGrid(1)); }),
+            grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_EQ(registry.size(), 0U);
+  EXPECT_EQ(registry.Create("unlucky", SmallConfig(), RandomGrid(1))->id(), "unlucky");
 }
 
 TEST(ComputeScheduler, ATaskThatThrowsDoesNotStopTheThread) {
