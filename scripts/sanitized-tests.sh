@@ -24,4 +24,4 @@ FCMI_LOAD_SECONDS=10 FCMI_LOAD_CLIENTS=8 FCMI_LOAD_SIDE=400 \
 cmake --preset tsan >/dev/null
 cmake --build build-tsan -j2 --target core_tests registry_tests
 TSAN_OPTIONS=halt_on_error=1 ctest --test-dir build-tsan --output-on-failure -j2 \
-  -R 'ThreadPool|MapState\.UpdatesSubmitted|IdenticalForAnyThreadCount|RegistryConcurrency'
+  -R 'ThreadPool|MapState\.UpdatesSubmitted|IdenticalForAnyThreadCount|RegistryConcurrency|ComputeScheduler'

@@ -65,10 +65,15 @@ class ComputeScheduler {
 template <typename R>
 R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
                         const std::function<bool()>& cancelled) {
+  enum : int { kQueued, kRunning, kAbandoned };
   auto flag = std::make_shared<std::atomic<bool>>(false);
+  auto state = std::make_shared<std::atomic<int>>(kQueued);
   auto promise = std::make_shared<std::promise<R>>();
   std::future<R> result = promise->get_future();
-  Post([job = std::move(job), flag, promise] {
+  Post([job = std::move(job), flag, state, promise] {
+    int queued = kQueued;
+    // An abandoned job's caller is gone, and with it what the job refers to.
+    if (!state->compare_exchange_strong(queued, kRunning)) return;
     try {
       if (flag->load()) throw TaskCancelled();
       promise->set_value(job(*flag));
@@ -77,7 +82,13 @@ R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
     }
   });
   while (result.wait_for(std::chrono::milliseconds(20)) != std::future_status::ready) {
-    if ((cancelled && cancelled()) || stopping()) flag->store(true);
+    if ((cancelled && cancelled()) || stopping()) {
+      flag->store(true);
+      // Not started yet: leave it queued (it will be skipped) instead of waiting for the
+      // compute thread to reach it, which can take a whole pass of a large map.
+      int queued = kQueued;
+      if (state->compare_exchange_strong(queued, kAbandoned)) throw TaskCancelled();
+    }
   }
   try {
     return result.get();

@@ -474,6 +474,34 @@ TEST(RegistryConcurrency, AFailedCreationLeavesTheIdFree) {
   EXPECT_EQ(registry.Create("unlucky", SmallConfig(), RandomGrid(1))->id(), "unlucky");
 }
 
+// A cancelled call whose job waits behind a long task returns at once; its job never runs.
+TEST(ComputeScheduler, ACancelledJobStillQueuedIsAbandonedAtOnce) {
+  ComputeScheduler scheduler(1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  scheduler.Post([released] { released.wait(); });
+  std::atomic<bool> cancel{false};
+  std::atomic<bool> ran{false};
+  auto call = std::async(std::launch::async, [&] {
+    return CodeOf([&] {
+      (void)scheduler.Run<int>(
+          [&](const std::atomic<bool>&) {
+            ran = true;
+            return 1;
+          },
+          [&] { return cancel.load(); });
+    });
+  });
+  cancel = true;
+  const bool returned = call.wait_for(std::chrono::seconds(20)) == std::future_status::ready;
+  release.set_value();
+  EXPECT_TRUE(returned) << "the cancelled call waited for the task ahead of it";
+  EXPECT_THROW(call.get(), TaskCancelled);
+  // The queue goes on, and the abandoned job is skipped.
+  EXPECT_EQ(scheduler.Run<int>([](const std::atomic<bool>&) { return 7; }, {}), 7);
+  EXPECT_FALSE(ran.load());
+}
+
 TEST(ComputeScheduler, ATaskThatThrowsDoesNotStopTheThread) {
   ComputeScheduler scheduler(1);
   scheduler.Post([] { throw std::runtime_error("boom"); });
