@@ -42,6 +42,9 @@ FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
+  // gRPC shares ports by default (SO_REUSEPORT): a second server on the same address would
+  // start and take half the connections instead of failing.
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.AddListeningPort(options_.listen_address, Credentials(), &port_);
   builder.SetMaxReceiveMessageSize(static_cast<int>(options_.limits.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(options_.limits.max_message_bytes));

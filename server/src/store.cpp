@@ -1,6 +1,8 @@
 #include "store.hpp"
 
+#include <fcntl.h>
 #include <sqlite3.h>
+#include <sys/file.h>
 #include <sys/resource.h>
 #include <sys/statvfs.h>
 #include <unistd.h>
@@ -263,13 +265,51 @@ std::string FileUri(const std::string& path, const char* query) {
   return uri + "?" + query;
 }
 
+// An exclusive lock on the data directory for as long as a store has it open: two servers on
+// one store would each take the other's updates for damage.
+class DataDirectoryLock {
+ public:
+  explicit DataDirectoryLock(const std::string& data_dir) {
+    const std::string path = data_dir + "/fcmi.lock";
+    fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    // A read-only directory may not hold the file; its store only reads, and a writer elsewhere
+    // could not write there either.
+    if (fd_ < 0) fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd_ < 0) return;
+    if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+      const int reason = errno;
+      ::close(fd_);
+      fd_ = -1;
+      throw std::runtime_error("data directory " + data_dir +
+                               (reason == EWOULDBLOCK
+                                    ? std::string(" is in use by another fcmi-server (it holds ") +
+                                          path + "); stop that one or use another --data-dir"
+                                    : " cannot be locked: " + std::string(std::strerror(reason))));
+    }
+  }
+  ~DataDirectoryLock() {
+    if (fd_ >= 0) ::close(fd_);  // closing releases the lock
+  }
+  DataDirectoryLock(const DataDirectoryLock&) = delete;
+  DataDirectoryLock& operator=(const DataDirectoryLock&) = delete;
+
+ private:
+  int fd_ = -1;
+};
+
+std::string CreatedDirectory(const std::string& data_dir) {
+  std::error_code error;
+  std::filesystem::create_directories(data_dir, error);
+  if (error) {
+    throw std::runtime_error("cannot create data directory " + data_dir + ": " + error.message());
+  }
+  return data_dir;
+}
+
 class SqliteStore final : public Store {
  public:
-  explicit SqliteStore(const std::string& data_dir) : path_(data_dir + "/fcmi.sqlite3") {
-    std::error_code error;
-    std::filesystem::create_directories(data_dir, error);
-    if (error)
-      throw std::runtime_error("cannot create data directory " + data_dir + ": " + error.message());
+  explicit SqliteStore(const std::string& data_dir)
+      : lock_(CreatedDirectory(data_dir)), path_(data_dir + "/fcmi.sqlite3") {
     Connect(path_.c_str(), SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
     // SQLite falls back to reading when the file cannot be written. Without a write-ahead log
     // left behind, everything is in the main file: read it as immutable, which needs no shared
@@ -496,6 +536,7 @@ class SqliteStore final : public Store {
     if (rc != SQLITE_OK) ThrowFailure(db_, path_, rc, sql);
   }
 
+  DataDirectoryLock lock_;  // first in, last out: held while the database is open
   std::string path_;
   sqlite3* db_ = nullptr;
   bool read_only_ = false;

@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <random>
@@ -226,6 +227,59 @@ class DataDirectory : public ::testing::Test {
   }
   fs::path dir_;
 };
+
+// A run of the server that is expected to end by itself: its exit status and output.
+struct ServerExit {
+  int status = -1;
+  std::string output;
+};
+ServerExit RunServerToExit(const fs::path& data_dir, int port) {
+  const std::string command = "timeout 30 " + testing::kServer.string() +
+                              " --listen 127.0.0.1:" + std::to_string(port) + " --data-dir " +
+                              data_dir.string() + " --threads 1 2>&1";
+  ServerExit run;
+  FILE* pipe = popen(command.c_str(), "r");
+  if (pipe == nullptr) return run;
+  char buffer[4096];
+  for (std::size_t n = 0; (n = fread(buffer, 1, sizeof(buffer), pipe)) > 0;) {
+    run.output.append(buffer, n);
+  }
+  run.status = pclose(pipe);
+  return run;
+}
+
+// A second server on a data directory in use, or on an address in use, refuses to start: two
+// servers would split the clients and take each other's updates for damage.
+TEST_F(DataDirectory, ASecondServerOnTheSameDirectoryOrPortRefusesToStart) {
+  const int port = FreePort();
+  ServerProcess first(dir_, port);
+  ASSERT_TRUE(first.started());
+  ASSERT_TRUE(CreateMap(first.stub(), "kept", kSide).ok());
+
+  const ServerExit same_dir = RunServerToExit(dir_, FreePort());
+  ASSERT_TRUE(WIFEXITED(same_dir.status)) << same_dir.output;
+  EXPECT_NE(WEXITSTATUS(same_dir.status), 0) << same_dir.output;
+  EXPECT_NE(WEXITSTATUS(same_dir.status), 124) << "it ran instead: " << same_dir.output;
+  EXPECT_NE(same_dir.output.find("is in use by another fcmi-server"), std::string::npos)
+      << same_dir.output;
+
+  const fs::path other = dir_.string() + "-other";
+  const ServerExit same_port = RunServerToExit(other, port);
+  fs::remove_all(other);
+  ASSERT_TRUE(WIFEXITED(same_port.status)) << same_port.output;
+  EXPECT_NE(WEXITSTATUS(same_port.status), 0) << same_port.output;
+  EXPECT_NE(WEXITSTATUS(same_port.status), 124) << "it ran instead: " << same_port.output;
+  EXPECT_NE(same_port.output.find("cannot listen"), std::string::npos) << same_port.output;
+
+  // The first is untouched, and once it is gone the directory opens again.
+  grpc::ClientContext context;
+  v1::ListMapsResponse maps;
+  ASSERT_TRUE(first.stub().ListMaps(&context, v1::ListMapsRequest{}, &maps).ok());
+  EXPECT_EQ(maps.maps_size(), 1);
+  first.Signal(SIGTERM);
+  ServerProcess again(dir_, port);
+  EXPECT_TRUE(again.started());
+}
 
 enum class Fullness { kTmpfs, kFileSizeLimit };
 
