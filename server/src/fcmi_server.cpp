@@ -29,8 +29,8 @@ FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
   registry_ = std::make_unique<MapRegistry>(options_.limits, *scheduler_, store_.get());
   if (store_) {
     store_->LoadAll([&](const std::string& id, const MapConfig& config, OccupancyGrid grid,
-                        std::uint64_t version) {
-      registry_->Restore(id, config, std::move(grid), version);
+                        std::uint64_t version, std::uint64_t snapshot_version) {
+      registry_->Restore(id, config, std::move(grid), version, snapshot_version);
       ++restored_;
     });
   }

@@ -116,10 +116,10 @@ std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapCo
 }
 
 void MapRegistry::Restore(const std::string& id, const MapConfig& config, OccupancyGrid grid,
-                          std::uint64_t version) {
+                          std::uint64_t version, std::uint64_t snapshot_version) {
   auto entry = std::make_shared<MapEntry>(id, config, std::move(grid));
   entry->version_ = version;
-  entry->compacted_version_ = version;
+  entry->compacted_version_ = snapshot_version;
   {
     const std::scoped_lock lock(mutex_);
     maps_.emplace(id, entry);

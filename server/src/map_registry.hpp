@@ -96,9 +96,10 @@ class MapRegistry {
   std::uint64_t Update(const std::shared_ptr<MapEntry>& entry_ptr, MapUpdate update,
                        std::optional<std::uint64_t> expected_version);
 
-  // Restores a map and its version from the store, without storing it again.
+  // Restores a map and its version from the store, without storing it again; the updates after
+  // the stored snapshot's version still count towards the next compaction.
   void Restore(const std::string& id, const MapConfig& config, OccupancyGrid grid,
-               std::uint64_t version);
+               std::uint64_t version, std::uint64_t snapshot_version);
 
  private:
   void ScheduleRefresh(const std::shared_ptr<MapEntry>& entry);

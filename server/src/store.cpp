@@ -411,7 +411,9 @@ class SqliteStore final : public Store {
         const std::string cell_bytes = Unsealed(Blob(maps.get(), 2), "its cells");
         Reader reader(cell_bytes);
         OccupancyGrid grid(config.geometry, reader.GetFloats());
-        auto version = static_cast<std::uint64_t>(sqlite3_column_int64(maps.get(), 3));
+        const auto snapshot_version =
+            static_cast<std::uint64_t>(sqlite3_column_int64(maps.get(), 3));
+        std::uint64_t version = snapshot_version;
         Statement updates(db_,
                           "SELECT version, data FROM updates WHERE id = ? AND version > ? "
                           "ORDER BY version");
@@ -427,7 +429,7 @@ class SqliteStore final : public Store {
           ApplyUpdate(update, grid);
           version = next;
         }
-        visit(id, config, std::move(grid), version);
+        visit(id, config, std::move(grid), version, snapshot_version);
       } catch (const std::exception& e) {
         throw std::runtime_error("store " + path_ + ": map " + id +
                                  " cannot be loaded: " + e.what());

@@ -49,9 +49,11 @@ class Store {
   // Replaces a map's snapshot and drops the updates it includes.
   virtual void Compact(const std::string& id, const OccupancyGrid& grid, std::uint64_t version) = 0;
 
-  // Calls visit for every stored map with its grid and version after replaying its updates.
-  using Visitor = std::function<void(const std::string& id, const MapConfig& config,
-                                     OccupancyGrid grid, std::uint64_t version)>;
+  // Calls visit for every stored map with its grid and version after replaying its updates,
+  // and the version of the snapshot they were replayed onto.
+  using Visitor =
+      std::function<void(const std::string& id, const MapConfig& config, OccupancyGrid grid,
+                         std::uint64_t version, std::uint64_t snapshot_version)>;
   virtual void LoadAll(const Visitor& visit) = 0;
 };
 

@@ -203,10 +203,10 @@ TEST(RegistryConcurrency, WritersReadersAndDeletionsKeepEveryUpdateInOrder) {
   // Everything accepted is in the store, and nothing of the deleted maps.
   auto store = Store::Open(dir.path.string());
   std::map<std::string, std::pair<OccupancyGrid, std::uint64_t>> stored;
-  store->LoadAll(
-      [&](const std::string& id, const MapConfig&, OccupancyGrid grid, std::uint64_t version) {
-        stored.emplace(id, std::pair{std::move(grid), version});
-      });
+  store->LoadAll([&](const std::string& id, const MapConfig&, OccupancyGrid grid,
+                     std::uint64_t version, std::uint64_t) {
+    stored.emplace(id, std::pair{std::move(grid), version});
+  });
   ASSERT_EQ(stored.size(), 1U);
   ASSERT_TRUE(stored.contains("shared"));
   EXPECT_EQ(stored.at("shared").second, final_version);
@@ -235,43 +235,44 @@ int StoredUpdateRows(const fs::path& dir, const std::string& id) {
 
 TEST(RegistryConcurrency, UpdatesRacingADeletionLeaveNothingInTheStore) {
   const TempDir dir;
-  auto store = Store::Open(dir.path.string());
-  ComputeScheduler scheduler(1);
-  MapRegistry registry(ServerLimits{}, scheduler, store.get());
-  for (int round = 0; round < 8; ++round) {
-    const auto entry = registry.Create("raced", SmallConfig(), RandomGrid(round));
-    std::atomic<int> accepted{0};
-    std::vector<std::thread> writers;
-    for (int w = 0; w < 3; ++w) {
-      writers.emplace_back([&, w] {
-        std::mt19937 rng(round * 10 + w);
-        try {
-          for (;;) {
-            registry.Update(entry, RandomPatch(rng), std::nullopt);
-            ++accepted;
+  OccupancyGrid expected = RandomGrid(99);
+  {
+    auto store = Store::Open(dir.path.string());
+    ComputeScheduler scheduler(1);
+    MapRegistry registry(ServerLimits{}, scheduler, store.get());
+    for (int round = 0; round < 8; ++round) {
+      const auto entry = registry.Create("raced", SmallConfig(), RandomGrid(round));
+      std::atomic<int> accepted{0};
+      std::vector<std::thread> writers;
+      for (int w = 0; w < 3; ++w) {
+        writers.emplace_back([&, w] {
+          std::mt19937 rng(round * 10 + w);
+          try {
+            for (;;) {
+              registry.Update(entry, RandomPatch(rng), std::nullopt);
+              ++accepted;
+            }
+          } catch (const RpcError& e) {
+            EXPECT_EQ(e.status().error_code(), grpc::StatusCode::NOT_FOUND);
           }
-        } catch (const RpcError& e) {
-          EXPECT_EQ(e.status().error_code(), grpc::StatusCode::NOT_FOUND);
-        }
-      });
+        });
+      }
+      while (accepted.load() < 20) std::this_thread::yield();
+      registry.Delete("raced");
+      for (std::thread& writer : writers) writer.join();
+      EXPECT_EQ(StoredUpdateRows(dir.path, "raced"), 0) << "round " << round;
     }
-    while (accepted.load() < 20) std::this_thread::yield();
-    registry.Delete("raced");
-    for (std::thread& writer : writers) writer.join();
-    EXPECT_EQ(StoredUpdateRows(dir.path, "raced"), 0) << "round " << round;
-  }
-  // A map of an ID used before starts with an empty log.
-  const OccupancyGrid fresh = RandomGrid(99);
-  const auto entry = registry.Create("raced", SmallConfig(), fresh);
-  std::mt19937 rng(5);
-  const MapUpdate update = RandomPatch(rng);
-  EXPECT_EQ(registry.Update(entry, update, std::nullopt), 1U);
-  OccupancyGrid expected = fresh;
-  ApplyUpdate(update, expected);
+    // A map of an ID used before starts with an empty log.
+    const auto entry = registry.Create("raced", SmallConfig(), expected);
+    std::mt19937 rng(5);
+    const MapUpdate update = RandomPatch(rng);
+    EXPECT_EQ(registry.Update(entry, update, std::nullopt), 1U);
+    ApplyUpdate(update, expected);
+  }  // the store is closed: it is opened again below
   std::vector<std::pair<std::string, std::uint64_t>> loaded;
   Store::Open(dir.path.string())
       ->LoadAll([&](const std::string& id, const MapConfig&, const OccupancyGrid& grid,
-                    std::uint64_t version) {
+                    std::uint64_t version, std::uint64_t) {
         loaded.emplace_back(id, version);
         EXPECT_EQ(CellsOf(grid), CellsOf(expected));
       });

@@ -674,6 +674,44 @@ TEST_F(Server, StoreBringsMapsBackAtTheirVersion) {
   EXPECT_EQ(stub_->GetMap(&gone_context, gone, &gone_reply).error_code(), StatusCode::NOT_FOUND);
 }
 
+// Rows of the store's update log, read from its file.
+int StoredUpdateRows(const std::string& data_dir) {
+  sqlite3* db = nullptr;
+  int rows = -1;
+  if (sqlite3_open_v2((data_dir + "/fcmi.sqlite3").c_str(), &db, SQLITE_OPEN_READONLY, nullptr) ==
+      SQLITE_OK) {
+    sqlite3_stmt* count = nullptr;
+    sqlite3_prepare_v2(db, "SELECT COUNT(*) FROM updates", -1, &count, nullptr);
+    if (sqlite3_step(count) == SQLITE_ROW) rows = sqlite3_column_int(count, 0);
+    sqlite3_finalize(count);
+  }
+  sqlite3_close(db);
+  return rows;
+}
+
+// Updates from before a restart count towards the next compaction: a server restarted more
+// often than it compacts keeps its log as short as one that runs on.
+TEST_F(Server, RestartsDoNotPostponeCompaction) {
+  UseStore();
+  const OccupancyGrid grid = fcmi::testing::RandomRooms(30, 20, 5);
+  ASSERT_TRUE(Create(MapRequest("often", grid, 16)).ok());
+  std::uint32_t updates = 0;
+  for (int restart = 0; restart < 4; ++restart) {
+    for (int i = 0; i < 200; ++i, ++updates) {  // fewer than a compaction's 256
+      ASSERT_TRUE(Update(PatchUpdate("often", updates % 28, updates % 18, 2, 2, 0.3F)).ok());
+    }
+    Start();
+  }
+  EXPECT_EQ(Info("often").version(), 800U);
+  stub_.reset();
+  server_.reset();
+  const int rows = StoredUpdateRows(data_dir_);
+  EXPECT_GE(rows, 0);
+  EXPECT_LT(rows, 256) << "the log was not compacted across restarts";
+  Start();
+  EXPECT_EQ(Info("often").version(), 800U);
+}
+
 std::string StartError(const ServerOptions& options) {
   try {
     FcmiServer server(options);
