@@ -31,17 +31,13 @@ class FcmiService final : public v1::Fcmi::Service {
   grpc::Status ListMaps(grpc::ServerContext* context, const v1::ListMapsRequest* request,
                         v1::ListMapsResponse* reply) override {
     return Call("ListMaps", *context, Access::kRead, "", [&] {
-      grpc::Status status = server::ListMaps(context_, *request, reply);
-      // A token scoped to prefixes sees only its own maps.
+      // A token scoped to prefixes sees only its own maps, in its pages and in their tokens.
       const TokenGrant* grant = nullptr;
-      if (status.ok() && policy_->Check(*context, Access::kRead, "", &grant).ok() &&
-          grant != nullptr) {
-        auto* maps = reply->mutable_maps();
-        for (int i = maps->size() - 1; i >= 0; --i) {
-          if (!grant->Covers(maps->Get(i).map_id())) maps->DeleteSubrange(i, 1);
-        }
-      }
-      return status;
+      const grpc::Status allowed = policy_->Check(*context, Access::kRead, "", &grant);
+      if (!allowed.ok()) return allowed;
+      if (grant == nullptr) return server::ListMaps(context_, *request, reply);
+      return server::ListMaps(context_, *request, reply,
+                              [grant](const std::string& id) { return grant->Covers(id); });
     });
   }
   grpc::Status DeleteMap(grpc::ServerContext* context, const v1::DeleteMapRequest* request,

@@ -158,12 +158,13 @@ void MapRegistry::Delete(const std::string& id) {
   entry->changed_.notify_all();
 }
 
-std::vector<std::shared_ptr<MapEntry>> MapRegistry::List(const std::string& after,
-                                                         std::size_t limit) const {
+std::vector<std::shared_ptr<MapEntry>> MapRegistry::List(
+    const std::string& after, std::size_t limit,
+    const std::function<bool(const std::string&)>& visible) const {
   const std::scoped_lock lock(mutex_);
   std::vector<std::shared_ptr<MapEntry>> out;
   for (auto it = maps_.upper_bound(after); it != maps_.end() && out.size() < limit; ++it) {
-    out.push_back(it->second);
+    if (!visible || visible(it->first)) out.push_back(it->second);
   }
   return out;
 }

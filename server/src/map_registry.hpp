@@ -2,6 +2,7 @@
 
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -87,8 +88,10 @@ class MapRegistry {
   [[nodiscard]] std::shared_ptr<MapEntry> Find(const std::string& id) const;
   void Delete(const std::string& id);
   // Up to `limit` maps with IDs after `after`, in ID order.
-  [[nodiscard]] std::vector<std::shared_ptr<MapEntry>> List(const std::string& after,
-                                                            std::size_t limit) const;
+  // Of those `visible` admits, when set.
+  [[nodiscard]] std::vector<std::shared_ptr<MapEntry>> List(
+      const std::string& after, std::size_t limit,
+      const std::function<bool(const std::string&)>& visible = {}) const;
   [[nodiscard]] std::size_t size() const;
 
   // Applies a validated update (after storing it) and returns the new version. Throws

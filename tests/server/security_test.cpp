@@ -119,6 +119,25 @@ TEST_F(Security, TokensWithRolesAndMapPrefixes) {
   EXPECT_EQ(seen.maps(0).map_id(), "fleet-a.1");
   ASSERT_TRUE(List(*stub_, "admin-secret", &seen).ok());
   EXPECT_EQ(seen.maps_size(), 4);
+  // Page by page, neither the pages nor their tokens name another fleet's maps.
+  ASSERT_TRUE(CreateWith(*stub_, "fleet-a-secret", "fleet-a.2").ok());
+  ASSERT_TRUE(CreateWith(*stub_, "fleet-b-secret", "fleet-b.3").ok());
+  std::vector<std::string> paged;
+  std::string token;
+  for (int page = 0; page < 10; ++page) {
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", "Bearer fleet-a-secret");
+    v1::ListMapsRequest request;
+    request.set_page_size(1);
+    request.set_page_token(token);
+    v1::ListMapsResponse reply;
+    ASSERT_TRUE(stub_->ListMaps(&context, request, &reply).ok());
+    for (const v1::MapInfo& map : reply.maps()) paged.push_back(map.map_id());
+    token = reply.next_page_token();
+    EXPECT_TRUE(token.empty() || token.rfind("fleet-a.", 0) == 0) << token;
+    if (token.empty()) break;
+  }
+  EXPECT_EQ(paged, (std::vector<std::string>{"fleet-a.1", "fleet-a.2"}));
   {
     grpc::ClientContext context;
     context.AddMetadata("authorization", "Bearer fleet-a-secret");

@@ -26,8 +26,11 @@ grpc::Status CreateMap(ServiceContext& service, const v1::CreateMapRequest& requ
                        v1::MapInfo* reply);
 grpc::Status GetMap(ServiceContext& service, const v1::GetMapRequest& request,
                     v1::GetMapResponse* reply);
+// Pages through the maps `visible` admits (all when it is empty), so that a page and its
+// token name none of the others.
 grpc::Status ListMaps(ServiceContext& service, const v1::ListMapsRequest& request,
-                      v1::ListMapsResponse* reply);
+                      v1::ListMapsResponse* reply,
+                      const std::function<bool(const std::string&)>& visible = {});
 grpc::Status DeleteMap(ServiceContext& service, const v1::DeleteMapRequest& request);
 grpc::Status UpdateMap(ServiceContext& service, const v1::UpdateMapRequest& request,
                        v1::UpdateMapResponse* reply);

@@ -8,7 +8,8 @@ constexpr std::uint32_t kMaxPage = 1000;
 }  // namespace
 
 grpc::Status ListMaps(ServiceContext& service, const v1::ListMapsRequest& request,
-                      v1::ListMapsResponse* reply) {
+                      v1::ListMapsResponse* reply,
+                      const std::function<bool(const std::string&)>& visible) {
   return Guarded([&] {
     Require(request.page_size() <= kMaxPage, grpc::StatusCode::INVALID_ARGUMENT,
             "page_size must be at most " + std::to_string(kMaxPage));
@@ -16,7 +17,7 @@ grpc::Status ListMaps(ServiceContext& service, const v1::ListMapsRequest& reques
     if (!request.page_token().empty()) ValidateMapId(request.page_token(), "page_token");
     const std::size_t size = request.page_size() == 0 ? kDefaultPage : request.page_size();
     // One more than the page tells whether another page follows.
-    const auto maps = service.registry.List(request.page_token(), size + 1);
+    const auto maps = service.registry.List(request.page_token(), size + 1, visible);
     for (std::size_t i = 0; i < std::min(size, maps.size()); ++i) {
       FillInfo(*maps[i], reply->add_maps());
     }
