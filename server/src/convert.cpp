@@ -38,12 +38,11 @@ GridGeometry ToGeometry(const v1::GridGeometry& g, const ServerLimits& limits) {
   Require(cells <= limits.max_cells_per_map, StatusCode::RESOURCE_EXHAUSTED,
           "geometry: " + Str(cells) + " cells exceed the limit of " +
               Str(limits.max_cells_per_map) + " per map");
-  // A surface is sent in chunks of whole rows of at most 1 MiB: one row of floats and best
-  // headings must fit.
-  constexpr std::uint32_t kMaxSide = 65536;
-  Require(g.width() <= kMaxSide && g.height() <= kMaxSide, StatusCode::INVALID_ARGUMENT,
+  // A surface is sent in chunks of whole rows (ServerLimits::MaxSide).
+  const std::uint32_t max_side = limits.MaxSide();
+  Require(g.width() <= max_side && g.height() <= max_side, StatusCode::INVALID_ARGUMENT,
           "geometry: " + Str(g.width()) + " x " + Str(g.height()) + " cells; a side may have at " +
-              "most " + Str(kMaxSide) + " cells");
+              "most " + Str(max_side) + " cells on this server");
   Require(std::isfinite(g.resolution()) && g.resolution() > 0.0, StatusCode::INVALID_ARGUMENT,
           "geometry.resolution must be a positive number of metres");
   Require(std::isfinite(g.origin().x()) && std::isfinite(g.origin().y()) &&

@@ -67,7 +67,7 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->capture_default_str();
   app.add_option("--max-message-bytes", l.max_message_bytes, "Largest gRPC message accepted")
       ->envname("FCMI_MAX_MESSAGE_BYTES")
-      ->check(CLI::Range(1024, 1 << 30))
+      ->check(CLI::Range(fcmi::server::kMinMessageBytes, std::size_t{1} << 30))
       ->capture_default_str();
   app.add_option("--max-viewpoints", l.max_viewpoints, "Largest k of a viewpoint request")
       ->envname("FCMI_MAX_VIEWPOINTS")

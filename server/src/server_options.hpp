@@ -1,5 +1,6 @@
 #pragma once
 
+#include <algorithm>
 #include <cstddef>
 #include <cstdint>
 #include <string>
@@ -16,7 +17,22 @@ struct ServerLimits {
   std::size_t max_message_bytes = std::size_t{64} << 20;
   std::uint32_t max_viewpoints = 1000;
   std::size_t max_poses = 10000;
+
+  // A surface goes out in messages of whole rows, at most 1 MiB and within the message limit,
+  // each with room for its other fields.
+  static constexpr std::size_t kChunkOverheadBytes = 4096;
+  [[nodiscard]] std::size_t ChunkPayloadBytes() const {
+    return std::min(std::size_t{1} << 20, max_message_bytes) - kChunkOverheadBytes;
+  }
+  // The longest side a map may have: one row of floats and best headings (8 bytes a cell)
+  // must fit in a chunk.
+  [[nodiscard]] std::uint32_t MaxSide() const {
+    return static_cast<std::uint32_t>(std::min<std::size_t>(65536, ChunkPayloadBytes() / 8));
+  }
 };
+
+// The smallest --max-message-bytes: room for a chunk's overhead and a useful row.
+inline constexpr std::size_t kMinMessageBytes = 64 * 1024;
 
 struct ServerOptions {
   std::string listen_address = "127.0.0.1:50051";

@@ -378,6 +378,28 @@ TEST_F(Server, UpdatesCountVersionsAndCheckThem) {
   EXPECT_EQ(Info("m").version(), 13U);
 }
 
+// With a small message limit the chunks shrink to fit it, and sides are limited so that one
+// row still fits.
+TEST_F(Server, ChunksFollowASmallMessageLimit) {
+  options_.limits.max_message_bytes = kMinMessageBytes;
+  Start();
+  const int side = static_cast<int>(options_.limits.MaxSide());
+  v1::CreateMapRequest wide = MapRequest("wide", fcmi::testing::RandomMap(side, 4, 3), 8);
+  wide.clear_cells();  // all unknown: the cells alone would not fit a message
+  ASSERT_TRUE(Create(wide).ok());
+  const SurfaceRead read = ReadSurface(*stub_, SurfaceOf("wide"));
+  ASSERT_TRUE(read.status.ok()) << read.status.error_message();
+  EXPECT_EQ(read.values.size(), static_cast<std::size_t>(side) * 4);
+  EXPECT_GE(read.chunks, 2);
+  EXPECT_LE(read.largest_chunk, kMinMessageBytes);
+  v1::CreateMapRequest wider = MapRequest("wider", fcmi::testing::RandomMap(side + 1, 1, 3), 8);
+  wider.clear_cells();
+  const grpc::Status refused = Create(wider);
+  EXPECT_EQ(refused.error_code(), StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(refused.error_message().find("at most " + std::to_string(side)), std::string::npos)
+      << refused.error_message();
+}
+
 TEST_F(Server, SurfaceMatchesTheEngineInChunksOfAtMostOneMebibyte) {
   const OccupancyGrid grid = fcmi::testing::RandomRooms(700, 420, 5);
   ASSERT_TRUE(Create(MapRequest("big", grid, 32)).ok());

@@ -64,7 +64,8 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
                                    const v1::GetSurfaceRequest& request);
 // Sends a result as chunks of at most 1 MiB; false if the stream broke.
 template <typename Send>
-bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding, Send&& send);
+bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding,
+                       const ServerLimits& limits, Send&& send);
 
 void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, MapEntry& entry,
                        const MapSnapshot& snapshot, const v1::GetViewpointsRequest& request,

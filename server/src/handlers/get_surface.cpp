@@ -10,9 +10,9 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
     const auto entry = service.registry.Find(request.map_id());
     const auto snapshot = AwaitSnapshot(service, *entry, context);
     const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, request);
-    const bool sent = SendSurfaceChunks(result, request.encoding(), [&](v1::SurfaceChunk chunk) {
-      return !Ended(context) && writer.Write(chunk);
-    });
+    const bool sent = SendSurfaceChunks(
+        result, request.encoding(), service.limits,
+        [&](v1::SurfaceChunk chunk) { return !Ended(context) && writer.Write(chunk); });
     Require(sent, grpc::StatusCode::CANCELLED, "the call ended while the surface was sent");
   });
 }

@@ -1,4 +1,4 @@
-// Template part of common.hpp: chunking a surface into messages of at most 1 MiB.
+// Template part of common.hpp: chunking a surface into messages of whole rows.
 #pragma once
 
 #include <algorithm>
@@ -7,17 +7,16 @@
 
 namespace fcmi::server {
 
-inline constexpr std::size_t kMaxChunkBytes = std::size_t{1} << 20;
-// Room for the message's other fields and the encoding overhead of packed floats.
-inline constexpr std::size_t kChunkPayloadBytes = kMaxChunkBytes - 4096;
-
 template <typename Send>
-bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding, Send&& send) {
+bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding,
+                       const ServerLimits& limits, Send&& send) {
   const bool uint16 = encoding == v1::SURFACE_ENCODING_UINT16;
   const bool headings = !result.best_heading.empty();
   const auto width = static_cast<std::size_t>(result.region.width);
   const std::size_t bytes_per_row = width * ((uint16 ? 2 : 4) + (headings ? 4 : 0));
-  const std::size_t rows_per_chunk = std::max<std::size_t>(1, kChunkPayloadBytes / bytes_per_row);
+  // ToGeometry's side limit makes a row fit.
+  const std::size_t rows_per_chunk =
+      std::max<std::size_t>(1, limits.ChunkPayloadBytes() / bytes_per_row);
   float peak = 0.0F;
   for (const float v : result.mi) peak = std::max(peak, v);
   const double scale = peak > 0.0F ? peak / 65535.0 : 1.0;
@@ -39,8 +38,8 @@ bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding
       std::string codes(count * width * 2, '\0');
       std::size_t at = 0;
       for (auto it = begin; it != end; ++it) {
-        const auto code = static_cast<std::uint16_t>(
-            std::clamp(std::lround(*it / scale), 0L, 65535L));
+        const auto code =
+            static_cast<std::uint16_t>(std::clamp(std::lround(*it / scale), 0L, 65535L));
         codes[at++] = static_cast<char>(code & 0xFF);
         codes[at++] = static_cast<char>(code >> 8);
       }

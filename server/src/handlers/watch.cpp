@@ -38,12 +38,13 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
       } else {
         const SurfaceResult result =
             ComputeSurfaceResult(service, context, *entry, *snapshot, request.surface());
-        ok = SendSurfaceChunks(result, request.surface().encoding(), [&](v1::SurfaceChunk chunk) {
-          v1::WatchEvent event;
-          event.set_version(chunk.version());
-          *event.mutable_surface_chunk() = std::move(chunk);
-          return !Ended(context) && writer.Write(event);
-        });
+        ok = SendSurfaceChunks(result, request.surface().encoding(), service.limits,
+                               [&](v1::SurfaceChunk chunk) {
+                                 v1::WatchEvent event;
+                                 event.set_version(chunk.version());
+                                 *event.mutable_surface_chunk() = std::move(chunk);
+                                 return !Ended(context) && writer.Write(event);
+                               });
       }
       if (!ok) break;
       sent = version;
