@@ -18,10 +18,6 @@ namespace {
 
 using detail::AxisClassBuffers;
 
-// Window bounds that lie on a beam within rounding count as on it (radians, as in
-// InFieldOfView).
-constexpr double kBoundaryTolerance = 1e-9;
-
 void ValidateOptions(const SurfaceOptions& options, const OccupancyGrid& grid) {
   ValidateInformationWeights(options.information_weights, grid.geometry());
   if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
@@ -91,15 +87,15 @@ std::vector<int> OutsideWindow(const std::vector<int>& list, const BeamWindow& w
 
 BeamWindow FieldOfViewWindow(int beams, double fov) {
   if (beams <= 0) throw std::invalid_argument("beams must be positive");
-  if (!(fov > 0.0) || fov > kFullCircle + kBoundaryTolerance) {
+  if (!(fov > 0.0) || fov > kFullCircle + kFieldOfViewTolerance) {
     throw std::invalid_argument("field of view must be in (0, 2 pi] radians, got " +
                                 std::to_string(fov));
   }
-  if (fov >= kFullCircle - kBoundaryTolerance) return {0, beams};
+  if (fov >= kFullCircle - kFieldOfViewTolerance) return {0, beams};
   // Offsets t with -half <= t < half, in beams.
   const double dtheta = kFullCircle / beams;
   const double half = fov / 2.0 / dtheta;
-  const double tolerance = kBoundaryTolerance / dtheta;
+  const double tolerance = kFieldOfViewTolerance / dtheta;
   // Offset 0 always lies inside, so the window is never empty, however narrow the view.
   const int first = std::min(0, static_cast<int>(std::ceil(-half - tolerance)));
   const int last = std::max(0, static_cast<int>(std::ceil(half - tolerance)) - 1);
@@ -107,8 +103,11 @@ BeamWindow FieldOfViewWindow(int beams, double fov) {
 }
 
 int NearestHeadingIndex(int beams, double heading) {
-  const double index = std::round(heading / (kFullCircle / beams));
-  return Wrap(static_cast<int>(std::fmod(index, beams)), beams);
+  if (beams <= 0) throw std::invalid_argument("beams must be positive");
+  if (!std::isfinite(heading)) throw std::invalid_argument("heading must be finite");
+  // Within one turn first: the heading in beam spacings could be past any int.
+  const double turn = std::remainder(heading, kFullCircle);
+  return Wrap(static_cast<int>(std::lround(turn / (kFullCircle / beams))), beams);
 }
 
 double BestHeadingSurface::HeadingAt(int x, int y) const {
@@ -134,7 +133,9 @@ Surface<float> ComputeHeadingSurface(const OccupancyGrid& grid, const MiParams& 
   std::optional<ThreadPool> own_pool;
   ThreadPool& pool = options.pool != nullptr ? *options.pool : own_pool.emplace(options.threads);
   WindowSums sums(grid, params, options, pool);
-  const std::vector<int> beams = WindowBeams(window, params.beams, heading_index);
+  // Any index names a heading: reduced first, so that the window's beams cannot overflow.
+  const std::vector<int> beams =
+      WindowBeams(window, params.beams, Wrap(heading_index, params.beams));
   sums.Add(beams, 1.0F, [&](int swept) {
     if (options.progress) {
       options.progress(std::min(1.0, swept / static_cast<double>(beams.size())));

@@ -198,6 +198,7 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
     take_in({v.cell_x + 0.5, v.cell_y + 0.5}, grid_heading.value_or(0.0));
     ++units_done;
   }
+  if (fleet.progress) fleet.progress(1.0);  // also when fewer than k cells could be picked
   return picked;
 }
 

@@ -1,5 +1,6 @@
 #include "fcmi/grid.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 #include <stdexcept>
@@ -25,6 +26,13 @@ void ValidateGeometry(const GridGeometry& geometry) {
   if (!std::isfinite(geometry.origin.x) || !std::isfinite(geometry.origin.y) ||
       !std::isfinite(geometry.origin.yaw)) {
     throw std::invalid_argument("grid origin must be finite");
+  }
+  // Every world coordinate of the map must be finite too (a corner at 1e308 m is not).
+  const double extent = std::max(geometry.width, geometry.height) * geometry.resolution;
+  if (!std::isfinite(std::abs(geometry.origin.x) + std::abs(geometry.origin.y) + 2.0 * extent)) {
+    throw std::invalid_argument("grid of " + std::to_string(geometry.width) + " x " +
+                                std::to_string(geometry.height) +
+                                " cells reaches past finite world coordinates at its resolution");
   }
 }
 
@@ -72,8 +80,8 @@ OccupancyGrid OccupancyGrid::FromRosInt8(GridGeometry geometry,
   for (std::size_t i = 0; i < values.size(); ++i) {
     const std::optional<float> p = OccupancyFromRosInt8(values[i]);
     if (!p) {
-      throw std::invalid_argument("ROS occupancy value " + std::to_string(values[i]) +
-                                  " at cell " + std::to_string(i) + " is outside -1..100");
+      throw std::invalid_argument("ROS occupancy value " + std::to_string(values[i]) + " at cell " +
+                                  std::to_string(i) + " is outside -1..100");
     }
     cells[i] = *p;
   }

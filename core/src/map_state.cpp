@@ -99,7 +99,7 @@ struct MapState::Engine {
       const int beam = static_cast<int>(j);
       layouts[j] =
           BuildAngleLayout(grid.width(), grid.height(), dtheta * beam, options.rays_per_cell,
-                           options.sample_rule, detail::BeamIsXMajor(beam, params.beams));
+                           options.sample_rule, BeamIsXMajor(beam, params.beams));
     });
     for (const AngleLayout& layout : layouts) {
       full_work += detail::WindowWork(layout, detail::FullWindows(layout));

@@ -41,12 +41,12 @@ double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
 
 bool InFieldOfView(double theta, double heading, double fov) {
   // Bounds that fall on a beam within rounding count as on it, as in FieldOfViewWindow.
-  constexpr double kTolerance = 1e-9;
-  if (fov >= kFullCircle - kTolerance) return true;
-  double offset = std::fmod(theta - (heading - fov / 2.0) + kTolerance, kFullCircle);
-  if (offset < 0) offset += kFullCircle;
+  if (fov >= kFullCircle - kFieldOfViewTolerance) return true;
   // However narrow the field, the beam along the heading is in it.
-  return offset < std::max(fov, 2.0 * kTolerance);
+  if (std::abs(std::remainder(theta - heading, kFullCircle)) <= kFieldOfViewTolerance) return true;
+  double offset = std::fmod(theta - (heading - fov / 2.0) + kFieldOfViewTolerance, kFullCircle);
+  if (offset < 0) offset += kFullCircle;
+  return offset < fov;
 }
 
 double PoseEvaluator::Evaluate(GridPoint start, double heading, double fov, int beams) const {

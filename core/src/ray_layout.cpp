@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <stdexcept>
 
 namespace fcmi {
@@ -145,6 +146,11 @@ PhaseLayout BuildPhase(const PhaseGeometry& g, int major_size, int minor_size) {
 }  // namespace
 
 bool IsXMajor(double theta) { return std::abs(std::cos(theta)) >= std::abs(std::sin(theta)); }
+
+bool BeamIsXMajor(int beam, int beams) {
+  const int lead = beams % 2 == 0 ? beam % (beams / 2) : beam;
+  return IsXMajor(2.0 * std::numbers::pi / beams * lead);
+}
 
 AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell,
                              SampleRule rule, std::optional<bool> x_major) {

@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <random>
+#include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "fcmi/oracle.hpp"
@@ -26,6 +28,9 @@ double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& param
 double SimulatedJointInformationGain(const OccupancyGrid& grid, const MiParams& params,
                                      std::span<const GridPoint> starts,
                                      const SimulationOptions& options) {
+  if (options.samples < 1) {
+    throw std::invalid_argument("samples must be positive, got " + std::to_string(options.samples));
+  }
   const GridGeometry& geometry = grid.geometry();
   const std::size_t cells = geometry.CellCount();
   std::vector<double> probability(cells);

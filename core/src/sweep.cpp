@@ -580,11 +580,6 @@ std::vector<int> AllBeams(int beams) {
   return all;
 }
 
-bool BeamIsXMajor(int j, int beams) {
-  const int lead = beams % 2 == 0 ? j % (beams / 2) : j;
-  return IsXMajor(kFullCircle / beams * lead);
-}
-
 std::vector<std::vector<int>> BeamGroups(int beams, bool x_major) {
   return BeamGroups(beams, x_major, AllBeams(beams));
 }

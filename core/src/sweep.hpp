@@ -198,10 +198,6 @@ int SweepBeamsInBothClasses(AxisClassBuffers<T>& x_major, AxisClassBuffers<T>& y
 // Every beam index, 0..beams-1.
 [[nodiscard]] std::vector<int> AllBeams(int beams);
 
-// The axis class of beam j, the same for j and j + beams / 2 (either axis is valid at 45
-// degrees, where rounding could pick differently for the two).
-[[nodiscard]] bool BeamIsXMajor(int j, int beams);
-
 // Beam indices grouped for one sweep each: theta and theta + pi share a ray geometry.
 [[nodiscard]] std::vector<std::vector<int>> BeamGroups(int beams, bool x_major);
 // The same groups, in the same order, holding only the listed beams (each once).

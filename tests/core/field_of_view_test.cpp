@@ -3,7 +3,9 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <set>
@@ -50,12 +52,64 @@ TEST(FieldOfViewWindow, RejectsEmptyOrOverfullFields) {
                std::invalid_argument);
   // A narrow field still holds the beam it points along.
   EXPECT_EQ(FieldOfViewWindow(8, 0.1).count, 1);
-  for (const double tiny : {1e-8, 1e-10, 1e-300}) {
+  for (const double tiny : {1e-8, 1e-10, 1e-300, 2e-6, 2e-9}) {
     EXPECT_EQ(FieldOfViewWindow(200, tiny).count, 1) << tiny;
     EXPECT_EQ(FieldOfViewWindow(200, tiny).first, 0) << tiny;
     EXPECT_TRUE(InFieldOfView(0.3, 0.3, tiny)) << tiny;
     EXPECT_FALSE(InFieldOfView(0.3 + kFullCircle / 200, 0.3, tiny)) << tiny;
   }
+}
+
+TEST(NearestHeadingIndex, AnyFiniteHeadingWithinOneTurn) {
+  EXPECT_EQ(NearestHeadingIndex(200, 0.0), 0);
+  EXPECT_EQ(NearestHeadingIndex(200, -kFullCircle / 200), 199);
+  EXPECT_EQ(NearestHeadingIndex(200, 5 * kFullCircle + kPi), 100);
+  for (const double far : {1e308, -1e308, 6e305, 1e20}) {
+    const int index = NearestHeadingIndex(200, far);
+    EXPECT_GE(index, 0) << far;
+    EXPECT_LT(index, 200) << far;
+    EXPECT_EQ(index, NearestHeadingIndex(200, std::remainder(far, kFullCircle))) << far;
+  }
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const double bad : {std::nan(""), inf, -inf}) {
+    EXPECT_THROW((void)NearestHeadingIndex(200, bad), std::invalid_argument) << bad;
+  }
+  EXPECT_THROW((void)NearestHeadingIndex(0, 1.0), std::invalid_argument);
+}
+
+TEST(HeadingSurface, AnyIndexNamesAHeading) {
+  const OccupancyGrid grid = testing::RandomMap(20, 15, 6);
+  const MiParams params{.beams = 16};
+  const std::vector<float> expected =
+      ComputeHeadingSurface(grid, params, kPi / 2, std::numeric_limits<int>::max() % 16).mi;
+  EXPECT_EQ(ComputeHeadingSurface(grid, params, kPi / 2, std::numeric_limits<int>::max()).mi,
+            expected);
+  EXPECT_EQ(ComputeHeadingSurface(grid, params, kPi / 2, 15 - 16 * 1000).mi,
+            ComputeHeadingSurface(grid, params, kPi / 2, 15).mi);
+}
+
+// A best heading as reported (a float, world frame) selects the beams its MI came from: the
+// per-pose query at it gives the same MI as at the exact beam angle.
+TEST(BestHeading, ReportedHeadingsReproduceTheirMi) {
+  const OccupancyGrid random = testing::RandomMap(60, 40, 8);
+  const OccupancyGrid grid({60, 40, 0.05, {1.5, -2.0, 0.3}},
+                           {random.cells().begin(), random.cells().end()});
+  const MiParams params;  // 200 beams: at 90 degrees the window's bounds lie on beams
+  const BestHeadingSurface best = ComputeBestHeading(grid, params, kPi / 2, 1);
+  const std::vector<float> headings = best.WorldHeadings();
+  const PoseEvaluator oracle(grid, params);
+  int differing = 0;
+  for (int y = 0; y < 40; y += 3) {
+    for (int x = 0; x < 60; x += 3) {
+      const WorldPoint centre = GridToWorld(grid.geometry(), {x + 0.5, y + 0.5});
+      const double exact =
+          oracle.EvaluateWorld(centre, best.HeadingAt(x, y) + grid.geometry().origin.yaw, kPi / 2);
+      const double reported =
+          oracle.EvaluateWorld(centre, headings[grid.geometry().Index(x, y)], kPi / 2);
+      if (std::abs(reported - exact) > 1e-9 * exact) ++differing;
+    }
+  }
+  EXPECT_EQ(differing, 0);
 }
 
 TEST(HeadingSurface, FourQuadrantsAddUpToTheFullCircle) {

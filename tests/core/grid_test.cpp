@@ -23,6 +23,13 @@ TEST(Grid, RejectsBadGeometryAndValues) {
                std::invalid_argument);
   EXPECT_THROW(OccupancyGrid({1, 1, 1.0, {}}, {1.5F}), std::invalid_argument);
   EXPECT_THROW(OccupancyGrid({1, 1, 1.0, {std::nan(""), 0, 0}}, {0.5F}), std::invalid_argument);
+  // Finite in every part, but the far corner is not.
+  EXPECT_THROW(OccupancyGrid({30, 20, 1e308, {}}, std::vector<float>(600, 0.5F)),
+               std::invalid_argument);
+  EXPECT_THROW(OccupancyGrid({2, 2, 1e307, {1.7e308, 0, 0}}, std::vector<float>(4, 0.5F)),
+               std::invalid_argument);
+  EXPECT_NO_THROW(
+      OccupancyGrid({30, 20, 1e300, {1e300, -1e300, 0}}, std::vector<float>(600, 0.5F)));
 }
 
 TEST(Grid, RosInt8Conversion) {

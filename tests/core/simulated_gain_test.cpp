@@ -42,6 +42,17 @@ double Spearman(const std::vector<double>& a, const std::vector<double>& b) {
   return sab / std::sqrt(saa * sbb);
 }
 
+TEST(SimulatedGain, NeedsSamples) {
+  const OccupancyGrid grid = testing::RandomMap(10, 10, 1);
+  for (const int samples : {0, -3}) {
+    SimulationOptions options;
+    options.samples = samples;
+    EXPECT_THROW((void)SimulatedInformationGain(grid, MiParams{.beams = 8}, {5.5, 5.5}, options),
+                 std::invalid_argument)
+        << samples;
+  }
+}
+
 TEST(SimulatedGain, RanksViewpointsLikeFcmi) {
   const OccupancyGrid grid = testing::ShippedMap("classroom_incomplete_small");
   const MiParams params;

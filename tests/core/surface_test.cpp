@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "error_figures.hpp"
 #include "fcmi/oracle.hpp"
@@ -33,13 +34,15 @@ TEST(Surface, SimdPassReproducesTheScalarReference) {
   const OccupancyGrid maps[] = {testing::RandomMap(61, 43, 1), testing::RandomRooms(70, 52, 2),
                                 testing::ShippedMap("classroom_incomplete_small")};
   for (const OccupancyGrid& grid : maps) {
-    for (const int rays : {1, 2, 3}) {
-      const MiParams params{.beams = 37};
+    // 8 and 200 beams hold beams at 45 degrees, where either axis is valid.
+    for (const auto& [beams, rays] : {std::pair{37, 1}, {37, 2}, {37, 3}, {200, 1}, {8, 2}}) {
+      const MiParams params{.beams = beams};
       SurfaceOptions options;
       options.rays_per_cell = rays;
       const Surface<double> fast = ComputeSurfaceF64(grid, params, options);
       const Surface<double> ref = ComputeSurfaceReference(grid, params, rays);
-      EXPECT_LT(MaxErrorOverMax(fast.mi, ref.mi), 1e-9) << grid.width() << " rays " << rays;
+      EXPECT_LT(MaxErrorOverMax(fast.mi, ref.mi), 1e-9)
+          << grid.width() << " beams " << beams << " rays " << rays;
       EXPECT_LT(MaxRelativeError(fast.mi, ref.mi, 0.01), 1e-9);
     }
   }

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -332,6 +333,26 @@ TEST(ConditionedViewpoints, ProgressCanAbandonTheSelection) {
   EXPECT_THROW((void)ConditionedViewpoints(grid, MiParams{.beams = 16}, query, fleet),
                std::runtime_error);
   EXPECT_EQ(calls, 3);
+}
+
+// Progress ends at 1, with every pick made or with fewer cells than picks asked for.
+TEST(ConditionedViewpoints, ProgressEndsAtOne) {
+  const OccupancyGrid grid = testing::RandomMap(12, 10, 5);
+  for (const int k : {3, 500}) {
+    for (const double fov : {kFullCircle, std::numbers::pi / 2}) {
+      ViewpointQuery query;
+      query.k = k;
+      query.candidates.require_known_free = false;
+      FleetOptions fleet;
+      fleet.fov = fov;
+      std::vector<double> reports;
+      fleet.progress = [&](double done) { reports.push_back(done); };
+      (void)ConditionedViewpoints(grid, MiParams{.beams = 16}, query, fleet);
+      ASSERT_FALSE(reports.empty());
+      EXPECT_EQ(reports.back(), 1.0) << "k " << k << " fov " << fov;
+      EXPECT_TRUE(std::is_sorted(reports.begin(), reports.end())) << "k " << k << " fov " << fov;
+    }
+  }
 }
 
 }  // namespace

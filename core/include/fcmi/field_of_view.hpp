@@ -20,7 +20,8 @@ struct BeamWindow {
 // Throws std::invalid_argument unless 0 < fov <= 2 pi.
 [[nodiscard]] BeamWindow FieldOfViewWindow(int beams, double fov);
 
-// The heading index nearest a grid-frame heading in radians, in [0, beams).
+// The heading index nearest a grid-frame heading in radians, in [0, beams); any finite heading
+// (std::invalid_argument for others, and for beams <= 0).
 [[nodiscard]] int NearestHeadingIndex(int beams, double heading);
 
 // For every cell, the heading of the best scan and its MI. Headings are the multiples of

@@ -12,6 +12,12 @@ namespace fcmi {
 
 inline constexpr double kFullCircle = 2.0 * std::numbers::pi;
 
+// Bounds of a field of view within this many radians of a beam count as on it: more than the
+// rounding of a heading kept as a float (at most 4e-7 rad within one turn), so that a
+// reported heading selects the same beams again, and far less than the spacing of the most
+// beams allowed (2 pi / 100000).
+inline constexpr double kFieldOfViewTolerance = 1e-6;
+
 // The definition itself: for each beam, a true ray from the exact pose, walked back with the
 // delta recursion in double precision. O(ray length) per beam. It is the test oracle and the
 // exact per-pose query of the public API.

@@ -74,6 +74,9 @@ enum class SampleRule {
 };
 
 [[nodiscard]] bool IsXMajor(double theta);
+// The axis of beam `beam` of `beams` (at 2 pi beam / beams), the same for theta and theta + pi
+// (either axis is valid at 45 degrees, where rounding could pick differently for the two).
+[[nodiscard]] bool BeamIsXMajor(int beam, int beams);
 
 // Throws std::invalid_argument for a bad size or rays_per_cell outside 1..8. `x_major` forces
 // the axis (either is valid at 45 degrees, where rounding could pick differently for theta
