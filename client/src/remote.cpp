@@ -4,14 +4,17 @@
 #include <fstream>
 #include <iterator>
 
+#include "validators.hpp"
+
 namespace fcmi::cli {
 
 void AddRemoteOptions(CLI::App& command, RemoteOptions& options) {
   command.add_option("--server", options.server, "Server address host:port")
       ->envname("FCMI_SERVER")
       ->capture_default_str();
+  // At most a year: a deadline further out would overflow the clock and lie in the past.
   command.add_option("--timeout", options.timeout_s, "Seconds to wait for the server")
-      ->check(CLI::PositiveNumber)
+      ->check(OpenClosedRange(0.0, 365.0 * 24 * 3600))
       ->capture_default_str();
   command.add_flag("--json", options.json, "Print the result as JSON");
   command.add_flag("--tls", options.tls, "Connect with TLS")->envname("FCMI_TLS");
@@ -21,8 +24,20 @@ void AddRemoteOptions(CLI::App& command, RemoteOptions& options) {
       ->envname("FCMI_TLS_CERT");
   command.add_option("--tls-key", options.tls_key, "PEM key of --tls-cert")
       ->envname("FCMI_TLS_KEY");
+  // gRPC aborts the process on a header value it cannot send; refuse such a token up front.
   command.add_option("--token", options.token, "Bearer token for a server that needs one")
-      ->envname("FCMI_TOKEN");
+      ->envname("FCMI_TOKEN")
+      ->check(CLI::Validator(
+          [](const std::string& token) -> std::string {
+            for (const char c : token) {
+              if (c < 0x21 || c > 0x7E) {
+                return "the token may hold only visible ASCII characters (a line end or space "
+                       "copied from a file?)";
+              }
+            }
+            return "";
+          },
+          "TOKEN"));
 }
 
 namespace {

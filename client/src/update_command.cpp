@@ -67,17 +67,25 @@ class UpdateCommand final : public RemoteCommand {
     std::vector<float> values;
     for (const std::string& cell : cells_) {
       const std::vector<double> v = ParseNumbers(cell, 3, 3, "--cell");
-      if (v[0] < 0 || v[1] < 0 || v[0] != std::floor(v[0]) || v[1] != std::floor(v[1])) {
-        throw UsageError("--cell '" + cell + "': x and y must be non-negative integers");
-      }
-      request.mutable_cells()->add_x(static_cast<std::uint32_t>(v[0]));
-      request.mutable_cells()->add_y(static_cast<std::uint32_t>(v[1]));
+      request.mutable_cells()->add_x(CellIndex(v[0], "--cell '" + cell + "'"));
+      request.mutable_cells()->add_y(CellIndex(v[1], "--cell '" + cell + "'"));
       values.push_back(v[2] == -1.0 ? OccupancyGrid::kUnknown : static_cast<float>(v[2]));
     }
     if (!values.empty()) FillOccupancy(values, request.mutable_cells()->mutable_cells());
     if (expected_->count() > 0) request.set_expected_version(expected_version_);
     return request;
   }
+
+  // A cell index as given on the command line: a whole number that fits the protocol, never
+  // wrapped onto another cell. The server says whether it lies in the map.
+  static std::uint32_t CellIndex(double value, const std::string& what) {
+    if (!(value >= 0.0 && value <= kMaxIndex) || value != std::floor(value)) {
+      throw UsageError(what + ": x and y must be whole numbers in 0.." + std::to_string(kMaxIndex));
+    }
+    return static_cast<std::uint32_t>(value);
+  }
+  // Far past the longest side a map may have (65536), and within an int.
+  static constexpr std::uint32_t kMaxIndex = 1U << 30;
 
   static void AddPatch(v1::UpdateMapRequest& request, const OccupancyGrid& patch, int x, int y) {
     v1::Patch* p = request.add_patches();
@@ -92,8 +100,7 @@ class UpdateCommand final : public RemoteCommand {
   std::pair<int, int> Corner(Remote& remote) const {
     if (!at_.empty()) {
       const std::vector<double> v = ParseNumbers(at_, 2, 2, "--at");
-      if (v[0] < 0 || v[1] < 0) throw UsageError("--at must not be negative");
-      return {static_cast<int>(v[0]), static_cast<int>(v[1])};
+      return {static_cast<int>(CellIndex(v[0], "--at")), static_cast<int>(CellIndex(v[1], "--at"))};
     }
     if (at_world_.empty()) return {0, 0};
     const std::vector<double> v = ParseNumbers(at_world_, 2, 2, "--at-world");
@@ -109,6 +116,9 @@ class UpdateCommand final : public RemoteCommand {
                                      {g.origin().x(), g.origin().y(), g.origin().yaw()}},
                                     {v[0], v[1]});
     if (p.x < 0 || p.y < 0) throw UsageError("--at-world lies outside the map");
+    if (!(p.x >= 0.0 && p.y >= 0.0 && p.x < g.width() && p.y < g.height())) {
+      throw UsageError("--at-world " + at_world_ + " lies outside the map");
+    }
     return {static_cast<int>(std::floor(p.x)), static_cast<int>(std::floor(p.y))};
   }
 
@@ -123,7 +133,10 @@ class UpdateCommand final : public RemoteCommand {
     v1::StreamUpdatesResponse reply;
     auto context = remote.Context();
     auto writer = remote.stub().StreamUpdates(context.get(), &reply);
-    for (const auto& update : updates) {
+    for (std::size_t i = 0; i < updates.size(); ++i) {
+      v1::UpdateMapRequest update = updates[i];
+      // The stream applies in order: the first update carries the version the map must have.
+      if (i == 0 && expected_->count() > 0) update.set_expected_version(expected_version_);
       if (!writer->Write(update)) break;
     }
     writer->WritesDone();

@@ -83,6 +83,10 @@ TEST_F(ClientTest, AMapFromCreationToDeletion) {
   ExpectError({"update", "room", "--cell", "3,4,1", "--expected-version", "0"}, 1, "version");
   ExpectError({"update", "room", "--cell", "300,4,1"}, 1, "outside");
   ExpectError({"update", "room", "--cell", "3,x,1"}, 2, "--cell");
+  // Indices past what the protocol carries are refused, never wrapped onto another cell.
+  for (const char* far : {"4294967296,0,1", "4294967297,0,0.7", "1e20,3,0.9", "3,2.5,1"}) {
+    ExpectError({"update", "room", "--cell", far}, 2, "whole numbers");
+  }
   ExpectError({"update", "room"}, 2, "--patch");
 
   const CommandResult got = Fcmi({"get", "room", "--json"});
@@ -111,6 +115,19 @@ TEST_F(ClientTest, PatchesFromFilesAtCellAndWorldOffsets) {
   ASSERT_EQ(world.status, 0) << world.err;
   EXPECT_EQ(JsonNumbers(world.out, "version"), std::vector<double>{3});
   ExpectError({"update", "m", "--patch", (dir_ / "missing.npy").string()}, 1, "missing.npy");
+  ExpectError({"update", "m", "--patch", patch.string(), "--at", "2.7,3.9"}, 2, "whole numbers");
+  ExpectError({"update", "m", "--patch", patch.string(), "--at-world", "1e300,0"}, 2,
+              "outside the map");
+  // A stream checks the version too, before its first update.
+  ExpectError({"update", "m", "--patch", patch.string(), "--stream", "--expected-version", "999"},
+              1, "version");
+  const CommandResult checked = Fcmi(
+      {"update", "m", "--patch", patch.string(), "--stream", "--expected-version", "3", "--json"});
+  ASSERT_EQ(checked.status, 0) << checked.err;
+  EXPECT_EQ(JsonNumbers(checked.out, "version"), std::vector<double>{4});
+  // A token with a line end (read from a file, say) is refused, not sent.
+  ExpectError({"list", "--token", "secret\r"}, 2, "visible ASCII");
+  ExpectError({"list", "--timeout", "9.3e15"}, 2, "--timeout");
 }
 
 TEST_F(ClientTest, SurfaceToNpyAndAPictureWithTheVersion) {
