@@ -8,6 +8,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "fcmi/number_text.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "sweep.hpp"
@@ -89,7 +90,7 @@ BeamWindow FieldOfViewWindow(int beams, double fov) {
   if (beams <= 0) throw std::invalid_argument("beams must be positive");
   if (!(fov > 0.0) || fov > kFullCircle + kFieldOfViewTolerance) {
     throw std::invalid_argument("field of view must be in (0, 2 pi] radians, got " +
-                                std::to_string(fov));
+                                NumberText(fov));
   }
   if (fov >= kFullCircle - kFieldOfViewTolerance) return {0, beams};
   // Offsets t with -half <= t < half, in beams.

@@ -9,6 +9,7 @@
 #include <string>
 #include <utility>
 
+#include "fcmi/number_text.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "incremental_plan.hpp"
@@ -49,8 +50,8 @@ void ValidatePatch(const CellPatch& patch, std::size_t index, const GridGeometry
     if (!IsValidOccupancy(patch.values[i])) {
       const int x = patch.x + static_cast<int>(i % static_cast<std::size_t>(patch.width));
       const int y = patch.y + static_cast<int>(i / static_cast<std::size_t>(patch.width));
-      throw std::invalid_argument(name + ": value " + std::to_string(patch.values[i]) +
-                                  " at cell " + CellName(x, y) +
+      throw std::invalid_argument(name + ": value " + NumberText(patch.values[i]) + " at cell " +
+                                  CellName(x, y) +
                                   " is neither a probability in [0, 1] nor unknown (-1)");
     }
   }
@@ -70,7 +71,7 @@ void ValidateUpdate(const MapUpdate& update, const GridGeometry& geometry) {
                                   " x " + std::to_string(geometry.height) + " grid");
     }
     if (!IsValidOccupancy(cell.value)) {
-      throw std::invalid_argument(name + ": value " + std::to_string(cell.value) +
+      throw std::invalid_argument(name + ": value " + NumberText(cell.value) +
                                   " is neither a probability in [0, 1] nor unknown (-1)");
     }
   }

@@ -3,6 +3,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "fcmi/number_text.hpp"
+
 namespace fcmi {
 
 void Validate(const MiParams& params) {
@@ -11,11 +13,10 @@ void Validate(const MiParams& params) {
   }
   if (!(params.ln_lambda > 0.0 && params.ln_lambda <= 700.0)) {
     throw std::invalid_argument("ln_lambda must be in (0, 700], got " +
-                                std::to_string(params.ln_lambda));
+                                NumberText(params.ln_lambda));
   }
   if (!(params.p_unknown >= 0.0 && params.p_unknown <= 1.0)) {
-    throw std::invalid_argument("p_unknown must be in [0, 1], got " +
-                                std::to_string(params.p_unknown));
+    throw std::invalid_argument("p_unknown must be in [0, 1], got " + NumberText(params.p_unknown));
   }
 }
 

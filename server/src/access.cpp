@@ -1,5 +1,7 @@
 #include "access.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -68,9 +70,15 @@ grpc::Status AccessPolicy::Check(const grpc::ServerContext& context, Access acce
   if (!enabled()) return grpc::Status::OK;
   const auto& metadata = context.client_metadata();
   const auto it = metadata.find("authorization");
-  constexpr std::string_view kBearer = "Bearer ";
-  if (it == metadata.end() || it->second.size() <= kBearer.size() ||
-      std::string_view(it->second.data(), kBearer.size()) != kBearer) {
+  constexpr std::string_view kBearer = "bearer ";
+  // The scheme's name is case-insensitive (RFC 7235); the token is not.
+  const auto scheme_is_bearer = [&](std::string_view value) {
+    return value.size() > kBearer.size() &&
+           std::equal(kBearer.begin(), kBearer.end(), value.begin(), [](char a, char b) {
+             return a == std::tolower(static_cast<unsigned char>(b));
+           });
+  };
+  if (it == metadata.end() || !scheme_is_bearer({it->second.data(), it->second.size()})) {
     return {grpc::StatusCode::UNAUTHENTICATED,
             "this server needs a bearer token (metadata 'authorization: Bearer <token>')"};
   }

@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 
+#include "fcmi/number_text.hpp"
+
 namespace fcmi::server {
 
 namespace {
@@ -65,7 +67,11 @@ MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limi
   MapConfig config;
   config.geometry = ToGeometry(request.geometry(), limits);
   const v1::MapSettings& s = request.settings();
-  if (s.has_unknown_prior()) config.params.p_unknown = s.unknown_prior();
+  if (s.has_unknown_prior()) {
+    Require(s.unknown_prior() >= 0.0 && s.unknown_prior() <= 1.0, StatusCode::INVALID_ARGUMENT,
+            "settings.unknown_prior must be in [0, 1], got " + NumberText(s.unknown_prior()));
+    config.params.p_unknown = s.unknown_prior();
+  }
   config.params.semantics =
       s.semantics() == v1::SEMANTICS_PER_METRE ? Semantics::kPerMetre : Semantics::kPerCell;
   Require(v1::Semantics_IsValid(s.semantics()), StatusCode::INVALID_ARGUMENT,
@@ -77,7 +83,11 @@ MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limi
                 Str(limits.max_beams));
     config.params.beams = static_cast<int>(sensor.beams());
   }
-  if (sensor.ln_lambda() != 0.0) config.params.ln_lambda = sensor.ln_lambda();
+  if (sensor.ln_lambda() != 0.0) {
+    Require(sensor.ln_lambda() > 0.0 && sensor.ln_lambda() <= 700.0, StatusCode::INVALID_ARGUMENT,
+            "settings.sensor.ln_lambda must be in (0, 700], got " + NumberText(sensor.ln_lambda()));
+    config.params.ln_lambda = sensor.ln_lambda();
+  }
   try {
     Validate(config.params);
   } catch (const std::invalid_argument& e) {
@@ -168,16 +178,17 @@ MapUpdate ToUpdate(const v1::UpdateMapRequest& request, const GridGeometry& geom
     const std::string name = "patches[" + std::to_string(i) + "]";
     Require(p.width() > 0 && p.height() > 0, StatusCode::INVALID_ARGUMENT,
             name + ": width and height must be positive");
-    const std::uint64_t cells = std::uint64_t{p.width()} * p.height();
-    Require(cells <= limits.max_patch_cells, StatusCode::RESOURCE_EXHAUSTED,
-            name + ": " + Str(cells) + " cells exceed the patch limit of " +
-                Str(limits.max_patch_cells));
+    // A patch that cannot fit the map is malformed, however the limit is set.
     Require(std::uint64_t{p.x()} + p.width() <= static_cast<std::uint64_t>(geometry.width) &&
                 std::uint64_t{p.y()} + p.height() <= static_cast<std::uint64_t>(geometry.height),
             StatusCode::INVALID_ARGUMENT,
             name + ": " + Str(p.width()) + " x " + Str(p.height()) + " at (" + Str(p.x()) + ", " +
                 Str(p.y()) + ") does not fit in the " + Str(geometry.width) + " x " +
                 Str(geometry.height) + " map");
+    const std::uint64_t cells = std::uint64_t{p.width()} * p.height();
+    Require(cells <= limits.max_patch_cells, StatusCode::RESOURCE_EXHAUSTED,
+            name + ": " + Str(cells) + " cells exceed the patch limit of " +
+                Str(limits.max_patch_cells));
     update.patches.push_back({static_cast<int>(p.x()), static_cast<int>(p.y()),
                               static_cast<int>(p.width()), static_cast<int>(p.height()),
                               ToOccupancy(p.cells(), cells, name + ".cells")});

@@ -14,9 +14,28 @@ volatile std::sig_atomic_t stop_requested = 0;
 
 void RequestStop(int /*signal*/) { stop_requested = 1; }
 
+// host:port with a port in 0..65535 (a larger one would wrap onto another), or for gRPC also
+// unix:PATH.
+CLI::Validator HostPort(bool unix_socket_allowed) {
+  return {[unix_socket_allowed](std::string& address) -> std::string {
+            if (address.empty() || (unix_socket_allowed && address.rfind("unix:", 0) == 0))
+              return "";
+            const std::size_t colon = address.rfind(':');
+            const std::string port = colon == std::string::npos ? "" : address.substr(colon + 1);
+            const bool digits = !port.empty() && port.size() <= 5 &&
+                                port.find_first_not_of("0123456789") == std::string::npos;
+            if (colon == 0 || !digits || std::stoi(port) > 65535) {
+              return "'" + address + "' is not host:port with a port in 0..65535";
+            }
+            return "";
+          },
+          "HOST:PORT"};
+}
+
 void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_level) {
   app.add_option("--listen", o.listen_address, "Address to serve gRPC on")
       ->envname("FCMI_LISTEN")
+      ->check(HostPort(true))
       ->capture_default_str();
   app.add_option("--data-dir", o.data_dir, "Directory of the durable store")
       ->envname("FCMI_DATA_DIR")
@@ -25,7 +44,8 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->envname("FCMI_IN_MEMORY");
   app.add_option("--metrics", o.metrics_address,
                  "host:port to serve Prometheus metrics on (/metrics); empty for none")
-      ->envname("FCMI_METRICS");
+      ->envname("FCMI_METRICS")
+      ->check(HostPort(false));
   app.add_option("--tls-cert", o.tls_cert, "PEM certificate chain: serve TLS")
       ->envname("FCMI_TLS_CERT");
   app.add_option("--tls-key", o.tls_key, "PEM private key of --tls-cert")->envname("FCMI_TLS_KEY");

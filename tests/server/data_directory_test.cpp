@@ -233,10 +233,10 @@ struct ServerExit {
   int status = -1;
   std::string output;
 };
-ServerExit RunServerToExit(const fs::path& data_dir, int port) {
+ServerExit RunServerToExit(const fs::path& data_dir, int port, const std::string& extra = "") {
   const std::string command = "timeout 30 " + testing::kServer.string() +
                               " --listen 127.0.0.1:" + std::to_string(port) + " --data-dir " +
-                              data_dir.string() + " --threads 1 2>&1";
+                              data_dir.string() + " --threads 1 " + extra + " 2>&1";
   ServerExit run;
   FILE* pipe = popen(command.c_str(), "r");
   if (pipe == nullptr) return run;
@@ -279,6 +279,19 @@ TEST_F(DataDirectory, ASecondServerOnTheSameDirectoryOrPortRefusesToStart) {
   first.Signal(SIGTERM);
   ServerProcess again(dir_, port);
   EXPECT_TRUE(again.started());
+}
+
+// Addresses that would wrap or cannot be served are refused before anything starts.
+TEST_F(DataDirectory, BadAddressesAreRefusedAtTheCommandLine) {
+  for (const char* extra : {"--listen 127.0.0.1:99999", "--listen nonsense",
+                            "--listen :", "--metrics garbage", "--metrics 127.0.0.1:70000"}) {
+    const ServerExit run = RunServerToExit(dir_, FreePort(), extra);
+    ASSERT_TRUE(WIFEXITED(run.status)) << extra << ": " << run.output;
+    EXPECT_NE(WEXITSTATUS(run.status), 0) << extra << ": " << run.output;
+    EXPECT_NE(WEXITSTATUS(run.status), 124) << extra << " ran instead: " << run.output;
+    EXPECT_NE(run.output.find("is not host:port"), std::string::npos)
+        << extra << ": " << run.output;
+  }
 }
 
 enum class Fullness { kTmpfs, kFileSizeLimit };

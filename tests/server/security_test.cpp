@@ -101,6 +101,19 @@ TEST_F(Security, TokensWithRolesAndMapPrefixes) {
   EXPECT_EQ(List(*stub_).error_code(), StatusCode::UNAUTHENTICATED);
   EXPECT_EQ(List(*stub_, "wrong").error_code(), StatusCode::UNAUTHENTICATED);
   EXPECT_TRUE(List(*stub_, "viewer-secret").ok());
+  {
+    // The scheme's name in any case (RFC 7235); the token itself is exact.
+    for (const char* header : {"bearer viewer-secret", "BEARER viewer-secret"}) {
+      grpc::ClientContext context;
+      context.AddMetadata("authorization", header);
+      v1::ListMapsResponse reply;
+      EXPECT_TRUE(stub_->ListMaps(&context, {}, &reply).ok()) << header;
+    }
+    grpc::ClientContext context;
+    context.AddMetadata("authorization", "Bearer VIEWER-SECRET");
+    v1::ListMapsResponse reply;
+    EXPECT_EQ(stub_->ListMaps(&context, {}, &reply).error_code(), StatusCode::UNAUTHENTICATED);
+  }
   EXPECT_EQ(CreateWith(*stub_, "viewer-secret", "x").error_code(), StatusCode::PERMISSION_DENIED);
   ASSERT_TRUE(CreateWith(*stub_, "fleet-a-secret", "fleet-a.1").ok());
   ASSERT_TRUE(CreateWith(*stub_, "fleet-b-secret", "fleet-b.1").ok());

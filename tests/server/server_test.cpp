@@ -863,11 +863,18 @@ TEST_F(Server, CatalogOfBadRequests) {
       {"NaN ln lambda", StatusCode::INVALID_ARGUMENT, create([&](auto& r) {
          r.set_map_id("c");
          r.mutable_settings()->mutable_sensor()->set_ln_lambda(nan);
-       })},
+       }),
+       "settings.sensor.ln_lambda must be in (0, 700], got nan"},
+      {"huge ln lambda", StatusCode::INVALID_ARGUMENT, create([&](auto& r) {
+         r.set_map_id("c");
+         r.mutable_settings()->mutable_sensor()->set_ln_lambda(1e308);
+       }),
+       "settings.sensor.ln_lambda must be in (0, 700], got 1e+308"},
       {"prior above 1", StatusCode::INVALID_ARGUMENT, create([&](auto& r) {
          r.set_map_id("d");
          r.mutable_settings()->set_unknown_prior(1.5);
-       })},
+       }),
+       "settings.unknown_prior must be in [0, 1], got 1.5"},
       {"empty ID", StatusCode::INVALID_ARGUMENT, update([](auto& r) { r.set_map_id(""); })},
       {"overlong ID", StatusCode::INVALID_ARGUMENT,
        update([](auto& r) { r.set_map_id(std::string(1000, 'a')); })},
@@ -877,6 +884,11 @@ TEST_F(Server, CatalogOfBadRequests) {
        update([](auto& r) { r.mutable_patches(0)->set_x(39); })},
       {"patch offset overflow", StatusCode::INVALID_ARGUMENT,
        update([](auto& r) { r.mutable_patches(0)->set_x(0xFFFFFFFFU); })},
+      {"patch larger than any map", StatusCode::INVALID_ARGUMENT, update([](auto& r) {
+         r.mutable_patches(0)->set_width(0xFFFFFFFFU);
+         r.mutable_patches(0)->set_height(0xFFFFFFFFU);
+       }),
+       "patches[0]: 4294967295 x 4294967295 at (0, 0) does not fit"},
       {"patch value count", StatusCode::INVALID_ARGUMENT,
        update([](auto& r) { r.mutable_patches(0)->set_width(3); })},
       {"patch without values", StatusCode::INVALID_ARGUMENT,

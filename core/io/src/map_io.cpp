@@ -1,15 +1,14 @@
 #include "fcmi/io/map_io.hpp"
 
 #include <algorithm>
-#include <array>
 #include <cctype>
-#include <charconv>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 #include <system_error>
 
 #include "fcmi/io/npy.hpp"
+#include "fcmi/number_text.hpp"
 #include "files.hpp"
 
 namespace fcmi::io {
@@ -29,13 +28,6 @@ std::string LowerExtension(const fs::path& path) {
   return extension;
 }
 
-// The shortest text that reads back as exactly this value: 1.0000001 must not print as 1.
-std::string Describe(double value) {
-  std::array<char, 32> text{};
-  const auto result = std::to_chars(text.data(), text.data() + text.size(), value);
-  return {text.data(), result.ptr};
-}
-
 // NaN marks unknown cells; anything else must already be a probability.
 std::vector<float> ToCells(const fs::path& path, const NpyArray& array) {
   std::vector<float> cells(array.values.size());
@@ -48,7 +40,7 @@ std::vector<float> ToCells(const fs::path& path, const NpyArray& array) {
     } else {
       const auto width = static_cast<std::size_t>(array.width);
       Fail(path, "element [" + std::to_string(i / width) + "][" + std::to_string(i % width) +
-                     "] = " + Describe(value) +
+                     "] = " + NumberText(value) +
                      " is not an occupancy probability in [0, 1] (use NaN for unknown cells)");
     }
   }
