@@ -1,5 +1,10 @@
+#include <condition_variable>
 #include <cstdio>
 #include <filesystem>
+#include <mutex>
+#include <optional>
+#include <thread>
+#include <utility>
 
 #include "json_writer.hpp"
 #include "remote.hpp"
@@ -12,6 +17,53 @@
 namespace fcmi::cli {
 
 namespace {
+
+// Reads a watch's events on its own thread and keeps only the newest one not yet taken: a
+// consumer slower than the changes (drawing pictures, say) skips to the latest version
+// instead of working through the events the transport had already buffered.
+class LatestEvent {
+ public:
+  LatestEvent(grpc::ClientContext& context, grpc::ClientReader<v1::WatchEvent>& reader)
+      : context_(context), thread_([this, &reader] { ReadAll(reader); }) {}
+  // Ends the call first if it is still open, so that an early exit cannot leave the thread
+  // waiting for events forever; a call that ended keeps its own status.
+  ~LatestEvent() {
+    {
+      const std::scoped_lock lock(mutex_);
+      if (!ended_) context_.TryCancel();
+    }
+    thread_.join();
+  }
+  LatestEvent(const LatestEvent&) = delete;
+  LatestEvent& operator=(const LatestEvent&) = delete;
+
+  // The newest event, waiting for one; nullopt once the stream has ended.
+  std::optional<v1::WatchEvent> Take() {
+    std::unique_lock lock(mutex_);
+    arrived_.wait(lock, [&] { return latest_.has_value() || ended_; });
+    return std::exchange(latest_, std::nullopt);
+  }
+
+ private:
+  void ReadAll(grpc::ClientReader<v1::WatchEvent>& reader) {
+    v1::WatchEvent event;
+    while (reader.Read(&event)) {
+      const std::scoped_lock lock(mutex_);
+      latest_ = event;
+      arrived_.notify_one();
+    }
+    const std::scoped_lock lock(mutex_);
+    ended_ = true;
+    arrived_.notify_one();
+  }
+
+  grpc::ClientContext& context_;
+  std::mutex mutex_;
+  std::condition_variable arrived_;
+  std::optional<v1::WatchEvent> latest_;
+  bool ended_ = false;
+  std::thread thread_;  // last: it starts once the rest is ready
+};
 
 class WatchCommand final : public RemoteCommand {
  public:
@@ -35,17 +87,16 @@ class WatchCommand final : public RemoteCommand {
     grpc::ClientContext context;
     if (!remote_.token.empty()) context.AddMetadata("authorization", "Bearer " + remote_.token);
     auto reader = remote.stub().Watch(&context, request);
-    v1::WatchEvent event;
     int seen = 0;
-    while (reader->Read(&event)) {
-      Print(event.viewpoints());
-      if (!png_dir_.empty()) Picture(remote, event.viewpoints());
-      std::fflush(stdout);
-      if (count_ > 0 && ++seen >= count_) {
-        context.TryCancel();
-        break;
+    {
+      LatestEvent events(context, *reader);
+      while (const std::optional<v1::WatchEvent> event = events.Take()) {
+        Print(event->viewpoints());
+        if (!png_dir_.empty()) Picture(remote, event->viewpoints());
+        std::fflush(stdout);
+        if (count_ > 0 && ++seen >= count_) break;
       }
-    }
+    }  // the reading thread has finished
     const grpc::Status status = reader->Finish();
     if (count_ > 0 && seen >= count_) return kOk;
     remote.Check(status, "watch " + id_);
@@ -68,6 +119,14 @@ class WatchCommand final : public RemoteCommand {
     v1::GetSurfaceRequest request;
     request.set_map_id(id_);
     const FetchedSurface surface = FetchSurface(remote, request);
+    // The server serves only its newest surface: when this reader has fallen behind, that is
+    // not the surface these viewpoints were picked on, and a picture would mix two versions.
+    if (surface.version != reply.version()) {
+      std::fprintf(stderr, "fcmi: note: no picture of version %llu: the map is at version %llu\n",
+                   static_cast<unsigned long long>(reply.version()),
+                   static_cast<unsigned long long>(surface.version));
+      return;
+    }
     std::vector<Viewpoint> marks;
     for (const auto& v : reply.viewpoints()) {
       marks.push_back({static_cast<int>(v.cell_x()),
@@ -76,7 +135,7 @@ class WatchCommand final : public RemoteCommand {
                        v.mi(),
                        std::nullopt});
     }
-    const std::string path = png_dir_ + "/" + id_ + "-v" + std::to_string(surface.version) + ".png";
+    const std::string path = png_dir_ + "/" + id_ + "-v" + std::to_string(reply.version()) + ".png";
     WriteSurfacePng(path, surface, FetchRegionGrid(remote, id_, surface.region), marks);
   }
 
