@@ -310,6 +310,7 @@ class SqliteStore final : public Store {
  public:
   explicit SqliteStore(const std::string& data_dir)
       : lock_(CreatedDirectory(data_dir)), path_(data_dir + "/fcmi.sqlite3") {
+    RefuseEmptyFile();
     Connect(path_.c_str(), SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
     // SQLite falls back to reading when the file cannot be written. Without a write-ahead log
     // left behind, everything is in the main file: read it as immutable, which needs no shared
@@ -531,6 +532,18 @@ class SqliteStore final : public Store {
         throw std::runtime_error("store " + path_ + " is damaged: " + (text ? text : "?"));
       }
     }
+  }
+
+  // SQLite takes an empty file for a new database, so a store truncated to nothing would come
+  // up with no maps and no warning. The server's own store is never empty once created.
+  void RefuseEmptyFile() const {
+    std::error_code error;
+    const auto size = std::filesystem::file_size(path_, error);
+    if (error || size != 0 || std::filesystem::exists(path_ + "-wal")) return;
+    throw std::runtime_error("store " + path_ +
+                             " is empty (0 bytes) but a store is never empty once written: it "
+                             "was truncated or damaged. Restore it from a copy, or remove it to "
+                             "start with no maps");
   }
 
   void Exec(const char* sql) {

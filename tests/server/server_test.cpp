@@ -774,6 +774,22 @@ TEST_F(Server, ADamagedStoreRecordIsReportedByNameNotLoaded) {
   EXPECT_NE(error.find("update 2 fails its checksum"), std::string::npos) << error;
 }
 
+// SQLite would open an emptied file as a new database: the server refuses it instead of
+// starting with no maps.
+TEST_F(Server, AnEmptiedStoreFileIsRefused) {
+  UseStore();
+  ASSERT_TRUE(Create(MapRequest("kept", fcmi::testing::RandomMap(10, 10, 1), 8)).ok());
+  stub_.reset();
+  server_.reset();  // a clean stop folds the log into the main file
+  ASSERT_FALSE(std::filesystem::exists(data_dir_ + "/fcmi.sqlite3-wal"));
+  std::filesystem::resize_file(data_dir_ + "/fcmi.sqlite3", 0);
+  const std::string error = StartError(options_);
+  EXPECT_NE(error.find("fcmi.sqlite3 is empty"), std::string::npos) << error;
+  std::filesystem::remove(data_dir_ + "/fcmi.sqlite3");
+  Start();  // removed: a fresh store
+  EXPECT_EQ(server_->restored_maps(), 0U);
+}
+
 TEST_F(Server, AStoreFileThatIsNotADatabaseIsRefusedByName) {
   UseStore();
   stub_.reset();
