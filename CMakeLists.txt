@@ -51,6 +51,7 @@ find_library(STB_LIBRARY stb REQUIRED)
 # Process measurements shared by the benchmark and the tests.
 add_library(fcmi_support INTERFACE)
 target_include_directories(fcmi_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(fcmi_support INTERFACE fcmi_core)  # number_options.hpp: NumberText
 
 add_subdirectory(core)
 add_subdirectory(proto)

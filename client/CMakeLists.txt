@@ -5,7 +5,6 @@ add_executable(fcmi
   src/main.cpp
   src/progress_bar.cpp
   src/report.cpp
-  src/validators.cpp
   src/remote.cpp
   src/remote_format.cpp
   src/upload.cpp
@@ -20,7 +19,7 @@ add_executable(fcmi
   src/eval_command.cpp
   src/watch_command.cpp
 )
-target_link_libraries(fcmi PRIVATE fcmi_io fcmi_core fcmi_proto)
+target_link_libraries(fcmi PRIVATE fcmi_io fcmi_core fcmi_proto fcmi_support)
 if(TARGET CLI11::CLI11)
   target_link_libraries(fcmi PRIVATE CLI11::CLI11)
 endif()

@@ -31,4 +31,4 @@ target_link_libraries(fcmi_server_lib PUBLIC fcmi_core fcmi_proto gRPC::grpc++
   ZLIB::ZLIB)
 
 add_executable(fcmi-server src/main.cpp)
-target_link_libraries(fcmi-server PRIVATE fcmi_server_lib CLI11::CLI11)
+target_link_libraries(fcmi-server PRIVATE fcmi_server_lib fcmi_support CLI11::CLI11)

@@ -3,6 +3,8 @@
 #include <CLI/CLI.hpp>
 #include <stdexcept>
 
+#include "fcmi/support/number_options.hpp"
+
 namespace fcmi::cli {
 
 // Options that parse but do not fit together: reported like a parse error (exit status 2).
@@ -11,11 +13,9 @@ class UsageError : public std::runtime_error {
   using std::runtime_error::runtime_error;
 };
 
-// Range checks that also reject NaN and text that is not wholly a number, which CLI11's
-// built-in CLI::Range lets through.
-[[nodiscard]] CLI::Validator ClosedRange(double lo, double hi);
-[[nodiscard]] CLI::Validator OpenClosedRange(double lo, double hi);  // (lo, hi]
-[[nodiscard]] CLI::Validator AtLeast(double lo);
-[[nodiscard]] CLI::Validator Positive();
+using support::AtLeast;
+using support::ClosedRange;
+using support::OpenClosedRange;
+using support::Positive;
 
 }  // namespace fcmi::cli

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <thread>
 
+#include "fcmi/support/number_options.hpp"
 #include "fcmi_server.hpp"
 
 namespace {
@@ -58,7 +59,7 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->envname("FCMI_TOKENS");
   app.add_option("--threads", o.worker_threads, "Compute threads; 0 uses every core")
       ->envname("FCMI_THREADS")
-      ->check(CLI::Range(0, 4096))
+      ->check(fcmi::support::ClosedRange(0, 4096))
       ->capture_default_str();
   app.add_option("--log-level", log_level, "trace, debug, info, warn, error or off")
       ->envname("FCMI_LOG_LEVEL")
@@ -67,35 +68,36 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
   auto& l = o.limits;
   app.add_option("--max-maps", l.max_maps, "Most maps the server holds")
       ->envname("FCMI_MAX_MAPS")
-      ->check(CLI::PositiveNumber)
+      ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
   app.add_option("--max-cells-per-map", l.max_cells_per_map, "Most cells in one map")
       ->envname("FCMI_MAX_CELLS_PER_MAP")
-      ->check(CLI::PositiveNumber)
+      ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
   app.add_option("--max-total-cells", l.max_total_cells, "Most cells over all maps")
       ->envname("FCMI_MAX_TOTAL_CELLS")
-      ->check(CLI::PositiveNumber)
+      ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
   app.add_option("--max-beams", l.max_beams, "Most beams a map's sensor may have")
       ->envname("FCMI_MAX_BEAMS")
-      ->check(CLI::PositiveNumber)
+      ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
   app.add_option("--max-patch-cells", l.max_patch_cells, "Most cells in one patch or cell list")
       ->envname("FCMI_MAX_PATCH_CELLS")
-      ->check(CLI::PositiveNumber)
+      ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
   app.add_option("--max-message-bytes", l.max_message_bytes, "Largest gRPC message accepted")
       ->envname("FCMI_MAX_MESSAGE_BYTES")
-      ->check(CLI::Range(fcmi::server::kMinMessageBytes, std::size_t{1} << 30))
+      ->check(fcmi::support::ClosedRange(static_cast<double>(fcmi::server::kMinMessageBytes),
+                                         static_cast<double>(std::size_t{1} << 30)))
       ->capture_default_str();
   app.add_option("--max-viewpoints", l.max_viewpoints, "Largest k of a viewpoint request")
       ->envname("FCMI_MAX_VIEWPOINTS")
-      ->check(CLI::PositiveNumber)
+      ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
   app.add_option("--max-poses", l.max_poses, "Most poses in one evaluation request")
       ->envname("FCMI_MAX_POSES")
-      ->check(CLI::PositiveNumber)
+      ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
 }
 

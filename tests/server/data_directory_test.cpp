@@ -18,6 +18,7 @@
 #include <random>
 #include <string>
 #include <thread>
+#include <utility>
 #include <vector>
 
 #include "fcmi/v1/fcmi.grpc.pb.h"
@@ -281,16 +282,25 @@ TEST_F(DataDirectory, ASecondServerOnTheSameDirectoryOrPortRefusesToStart) {
   EXPECT_TRUE(again.started());
 }
 
-// Addresses that would wrap or cannot be served are refused before anything starts.
-TEST_F(DataDirectory, BadAddressesAreRefusedAtTheCommandLine) {
-  for (const char* extra : {"--listen 127.0.0.1:99999", "--listen nonsense",
-                            "--listen :", "--metrics garbage", "--metrics 127.0.0.1:70000"}) {
+// Bad flags are refused before anything starts, each with a message that names its bounds
+// readably: addresses that would wrap or cannot be served, and limits out of range.
+TEST_F(DataDirectory, BadFlagsAreRefusedAtTheCommandLine) {
+  const std::pair<const char*, const char*> cases[] = {
+      {"--listen 127.0.0.1:99999", "is not host:port"},
+      {"--listen nonsense", "is not host:port"},
+      {"--listen :", "is not host:port"},
+      {"--metrics garbage", "is not host:port"},
+      {"--metrics 127.0.0.1:70000", "is not host:port"},
+      {"--max-maps 0", "--max-maps: value 0 is outside [1, inf)"},
+      {"--max-message-bytes 1024", "value 1024 is outside [65536, 1073741824]"},
+      {"--threads nan", "'nan' is not a number"},
+  };
+  for (const auto& [extra, message] : cases) {
     const ServerExit run = RunServerToExit(dir_, FreePort(), extra);
     ASSERT_TRUE(WIFEXITED(run.status)) << extra << ": " << run.output;
     EXPECT_NE(WEXITSTATUS(run.status), 0) << extra << ": " << run.output;
     EXPECT_NE(WEXITSTATUS(run.status), 124) << extra << " ran instead: " << run.output;
-    EXPECT_NE(run.output.find("is not host:port"), std::string::npos)
-        << extra << ": " << run.output;
+    EXPECT_NE(run.output.find(message), std::string::npos) << extra << ": " << run.output;
   }
 }
 
