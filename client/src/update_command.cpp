@@ -54,14 +54,15 @@ class UpdateCommand final : public RemoteCommand {
   }
 
  private:
-  v1::UpdateMapRequest NewRequest() const {
+  [[nodiscard]] v1::UpdateMapRequest NewRequest() const {
     v1::UpdateMapRequest request;
     request.set_map_id(id_);
     return request;
   }
 
   // All patches and the --cell values in one request.
-  v1::UpdateMapRequest Merged(const std::vector<v1::UpdateMapRequest>& patches) const {
+  [[nodiscard]] v1::UpdateMapRequest Merged(
+      const std::vector<v1::UpdateMapRequest>& patches) const {
     v1::UpdateMapRequest request = NewRequest();
     for (const auto& p : patches) *request.add_patches() = p.patches(0);
     std::vector<float> values;

@@ -12,7 +12,7 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
     const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, request);
     const bool sent = SendSurfaceChunks(
         result, request.encoding(), service.limits,
-        [&](v1::SurfaceChunk chunk) { return !Ended(context) && writer.Write(chunk); });
+        [&](const v1::SurfaceChunk& chunk) { return !Ended(context) && writer.Write(chunk); });
     Require(sent, grpc::StatusCode::CANCELLED, "the call ended while the surface was sent");
   });
 }
