@@ -96,16 +96,19 @@ std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapCo
     total_cells_ += cells;
   }
   // The ID and its cells are reserved, so the store write runs without the registry's lock:
-  // writing a large map must not hold up the calls on every other map.
+  // writing a large map must not hold up the calls on every other map. The entry is made
+  // first, so that nothing can fail between a stored map and its being served.
+  std::shared_ptr<MapEntry> entry;
   try {
-    if (store_ != nullptr) Stored([&] { store_->PutMap(id, config, grid, 0); });
+    entry = std::make_shared<MapEntry>(id, config, std::move(grid));
+    // Not yet published: no other thread can see the entry's grid.
+    if (store_ != nullptr) Stored([&] { store_->PutMap(id, config, entry->latest_, 0); });
   } catch (...) {
     const std::scoped_lock lock(mutex_);
     creating_.erase(id);
     total_cells_ -= cells;
     throw;
   }
-  auto entry = std::make_shared<MapEntry>(id, config, std::move(grid));
   {
     const std::scoped_lock lock(mutex_);
     creating_.erase(id);
