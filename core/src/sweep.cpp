@@ -580,10 +580,6 @@ std::vector<int> AllBeams(int beams) {
   return all;
 }
 
-std::vector<std::vector<int>> BeamGroups(int beams, bool x_major) {
-  return BeamGroups(beams, x_major, AllBeams(beams));
-}
-
 std::vector<std::vector<int>> BeamGroups(int beams, bool x_major, std::span<const int> listed) {
   // O(listed), not O(beams): a best-heading sweep asks for a beam or two at a time.
   const bool paired = beams % 2 == 0;

@@ -198,9 +198,8 @@ int SweepBeamsInBothClasses(AxisClassBuffers<T>& x_major, AxisClassBuffers<T>& y
 // Every beam index, 0..beams-1.
 [[nodiscard]] std::vector<int> AllBeams(int beams);
 
-// Beam indices grouped for one sweep each: theta and theta + pi share a ray geometry.
-[[nodiscard]] std::vector<std::vector<int>> BeamGroups(int beams, bool x_major);
-// The same groups, in the same order, holding only the listed beams (each once).
+// The listed beams of an axis class (each once) grouped for one sweep each: theta and
+// theta + pi share a ray geometry. Groups go in order of their first beam.
 [[nodiscard]] std::vector<std::vector<int>> BeamGroups(int beams, bool x_major,
                                                        std::span<const int> listed);
 

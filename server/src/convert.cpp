@@ -3,8 +3,6 @@
 #include <cmath>
 #include <limits>
 
-#include "fcmi/number_text.hpp"
-
 namespace fcmi::server {
 
 namespace {
@@ -67,11 +65,7 @@ MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limi
   MapConfig config;
   config.geometry = ToGeometry(request.geometry(), limits);
   const v1::MapSettings& s = request.settings();
-  if (s.has_unknown_prior()) {
-    Require(s.unknown_prior() >= 0.0 && s.unknown_prior() <= 1.0, StatusCode::INVALID_ARGUMENT,
-            "settings.unknown_prior must be in [0, 1], got " + NumberText(s.unknown_prior()));
-    config.params.p_unknown = s.unknown_prior();
-  }
+  if (s.has_unknown_prior()) config.params.p_unknown = s.unknown_prior();
   config.params.semantics =
       s.semantics() == v1::SEMANTICS_PER_METRE ? Semantics::kPerMetre : Semantics::kPerCell;
   Require(v1::Semantics_IsValid(s.semantics()), StatusCode::INVALID_ARGUMENT,
@@ -83,21 +77,15 @@ MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limi
                 Str(limits.max_beams));
     config.params.beams = static_cast<int>(sensor.beams());
   }
-  if (sensor.ln_lambda() != 0.0) {
-    Require(sensor.ln_lambda() > 0.0 && sensor.ln_lambda() <= 700.0, StatusCode::INVALID_ARGUMENT,
-            "settings.sensor.ln_lambda must be in (0, 700], got " + NumberText(sensor.ln_lambda()));
-    config.params.ln_lambda = sensor.ln_lambda();
-  }
+  if (sensor.ln_lambda() != 0.0) config.params.ln_lambda = sensor.ln_lambda();
   try {
-    Validate(config.params);
+    Validate(config.params, {.beams = "settings.sensor.beams",
+                             .ln_lambda = "settings.sensor.ln_lambda",
+                             .p_unknown = "settings.unknown_prior"});
   } catch (const std::invalid_argument& e) {
-    Fail(StatusCode::INVALID_ARGUMENT, std::string("settings: ") + e.what());
+    Fail(StatusCode::INVALID_ARGUMENT, e.what());
   }
-  if (sensor.fov() != 0.0) {
-    Require(sensor.fov() > 0.0 && sensor.fov() <= kFullCircle + 1e-9, StatusCode::INVALID_ARGUMENT,
-            "settings.sensor.fov must be in (0, 2 pi] radians");
-    config.fov = std::min(sensor.fov(), kFullCircle);
-  }
+  config.fov = ToFieldOfViewAngle(sensor.fov(), config, "settings.sensor.fov");
   return config;
 }
 
@@ -233,7 +221,7 @@ CellRect ToRegion(const v1::Region& region, bool present, const GridGeometry& ge
 
 double ToFieldOfViewAngle(double fov, const MapConfig& config, const std::string& field) {
   if (fov == 0.0) return config.fov;
-  Require(fov > 0.0 && fov <= kFullCircle + 1e-9, StatusCode::INVALID_ARGUMENT,
+  Require(fov > 0.0 && fov <= kFullCircle + kFieldOfViewTolerance, StatusCode::INVALID_ARGUMENT,
           field + " must be in (0, 2 pi] radians");
   return std::min(fov, kFullCircle);
 }

@@ -18,11 +18,11 @@ struct ServerLimits {
   std::uint32_t max_viewpoints = 1000;
   std::size_t max_poses = 10000;
 
-  // A surface goes out in messages of whole rows, at most 1 MiB and within the message limit,
-  // each with room for its other fields.
-  static constexpr std::size_t kChunkOverheadBytes = 4096;
+  // Room in a reply for the fields beside its bulk values (cells or surface rows).
+  static constexpr std::size_t kReplyOverheadBytes = 4096;
+  // A surface goes out in messages of whole rows, at most 1 MiB and within the message limit.
   [[nodiscard]] std::size_t ChunkPayloadBytes() const {
-    return std::min(std::size_t{1} << 20, max_message_bytes) - kChunkOverheadBytes;
+    return std::min(std::size_t{1} << 20, max_message_bytes) - kReplyOverheadBytes;
   }
   // The longest side a map may have: one row of floats and best headings (8 bytes a cell)
   // must fit in a chunk.

@@ -166,9 +166,16 @@ TEST(BeamGroups, OfListedBeamsKeepTheOrderOfAllGroups) {
       }
       std::shuffle(listed.begin(), listed.end(), random);
       if (!listed.empty()) listed.push_back(listed.front());  // a repeat counts once
+      // By the definition: beams j and j + beams / 2 together when beams is even, each beam
+      // alone when it is odd, of the class's axis, in order of j.
+      const bool paired = beams % 2 == 0;
       std::vector<std::vector<int>> expected;
-      for (std::vector<int> group : detail::BeamGroups(beams, x_major)) {
-        std::erase_if(group, [&](int j) { return !chosen[static_cast<std::size_t>(j)]; });
+      for (int j = 0; j < (paired ? beams / 2 : beams); ++j) {
+        if (BeamIsXMajor(j, beams) != x_major) continue;
+        std::vector<int> group;
+        for (const int member : paired ? std::vector<int>{j, j + beams / 2} : std::vector<int>{j}) {
+          if (chosen[static_cast<std::size_t>(member)]) group.push_back(member);
+        }
         if (!group.empty()) expected.push_back(group);
       }
       EXPECT_EQ(detail::BeamGroups(beams, x_major, listed), expected) << beams << " " << x_major;

@@ -14,6 +14,7 @@
 #include <future>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <random>
 #include <string>
 #include <thread>
@@ -422,40 +423,44 @@ TEST(RegistryConcurrency, AStoreWriteForOneMapDoesNotHoldUpTheOthers) {
     (void)registry.Update(registry.Find("other"), RandomPatch(rng), std::nullopt);
     return registry.List("", 10).size();
   };
-  constexpr auto kPatience = std::chrono::seconds(20);
+  // Runs `operation` with its store write held at the gate and the calls on "other" beside
+  // it; nothing (a failure recorded, the gate opened) if those calls waited for the write.
+  struct HeldWrite {
+    std::future<void> operation;
+    std::future<std::size_t> others;
+  };
+  auto hold_write = [&](std::function<void()> operation,
+                        const std::string& what) -> std::optional<HeldWrite> {
+    store.Close();
+    HeldWrite held{std::async(std::launch::async, std::move(operation)), {}};
+    store.AwaitWriter();
+    held.others = std::async(std::launch::async, calls_on_other);
+    if (held.others.wait_for(std::chrono::seconds(20)) != std::future_status::ready) {
+      ADD_FAILURE() << "calls on another map waited for " << what << "'s store write";
+      store.Open();
+      return std::nullopt;
+    }
+    return held;
+  };
 
-  store.Close();
-  auto creation = std::async(std::launch::async,
-                             [&] { (void)registry.Create("slow", SmallConfig(), RandomGrid(2)); });
-  store.AwaitWriter();
-  auto served = std::async(std::launch::async, calls_on_other);
-  if (served.wait_for(kPatience) != std::future_status::ready) {
-    ADD_FAILURE() << "calls on another map waited for a creation's store write";
-    store.Open();
-    return;
-  }
+  auto creation = hold_write([&] { (void)registry.Create("slow", SmallConfig(), RandomGrid(2)); },
+                             "a creation");
+  if (!creation) return;
   EXPECT_EQ(CodeOf([&] { (void)registry.Create("slow", SmallConfig(), RandomGrid(4)); }),
             grpc::StatusCode::ALREADY_EXISTS);
   EXPECT_EQ(CodeOf([&] { (void)registry.Find("slow"); }), grpc::StatusCode::NOT_FOUND);
   store.Open();
-  creation.get();
-  EXPECT_EQ(served.get(), 1U);  // "other" only: "slow" was not served yet
+  creation->operation.get();
+  EXPECT_EQ(creation->others.get(), 1U);  // "other" only: "slow" was not served yet
   EXPECT_EQ(registry.Find("slow")->id(), "slow");
 
-  store.Close();
-  auto deletion = std::async(std::launch::async, [&] { registry.Delete("slow"); });
-  store.AwaitWriter();
-  auto served_again = std::async(std::launch::async, calls_on_other);
-  if (served_again.wait_for(kPatience) != std::future_status::ready) {
-    ADD_FAILURE() << "calls on another map waited for a deletion's store write";
-    store.Open();
-    return;
-  }
+  auto deletion = hold_write([&] { registry.Delete("slow"); }, "a deletion");
+  if (!deletion) return;
   EXPECT_EQ(CodeOf([&] { (void)registry.Create("slow", SmallConfig(), RandomGrid(5)); }),
             grpc::StatusCode::ALREADY_EXISTS);
   store.Open();
-  deletion.get();
-  EXPECT_EQ(served_again.get(), 2U);
+  deletion->operation.get();
+  EXPECT_EQ(deletion->others.get(), 2U);
   EXPECT_EQ(CodeOf([&] { (void)registry.Find("slow"); }), grpc::StatusCode::NOT_FOUND);
   EXPECT_EQ(CodeOf([&] { registry.Delete("slow"); }), grpc::StatusCode::NOT_FOUND);
 }

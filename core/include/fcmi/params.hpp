@@ -23,7 +23,14 @@ struct MiParams {
   Semantics semantics = Semantics::kPerCell;
 };
 
+// How Validate names the fields in its messages (a caller may use its own protocol's names).
+struct ParamNames {
+  const char* beams = "beams";
+  const char* ln_lambda = "ln_lambda";
+  const char* p_unknown = "p_unknown";
+};
+
 // Throws std::invalid_argument with a message naming the bad field.
-void Validate(const MiParams& params);
+void Validate(const MiParams& params, const ParamNames& names = {});
 
 }  // namespace fcmi

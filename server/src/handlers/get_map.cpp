@@ -12,9 +12,9 @@ grpc::Status GetMap(ServiceContext& service, const v1::GetMapRequest& request,
     const CellRect region =
         ToRegion(request.region(), request.has_region(), entry->config().geometry, "region");
     // Refused up front, with a way out, rather than failing in gRPC's send with its own words.
-    constexpr std::size_t kReplyOverhead = 4096;
     const std::size_t cells = static_cast<std::size_t>(region.width) * region.height;
-    Require(cells * sizeof(float) + kReplyOverhead <= service.limits.max_message_bytes,
+    Require(cells * sizeof(float) + ServerLimits::kReplyOverheadBytes <=
+                service.limits.max_message_bytes,
             grpc::StatusCode::RESOURCE_EXHAUSTED,
             "the " + std::to_string(cells) + " cells asked for take about " +
                 std::to_string(cells * sizeof(float)) + " bytes, over this server's message " +
