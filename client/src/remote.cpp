@@ -3,6 +3,7 @@
 #include <chrono>
 #include <fstream>
 #include <iterator>
+#include <utility>
 
 #include "validators.hpp"
 
@@ -59,7 +60,7 @@ std::shared_ptr<grpc::ChannelCredentials> Credentials(const RemoteOptions& o) {
 }
 }  // namespace
 
-Remote::Remote(const RemoteOptions& options) : options_(options) {
+Remote::Remote(RemoteOptions options) : options_(std::move(options)) {
   grpc::ChannelArguments args;
   args.SetMaxReceiveMessageSize(64 << 20);
   args.SetMaxSendMessageSize(64 << 20);

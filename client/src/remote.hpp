@@ -43,7 +43,7 @@ class RemoteError : public std::runtime_error {
 
 class Remote {
  public:
-  explicit Remote(const RemoteOptions& options);
+  explicit Remote(RemoteOptions options);
   [[nodiscard]] v1::Fcmi::Stub& stub() { return *stub_; }
   [[nodiscard]] const std::shared_ptr<grpc::Channel>& channel() const { return channel_; }
   // A context with the deadline set.

@@ -123,8 +123,8 @@ struct MapState::Engine {
   double full_work = 0.0;            // WindowWork of a full pass
 };
 
-MapState::MapState(OccupancyGrid grid, const MiParams& params, const MapStateOptions& options)
-    : grid_(std::move(grid)), params_(params), options_(options) {
+MapState::MapState(OccupancyGrid grid, const MiParams& params, MapStateOptions options)
+    : grid_(std::move(grid)), params_(params), options_(std::move(options)) {
   Validate(params_);
   if (options_.rays_per_cell < 1 || options_.rays_per_cell > 8) {
     throw std::invalid_argument("rays_per_cell must be in 1..8");

@@ -32,9 +32,10 @@ double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
   });
   auto state = BeamState<double>::Blocked(params_.ln_lambda);
   // From the far end back to the pose (clang 14 cannot compile views::reverse here).
-  for (auto piece = pieces.rbegin(); piece != pieces.rend(); ++piece) {
-    const double rho = weights_.empty() ? 1.0 : weights_[piece->cell];
-    Advance(state, rates_[piece->cell], piece->length, rho);
+  for (std::size_t k = pieces.size(); k-- > 0;) {
+    const Piece& piece = pieces[k];
+    const double rho = weights_.empty() ? 1.0 : weights_[piece.cell];
+    Advance(state, rates_[piece.cell], piece.length, rho);
   }
   return pieces.empty() ? 0.0 : std::max(0.0, state.d1);
 }

@@ -25,10 +25,8 @@ bool SameSecret(std::string_view candidate, std::string_view secret) {
 
 bool TokenGrant::Covers(const std::string& map_id) const {
   if (prefixes.empty()) return true;
-  for (const std::string& prefix : prefixes) {
-    if (map_id.rfind(prefix, 0) == 0) return true;
-  }
-  return false;
+  return std::ranges::any_of(prefixes,
+                             [&](const std::string& prefix) { return map_id.starts_with(prefix); });
 }
 
 AccessPolicy AccessPolicy::Load(const std::string& path) {

@@ -101,9 +101,7 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->capture_default_str();
 }
 
-}  // namespace
-
-int main(int argc, char** argv) {
+int Run(int argc, char** argv) {
   CLI::App app{"fcmi-server: mutual-information surfaces and viewpoints over gRPC (fcmi.v1).",
                "fcmi-server"};
   fcmi::server::ServerOptions options;
@@ -129,4 +127,18 @@ int main(int argc, char** argv) {
     return 1;
   }
   return 0;
+}
+
+}  // namespace
+
+// Nothing may escape main: an uncaught exception would abort without a word.
+int main(int argc, char** argv) {
+  try {
+    return Run(argc, argv);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fcmi-server: error: %s\n", e.what());
+  } catch (...) {
+    std::fprintf(stderr, "fcmi-server: error: unknown failure\n");
+  }
+  return 1;
 }

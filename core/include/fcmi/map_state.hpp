@@ -88,7 +88,7 @@ struct RefreshStats {
 class MapState {
  public:
   // Computes the first surface. Throws std::invalid_argument for invalid parameters.
-  MapState(OccupancyGrid grid, const MiParams& params, const MapStateOptions& options = {});
+  MapState(OccupancyGrid grid, const MiParams& params, MapStateOptions options = {});
   ~MapState();
   MapState(MapState&& other) noexcept;
   MapState& operator=(MapState&& other) noexcept;
