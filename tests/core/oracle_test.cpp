@@ -60,6 +60,44 @@ TEST(TraceRay, FarAndNonFinitePointsCrossNothing) {
   EXPECT_EQ(oracle.EvaluateWorld({nan, 2.0}, 0.0, 1.0), 0.0);
 }
 
+// A ray through a cell's corner touches its diagonal neighbours only by rounding; which of
+// them it grazes must not decide whether an occupied one blocks it.
+TEST(TraceRay, ACornerIsNotACrossing) {
+  const GridGeometry g{4, 4, 1.0, {}};
+  for (const double theta : {kFullCircle / 8, 3 * kFullCircle / 8, 5 * kFullCircle / 8}) {
+    TraceRay(g, {1.5, 1.5}, theta,
+             [&](std::size_t, double length) { EXPECT_GE(length, kMinCrossingLength) << theta; });
+  }
+  // Two maps mirrored across y = x, 8 beams (one at 45 degrees, through (0,0)'s corner).
+  const MiParams params{.beams = 8};
+  double mi[2];
+  for (int mirror = 0; mirror < 2; ++mirror) {
+    std::vector<float> cells(16, 0.0F);
+    cells[mirror == 0 ? g.Index(1, 0) : g.Index(0, 1)] = 1.0F;
+    cells[g.Index(3, 3)] = 0.5F;
+    mi[mirror] = PoseEvaluator(OccupancyGrid(g, cells), params).EvaluateCell(0, 0);
+  }
+  EXPECT_GT(mi[0], 1.0);
+  EXPECT_NEAR(mi[0], mi[1], 1e-9 * mi[0]);
+}
+
+// The same pose, given in world coordinates (whose round trip moves it by about 1e-16), gives
+// the same MI, 45 degree beams included.
+TEST(PoseEvaluator, ACellCentreInWorldCoordinatesGivesTheCellsMi) {
+  // Free space scattered with single occupied cells, which 45 degree beams pass corner to corner.
+  std::vector<float> cells(40 * 40, 0.2F);
+  for (std::size_t i = 0; i < cells.size(); i += 7) cells[i] = 1.0F;
+  const OccupancyGrid grid({40, 40, 0.05, {-3.2, 7.9, 0.3}}, cells);
+  const PoseEvaluator oracle(grid, MiParams{.beams = 200});
+  for (int y = 0; y < 40; y += 3) {
+    for (int x = 0; x < 40; x += 3) {
+      const double cell = oracle.EvaluateCell(x, y);
+      EXPECT_NEAR(oracle.EvaluateWorld(grid.CellCentreWorld(x, y)), cell, 1e-9 * cell)
+          << x << ", " << y;
+    }
+  }
+}
+
 TEST(PoseEvaluator, KnownMapHoldsNoInformation) {
   std::vector<float> cells(30 * 20, 0.0F);
   for (int x = 0; x < 30; ++x) cells[5 * 30 + x] = 1.0F;

@@ -8,9 +8,15 @@
 
 namespace fcmi {
 
+// Crossings shorter than this many cells are rounding, not geometry: a ray through a cell's
+// corner (every 45 degree beam from a cell centre) touches the diagonal neighbours for about
+// 1e-16 cells, and an occupied cell, at rate Lambda, would block it for that. Skipping them
+// makes the answer independent of how the corner rounds (mirrored maps agree).
+inline constexpr double kMinCrossingLength = 1e-9;
+
 // Walks the exact ray from `start` (grid coordinates) in direction theta through the grid,
-// calling visit(cell_index, length) for each cell crossed, in order from the start, until the
-// ray leaves the grid. Lengths are in cells. O(ray length).
+// calling visit(cell_index, length) for each cell crossed for at least kMinCrossingLength, in
+// order from the start, until the ray leaves the grid. Lengths are in cells. O(ray length).
 template <typename Visit>
 void TraceRay(const GridGeometry& geometry, GridPoint start, double theta, Visit&& visit) {
   // Checked before the conversion to int, which is undefined for NaN and far-off points.
@@ -35,7 +41,7 @@ void TraceRay(const GridGeometry& geometry, GridPoint start, double theta, Visit
   double t = 0.0;
   for (;;) {
     const double t_next = std::min(t_x, t_y);
-    visit(geometry.Index(cx, cy), t_next - t);
+    if (t_next - t >= kMinCrossingLength) visit(geometry.Index(cx, cy), t_next - t);
     t = t_next;
     if (t_x <= t_y) {
       cx += step_x;
