@@ -148,6 +148,38 @@ TEST(LineRecursion, OmittingThePassingMassWouldFail) {
   EXPECT_GT(std::abs(walked.beta(1) - without_tail.beta), 0.1 * with_tail.beta);
 }
 
+// Opaque cells at rate Lambda, for every ln Lambda the parameters allow: powers of s beyond
+// the double range must not turn into inf * 0.
+template <int N>
+void ExpectFiniteAtLargeLambda() {
+  std::mt19937_64 rng(30 + N);
+  for (const double ln_lambda : {232.46, 360.0, 700.0}) {
+    Line line = RandomLine(rng, 60);
+    for (std::size_t i = 0; i < line.lambda.size(); i += 9) line.lambda[i] = std::exp(ln_lambda);
+    const LineMoments<N> moments = Walk<N>(line, ln_lambda);
+    EXPECT_TRUE(std::isfinite(moments.Information())) << "N " << N << ", ln Lambda " << ln_lambda;
+    for (int k = 0; k < N; ++k) {
+      EXPECT_TRUE(std::isfinite(moments.alpha(k)) && std::isfinite(moments.beta(k)))
+          << "N " << N << ", ln Lambda " << ln_lambda << ", k " << k;
+    }
+    if constexpr (N == 2) {
+      auto state = BeamState<double>::Blocked(ln_lambda);
+      for (std::size_t i = line.lambda.size(); i-- > 0;) {
+        Advance(state, MakeCellRate<double>(line.lambda[i], ln_lambda), line.width[i]);
+      }
+      EXPECT_NEAR(moments.Information(), state.d1, 1e-9 * std::abs(state.d1)) << ln_lambda;
+    }
+  }
+}
+
+TEST(LineRecursion, OpaqueCellsStayFiniteForEveryAllowedLambda) {
+  ExpectFiniteAtLargeLambda<1>();
+  ExpectFiniteAtLargeLambda<2>();
+  ExpectFiniteAtLargeLambda<3>();
+  ExpectFiniteAtLargeLambda<4>();
+  ExpectFiniteAtLargeLambda<5>();
+}
+
 TEST(LineRecursion, DeltaFormMatchesMomentForm) {
   std::mt19937_64 rng(21);
   for (const double ln_lambda : {100.0 * std::log(2.0), std::log(9e100), 10.0}) {

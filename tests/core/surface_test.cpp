@@ -48,6 +48,18 @@ TEST(Surface, SimdPassReproducesTheScalarReference) {
   }
 }
 
+// The reference holds up to the largest ln Lambda the parameters allow, where the powers of
+// an opaque cell's s pass the double range.
+TEST(Surface, SimdPassReproducesTheReferenceAtTheLargestLambda) {
+  const OccupancyGrid grid = testing::RandomRooms(30, 25, 4);
+  for (const double ln_lambda : {360.0, 700.0}) {
+    const MiParams params{.beams = 16, .ln_lambda = ln_lambda};
+    const Surface<double> ref = ComputeSurfaceReference(grid, params, 2);
+    ASSERT_TRUE(std::ranges::all_of(ref.mi, [](double v) { return std::isfinite(v); }));
+    EXPECT_LT(MaxErrorOverMax(ComputeSurfaceF64(grid, params).mi, ref.mi), 1e-9) << ln_lambda;
+  }
+}
+
 TEST(Surface, ReferenceAgreementFailsForAnotherLayout) {
   // The comparison above can fail: a different ray density gives a different surface.
   const OccupancyGrid grid = testing::RandomMap(40, 40, 3);

@@ -28,7 +28,8 @@ class LineMoments {
     }
   }
 
-  // Crosses a piece of length w with rate lambda (> 0, already clipped to Lambda).
+  // Crosses a piece of length w with rate lambda (> 0, already clipped to Lambda). Finite for
+  // every ln Lambda that Validate accepts.
   void Cross(double lambda, double w) {
     const double s = lambda * w;
     const double q = std::exp(-s);
@@ -43,8 +44,8 @@ class LineMoments {
         b += wp * beta_[i];
       }
       const double inv_pow = std::pow(lambda, -k);
-      alpha_[k] = q * a + inv_pow * (gamma[k + 2] - gamma[k + 1] * log_lambda);
-      beta_[k] = q * b + inv_pow * gamma[k + 1];
+      alpha_[k] = Attenuated(q, a) + inv_pow * (gamma[k + 2] - gamma[k + 1] * log_lambda);
+      beta_[k] = Attenuated(q, b) + inv_pow * gamma[k + 1];
     }
   }
 
@@ -61,6 +62,10 @@ class LineMoments {
     for (int i = 1; i <= k; ++i) r = r * (n - k + i) / i;
     return r;
   }
+
+  // q x, where an opaque piece (q = 0) hides x even when x overflowed: at rate Lambda, powers
+  // of s pass the double range for ln Lambda above about 355 / k.
+  static double Attenuated(double q, double x) { return q == 0.0 ? 0.0 : q * x; }
 
   // gamma(k, s) for k = 1 .. N+1, upward from a series where the closed form cancels.
   static std::array<double, N + 2> IncompleteGammas(double s) {
@@ -83,7 +88,7 @@ class LineMoments {
     }
     // gamma(k+1, s) = k gamma(k, s) - s^k e^-s, from gamma(1, s) = 1 - e^-s.
     g[1] = 1.0 - q;
-    for (int k = 1; k <= N; ++k) g[k + 1] = k * g[k] - std::pow(s, k) * q;
+    for (int k = 1; k <= N; ++k) g[k + 1] = k * g[k] - Attenuated(q, std::pow(s, k));
     return g;
   }
 
