@@ -22,14 +22,17 @@ namespace {
 constexpr double kNegligibleReach = 1e-6;
 
 // The original map's per-cell rates and, per cell, the probability that no chosen scan has
-// measured it: the information weight of the conditioned map.
+// measured it: the information weight of the conditioned map. It starts from the weights the
+// map already carries (empty: all 1), so that scans multiply into them.
 class MeasurementBelief {
  public:
-  MeasurementBelief(const OccupancyGrid& grid, const MiParams& params)
+  MeasurementBelief(const OccupancyGrid& grid, const MiParams& params,
+                    std::span<const float> prior_weights)
       : grid_(grid),
         lambda_(grid.geometry().CellCount()),
-        not_measured_(grid.geometry().CellCount(), 1.0),
+        not_measured_(prior_weights.begin(), prior_weights.end()),
         reach_(grid.geometry().CellCount(), 0.0) {
+    if (not_measured_.empty()) not_measured_.assign(lambda_.size(), 1.0);
     const double resolution = grid.geometry().resolution;
     for (std::size_t i = 0; i < lambda_.size(); ++i) {
       lambda_[i] = CellLambda(grid.cells()[i], params, resolution);
@@ -119,7 +122,8 @@ void ValidateFleet(const FleetOptions& fleet, const MiParams& params) {
 
 namespace {
 
-// `state` is used, and needed, only with 360 degree sensors.
+// `state`, when given, is the map (with any information weights it carries); its surface is
+// reused with 360 degree sensors.
 std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiParams& params,
                                          const MapState* state, const ViewpointQuery& query,
                                          const FleetOptions& fleet) {
@@ -128,7 +132,9 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   ValidateFleet(fleet, params);
   const std::vector<std::uint8_t> mask = CandidateMask(grid, query.candidates);
   const bool limited = fleet.fov < kFullCircle;
-  MeasurementBelief belief(grid, params);
+  const std::span<const float> prior_weights =
+      state != nullptr ? state->information_weights() : std::span<const float>{};
+  MeasurementBelief belief(grid, params, prior_weights);
   std::vector<GridPoint> taken;
   std::vector<CellValue> pending;
   auto take_in = [&](GridPoint start, double grid_heading) {
@@ -157,7 +163,8 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   if (!limited) {
     conditioned.emplace(state != nullptr ? state->Clone() : MapState(grid, params));
   } else {
-    weights.assign(geometry.CellCount(), 1.0F);
+    weights.assign(prior_weights.begin(), prior_weights.end());
+    if (weights.empty()) weights.assign(geometry.CellCount(), 1.0F);
     if (pool == nullptr) pool = &own_pool.emplace();  // one for every pick
   }
   std::vector<Viewpoint> picked;

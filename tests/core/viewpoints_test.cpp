@@ -286,6 +286,40 @@ TEST(ConditionedViewpoints, ClaimedPosesConditionTheFirstPick) {
   EXPECT_TRUE(limited[1].heading.has_value());
 }
 
+// Weights a map state already carries condition every pick, with either sensor: the scans
+// multiply into them instead of replacing them.
+TEST(ConditionedViewpoints, StartFromTheStatesOwnWeights) {
+  const OccupancyGrid grid = testing::ShippedMap("classroom_incomplete_small");
+  const MiParams params{.beams = 32};
+  MapState state(grid, params);
+  std::vector<CellValue> weights;
+  for (int y = 0; y < grid.height(); ++y) {
+    for (int x = 0; x < grid.width(); ++x) weights.push_back({x, y, 0.01F});
+  }
+  state.SubmitInformationWeights(weights);
+  state.Refresh();
+  ViewpointQuery query;
+  query.k = 3;
+  query.min_separation_m = 1.0;
+  query.candidates.free_threshold = 0.5F;
+  const std::vector<Viewpoint> full = ConditionedViewpoints(state, query);
+  ASSERT_EQ(full.size(), 3U);
+  EXPECT_NEAR(full[0].mi, TopViewpoints(state.surface(), grid, query).at(0).mi, 1e-9 * full[0].mi);
+  for (std::size_t i = 1; i < full.size(); ++i) EXPECT_LE(full[i].mi, full[i - 1].mi * (1 + 1e-9));
+
+  FleetOptions fleet;
+  fleet.fov = std::numbers::pi / 2;
+  const std::vector<Viewpoint> limited = ConditionedViewpoints(state, query, fleet);
+  ASSERT_EQ(limited.size(), 3U);
+  SurfaceOptions options;
+  options.information_weights = state.information_weights();
+  const BestHeadingSurface sweep = ComputeBestHeading(grid, params, fleet.fov, 1, options);
+  EXPECT_NEAR(limited[0].mi, TopViewpoints(sweep, grid, query).at(0).mi, 1e-6 * limited[0].mi);
+  for (std::size_t i = 1; i < limited.size(); ++i) {
+    EXPECT_LE(limited[i].mi, limited[i - 1].mi * (1 + 1e-6));
+  }
+}
+
 // With no separation asked for, a cell is still taken at most once, and a limited field of
 // view between picks uses the ray density asked for: the first conditioned pick is the plain
 // best of that surface.

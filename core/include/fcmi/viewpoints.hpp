@@ -99,7 +99,8 @@ struct FleetOptions {
 // so a later robot still sees through or is blocked by the same cells. With 360 degree
 // sensors the surface is brought up to date incrementally between picks; with a limited field
 // of view the best-heading sweep is redone. Each pick's MI is its gain given the earlier picks
-// and claims. Throws std::invalid_argument for bad options.
+// and claims, and given the information weights the map state already carries (they multiply
+// with the scans'). Throws std::invalid_argument for bad options.
 [[nodiscard]] std::vector<Viewpoint> ConditionedViewpoints(const MapState& state,
                                                            const ViewpointQuery& query,
                                                            const FleetOptions& fleet = {});
