@@ -120,7 +120,7 @@ std::vector<float> BestHeadingSurface::WorldHeadings() const {
   for (int y = 0; y < geometry.height; ++y) {
     for (int x = 0; x < geometry.width; ++x) {
       headings[geometry.Index(x, y)] =
-          static_cast<float>(std::remainder(HeadingAt(x, y) + geometry.origin.yaw, kFullCircle));
+          static_cast<float>(AngleDifference(HeadingAt(x, y), -geometry.origin.yaw));
     }
   }
   return headings;

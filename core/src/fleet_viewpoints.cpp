@@ -151,7 +151,8 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   };
   for (const ClaimedPose& claim : fleet.claimed) {
     report(0);
-    take_in(grid.WorldToGrid(claim.position), claim.heading.value_or(0.0) - geometry.origin.yaw);
+    take_in(grid.WorldToGrid(claim.position),
+            AngleDifference(claim.heading.value_or(0.0), geometry.origin.yaw));
     ++units_done;
   }
   // 360 degrees: a private copy of the map state, kept current incrementally. A limited field

@@ -1,8 +1,11 @@
 #include "fcmi/oracle.hpp"
 
 #include <cmath>
+#include <stdexcept>
 
 #include "fcmi/cell_rates.hpp"
+#include "fcmi/field_of_view.hpp"
+#include "fcmi/number_text.hpp"
 #include "fcmi/ray_trace.hpp"
 #include "fcmi/surface.hpp"
 
@@ -44,13 +47,18 @@ bool InFieldOfView(double theta, double heading, double fov) {
   // Bounds that fall on a beam within rounding count as on it, as in FieldOfViewWindow.
   if (fov >= kFullCircle - kFieldOfViewTolerance) return true;
   // However narrow the field, the beam along the heading is in it.
-  if (std::abs(std::remainder(theta - heading, kFullCircle)) <= kFieldOfViewTolerance) return true;
-  double offset = std::fmod(theta - (heading - fov / 2.0) + kFieldOfViewTolerance, kFullCircle);
+  const double from_heading = AngleDifference(theta, heading);
+  if (std::abs(from_heading) <= kFieldOfViewTolerance) return true;
+  double offset = std::fmod(from_heading + fov / 2.0 + kFieldOfViewTolerance, kFullCircle);
   if (offset < 0) offset += kFullCircle;
   return offset < fov;
 }
 
 double PoseEvaluator::Evaluate(GridPoint start, double heading, double fov, int beams) const {
+  if (!std::isfinite(heading)) {
+    throw std::invalid_argument("heading must be finite, got " + NumberText(heading));
+  }
+  (void)FieldOfViewWindow(1, fov);  // the range check every field of view gets
   const int n = beams > 0 ? beams : params_.beams;
   const double dtheta = kFullCircle / n;
   double sum = 0.0;
@@ -63,7 +71,8 @@ double PoseEvaluator::Evaluate(GridPoint start, double heading, double fov, int 
 
 double PoseEvaluator::EvaluateWorld(WorldPoint pose, double heading, double fov) const {
   // Headings are world angles; beams are laid out in the grid frame.
-  return Evaluate(WorldToGrid(geometry_, pose), heading - geometry_.origin.yaw, fov);
+  return Evaluate(WorldToGrid(geometry_, pose), AngleDifference(heading, geometry_.origin.yaw),
+                  fov);
 }
 
 double PoseEvaluator::EvaluateCell(int x, int y, int beams) const {

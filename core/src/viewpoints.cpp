@@ -81,7 +81,7 @@ std::vector<std::uint8_t> CandidateMask(const OccupancyGrid& grid,
 namespace detail {
 
 double WorldHeading(const GridGeometry& geometry, double grid_heading) {
-  const double world = grid_heading + geometry.origin.yaw;
+  const double world = AngleDifference(grid_heading, -geometry.origin.yaw);
   return std::atan2(std::sin(world), std::cos(world));
 }
 

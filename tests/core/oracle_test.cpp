@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <stdexcept>
 
 #include "fcmi/ray_trace.hpp"
 #include "test_maps.hpp"
@@ -96,6 +97,43 @@ TEST(PoseEvaluator, ACellCentreInWorldCoordinatesGivesTheCellsMi) {
           << x << ", " << y;
     }
   }
+}
+
+// A heading or yaw many turns out is the same direction as its remainder within one turn;
+// subtracting them unreduced would round the fraction of a turn away.
+TEST(PoseEvaluator, HeadingsAndYawsFarBeyondOneTurnKeepTheirDirection) {
+  const OccupancyGrid random = testing::RandomMap(30, 20, 8);
+  const std::vector<float> cells(random.cells().begin(), random.cells().end());
+  const MiParams params{.beams = 72};
+  for (const double yaw : {0.0, 1e17, -3e300}) {
+    const double reduced_yaw = std::remainder(yaw, kFullCircle);
+    const OccupancyGrid far({30, 20, 0.1, {1.0, 2.0, yaw}}, cells);
+    const OccupancyGrid near({30, 20, 0.1, {1.0, 2.0, reduced_yaw}}, cells);
+    const PoseEvaluator far_oracle(far, params);
+    const PoseEvaluator near_oracle(near, params);
+    const WorldPoint pose = near.CellCentreWorld(12, 9);
+    for (const double heading : {0.4, 1e17, -1e300, 1e300}) {
+      const double reduced = std::remainder(heading, kFullCircle);
+      const double expected = near_oracle.EvaluateWorld(pose, reduced, 1.0);
+      EXPECT_GT(expected, 0.0);
+      EXPECT_NEAR(far_oracle.EvaluateWorld(far.CellCentreWorld(12, 9), heading, 1.0), expected,
+                  1e-6 * expected)
+          << "yaw " << yaw << ", heading " << heading;
+    }
+  }
+}
+
+TEST(PoseEvaluator, RefusesHeadingsAndFieldsOfViewOutOfRange) {
+  const PoseEvaluator oracle(testing::RandomMap(10, 10, 2), MiParams{.beams = 16});
+  const double nan = std::nan("");
+  const double inf = std::numeric_limits<double>::infinity();
+  for (const double heading : {nan, inf, -inf}) {
+    EXPECT_THROW((void)oracle.Evaluate({5.5, 5.5}, heading, 1.0), std::invalid_argument);
+  }
+  for (const double fov : {nan, -1.0, 0.0, 7.0, inf}) {
+    EXPECT_THROW((void)oracle.Evaluate({5.5, 5.5}, 0.0, fov), std::invalid_argument) << fov;
+  }
+  EXPECT_GT(oracle.Evaluate({5.5, 5.5}, 0.0, kFullCircle), 0.0);
 }
 
 TEST(PoseEvaluator, KnownMapHoldsNoInformation) {

@@ -142,19 +142,26 @@ TEST(TopViewpoints, GreedyBestFirstWithSeparation) {
   EXPECT_THROW((void)TopViewpoints(surface, grid, ViewpointQuery{.k = -1}), std::invalid_argument);
 }
 
+// Also for a yaw many turns out, whose fraction of a turn an unreduced sum would lose.
 TEST(TopViewpoints, CarryTheBestHeadingInTheWorldFrame) {
   OccupancyGrid base = testing::RandomRooms(60, 50, 2);
-  GridGeometry g = base.geometry();
-  g.origin.yaw = 0.5;
-  const OccupancyGrid grid(g, std::vector<float>(base.cells().begin(), base.cells().end()));
-  const MiParams params{.beams = 40};
-  const BestHeadingSurface best = ComputeBestHeading(grid, params, std::numbers::pi / 2);
-  const std::vector<Viewpoint> top = TopViewpoints(best, grid, ViewpointQuery{.k = 3});
-  ASSERT_EQ(top.size(), 3U);
-  for (const Viewpoint& v : top) {
-    ASSERT_TRUE(v.heading.has_value());
-    const double expected = best.HeadingAt(v.cell_x, v.cell_y) + 0.5;
-    EXPECT_NEAR(std::remainder(*v.heading - expected, kFullCircle), 0.0, 1e-9);
+  for (const double yaw : {0.5, 1e17 + 0.5}) {
+    GridGeometry g = base.geometry();
+    g.origin.yaw = yaw;
+    const OccupancyGrid grid(g, std::vector<float>(base.cells().begin(), base.cells().end()));
+    const MiParams params{.beams = 40};
+    const BestHeadingSurface best = ComputeBestHeading(grid, params, std::numbers::pi / 2);
+    const std::vector<Viewpoint> top = TopViewpoints(best, grid, ViewpointQuery{.k = 3});
+    ASSERT_EQ(top.size(), 3U);
+    const std::vector<float> world = best.WorldHeadings();
+    for (const Viewpoint& v : top) {
+      ASSERT_TRUE(v.heading.has_value());
+      const double expected = best.HeadingAt(v.cell_x, v.cell_y) + std::remainder(yaw, kFullCircle);
+      EXPECT_NEAR(std::remainder(*v.heading - expected, kFullCircle), 0.0, 1e-9) << yaw;
+      EXPECT_NEAR(std::remainder(world[g.Index(v.cell_x, v.cell_y)] - expected, kFullCircle), 0.0,
+                  1e-6)
+          << yaw;
+    }
   }
 }
 

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cmath>
 #include <numbers>
 #include <span>
 #include <vector>
@@ -18,6 +19,14 @@ inline constexpr double kFullCircle = 2.0 * std::numbers::pi;
 // beams allowed (2 pi / 100000).
 inline constexpr double kFieldOfViewTolerance = 1e-6;
 
+// a - b as an angle in [-pi, pi]. Each is reduced to one turn first (std::remainder is exact),
+// so that a heading or yaw far beyond one turn keeps its fraction of a turn, which a - b
+// itself would round away.
+[[nodiscard]] inline double AngleDifference(double a, double b) {
+  return std::remainder(std::remainder(a, kFullCircle) - std::remainder(b, kFullCircle),
+                        kFullCircle);
+}
+
 // The definition itself: for each beam, a true ray from the exact pose, walked back with the
 // delta recursion in double precision. O(ray length) per beam. It is the test oracle and the
 // exact per-pose query of the public API.
@@ -32,7 +41,8 @@ class PoseEvaluator {
 
   // Sum over beams theta_j = 2 pi j / beams with theta_j in [heading - fov/2, heading + fov/2),
   // each weighted by 2 pi / beams. beams <= 0 uses params.beams. Poses outside the map give 0
-  // (space outside the map is occupied).
+  // (space outside the map is occupied). Throws std::invalid_argument for a heading that is
+  // not finite, or a field of view outside (0, 2 pi].
   [[nodiscard]] double Evaluate(GridPoint start, double heading = 0.0, double fov = kFullCircle,
                                 int beams = 0) const;
   [[nodiscard]] double EvaluateWorld(WorldPoint pose, double heading = 0.0,
