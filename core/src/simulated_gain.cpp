@@ -28,6 +28,10 @@ double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& param
 double SimulatedJointInformationGain(const OccupancyGrid& grid, const MiParams& params,
                                      std::span<const GridPoint> starts,
                                      const SimulationOptions& options) {
+  Validate(params);
+  if (options.beams < 1) {
+    throw std::invalid_argument("beams must be positive, got " + std::to_string(options.beams));
+  }
   if (options.samples < 1) {
     throw std::invalid_argument("samples must be positive, got " + std::to_string(options.samples));
   }

@@ -110,12 +110,18 @@ void ValidateQuery(const OccupancyGrid& grid, const ViewpointQuery& query) {
 namespace {
 
 template <typename T>
-std::vector<Viewpoint> SortedTop(std::span<const T> mi, const OccupancyGrid& grid,
-                                 const ViewpointQuery& query, const BestHeadingSurface* headings) {
+std::vector<Viewpoint> SortedTop(std::span<const T> mi, const GridGeometry& surface_geometry,
+                                 const OccupancyGrid& grid, const ViewpointQuery& query,
+                                 const BestHeadingSurface* headings) {
   detail::ValidateQuery(grid, query);
   const GridGeometry& geometry = grid.geometry();
-  if (mi.size() != geometry.CellCount()) {
-    throw std::invalid_argument("surface and grid sizes differ");
+  // The same cell count is not enough: a transposed surface would put every pick elsewhere.
+  if (mi.size() != geometry.CellCount() || surface_geometry.width != geometry.width ||
+      surface_geometry.height != geometry.height) {
+    throw std::invalid_argument("the surface is " + std::to_string(surface_geometry.width) + " x " +
+                                std::to_string(surface_geometry.height) + " cells, the grid " +
+                                std::to_string(geometry.width) + " x " +
+                                std::to_string(geometry.height));
   }
   const std::vector<std::uint8_t> mask = CandidateMask(grid, query.candidates);
   std::vector<std::size_t> order;
@@ -152,17 +158,17 @@ std::vector<Viewpoint> SortedTop(std::span<const T> mi, const OccupancyGrid& gri
 
 std::vector<Viewpoint> TopViewpoints(const Surface<float>& surface, const OccupancyGrid& grid,
                                      const ViewpointQuery& query) {
-  return SortedTop<float>(surface.mi, grid, query, nullptr);
+  return SortedTop<float>(surface.mi, surface.geometry, grid, query, nullptr);
 }
 
 std::vector<Viewpoint> TopViewpoints(const Surface<double>& surface, const OccupancyGrid& grid,
                                      const ViewpointQuery& query) {
-  return SortedTop<double>(surface.mi, grid, query, nullptr);
+  return SortedTop<double>(surface.mi, surface.geometry, grid, query, nullptr);
 }
 
 std::vector<Viewpoint> TopViewpoints(const BestHeadingSurface& surface, const OccupancyGrid& grid,
                                      const ViewpointQuery& query) {
-  return SortedTop<float>(surface.mi, grid, query, &surface);
+  return SortedTop<float>(surface.mi, surface.geometry, grid, query, &surface);
 }
 
 }  // namespace fcmi

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <numeric>
 #include <random>
@@ -42,7 +43,7 @@ double Spearman(const std::vector<double>& a, const std::vector<double>& b) {
   return sab / std::sqrt(saa * sbb);
 }
 
-TEST(SimulatedGain, NeedsSamples) {
+TEST(SimulatedGain, RefusesBadOptionsAndParameters) {
   const OccupancyGrid grid = testing::RandomMap(10, 10, 1);
   for (const int samples : {0, -3}) {
     SimulationOptions options;
@@ -50,6 +51,19 @@ TEST(SimulatedGain, NeedsSamples) {
     EXPECT_THROW((void)SimulatedInformationGain(grid, MiParams{.beams = 8}, {5.5, 5.5}, options),
                  std::invalid_argument)
         << samples;
+  }
+  const MiParams bad_params[] = {{.beams = 8, .p_unknown = std::nan("")},
+                                 {.beams = 8, .p_unknown = 2.0}};
+  for (const MiParams& params : bad_params) {
+    EXPECT_THROW((void)SimulatedInformationGain(grid, params, {5.5, 5.5}, {}),
+                 std::invalid_argument);
+  }
+  for (const int beams : {0, -5}) {
+    SimulationOptions options;
+    options.beams = beams;
+    EXPECT_THROW((void)SimulatedInformationGain(grid, MiParams{}, {5.5, 5.5}, options),
+                 std::invalid_argument)
+        << beams;
   }
 }
 

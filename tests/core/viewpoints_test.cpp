@@ -142,6 +142,15 @@ TEST(TopViewpoints, GreedyBestFirstWithSeparation) {
   EXPECT_THROW((void)TopViewpoints(surface, grid, ViewpointQuery{.k = -1}), std::invalid_argument);
 }
 
+// A surface of another shape is refused, even one with the same number of cells.
+TEST(TopViewpoints, RefuseASurfaceOfAnotherShape) {
+  const OccupancyGrid grid = testing::RandomMap(50, 40, 3);
+  const OccupancyGrid transposed = testing::RandomMap(40, 50, 3);
+  const Surface<float> surface = ComputeSurface(transposed, MiParams{.beams = 8});
+  EXPECT_THROW((void)TopViewpoints(surface, grid, ViewpointQuery{.k = 3}), std::invalid_argument);
+  EXPECT_EQ(TopViewpoints(surface, transposed, ViewpointQuery{.k = 3}).size(), 3U);
+}
+
 // Also for a yaw many turns out, whose fraction of a turn an unreduced sum would lose.
 TEST(TopViewpoints, CarryTheBestHeadingInTheWorldFrame) {
   OccupancyGrid base = testing::RandomRooms(60, 50, 2);

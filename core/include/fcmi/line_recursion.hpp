@@ -1,9 +1,9 @@
 #pragma once
 
-// The moment recursion of the paper (Corollaries 1-4, Algorithm 1 lines 8-22) for any
-// dimension n: alpha_k ~ E[R^k I(R)] and beta_k ~ E[R^k] for k = 0 .. n-1, walked from the
-// far end of a line back to its start. It is the readable form of the algebra; the engine
-// runs the equivalent delta form (beam_recursion.hpp) for n = 2.
+// The moment recursion of the paper (Corollaries 1-4, Algorithm 1 lines 8-22) for dimensions
+// n = 1 .. 5: alpha_k ~ E[R^k I(R)] and beta_k ~ E[R^k] for k = 0 .. n-1, walked from the far
+// end of a line back to its start. It is the readable form of the algebra; the engine runs the
+// equivalent delta form (beam_recursion.hpp) for n = 2.
 
 #include <array>
 #include <cmath>
