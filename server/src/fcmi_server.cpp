@@ -20,6 +20,16 @@
 namespace fcmi::server {
 
 FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
+  try {
+    Open();
+  } catch (...) {
+    // Restored maps may be computing: their tasks must not outlive the registry.
+    StopParts();
+    throw;
+  }
+}
+
+void FcmiServer::Open() {
   if (!options_.in_memory) store_ = Store::Open(options_.data_dir);
   if (store_ && store_->read_only()) {
     spdlog::warn("store {} cannot be written: serving its maps for reading, refusing every change",
@@ -121,7 +131,14 @@ int FcmiServer::metrics_port() const { return metrics_ ? metrics_->port() : 0; }
 
 FcmiServer::~FcmiServer() {
   Shutdown();
-  // The compute thread's tasks refer to the registry: finish them before it goes.
+  StopParts();
+}
+
+void FcmiServer::StopParts() {
+  // The sampler reads the scheduler and the registry, and the compute thread reports to the
+  // metrics until it ends. So sampling stops first, then the compute thread (whose tasks refer
+  // to the registry), then the metrics.
+  if (metrics_) metrics_->StopSampling();
   scheduler_.reset();
   metrics_.reset();
 }

@@ -38,7 +38,10 @@ class FcmiServer {
   void Wait();
 
  private:
+  void Open();
   void StartMetrics();
+  // Stops the threads that read the other parts, in an order that keeps what each reads.
+  void StopParts();
   [[nodiscard]] std::shared_ptr<grpc::ServerCredentials> Credentials() const;
 
   ServerOptions options_;

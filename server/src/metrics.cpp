@@ -62,9 +62,11 @@ Metrics::Metrics(const std::string& address, std::function<MetricSamples()> samp
   });
 }
 
-Metrics::~Metrics() {
+Metrics::~Metrics() { StopSampling(); }
+
+void Metrics::StopSampling() {
   stopping_ = true;
-  sampler_.join();
+  if (sampler_.joinable()) sampler_.join();
 }
 
 void Metrics::ObserveRpc(const std::string& method, grpc::StatusCode code, double seconds) {

@@ -40,6 +40,9 @@ class Metrics {
   void ObserveRpc(const std::string& method, grpc::StatusCode code, double seconds);
   void ObserveCompute(double seconds);
   [[nodiscard]] int port() const;
+  // Ends the sampling thread, whose callback reads the server's parts: called before they go.
+  // Served metrics stay as last sampled.
+  void StopSampling();
 
  private:
   std::shared_ptr<prometheus::Registry> registry_;

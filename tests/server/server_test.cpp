@@ -1063,5 +1063,18 @@ TEST_F(Server, ServesPrometheusMetrics) {
   }
 }
 
+// The metrics sampler reads the compute queue: it must stop before the compute thread goes,
+// which at a shutdown waits for the part of a pass that does not check for one.
+TEST_F(Server, ShutsDownWithMetricsWhileAPassRuns) {
+  options_.metrics_address = "127.0.0.1:0";
+  Start();
+  // Building the ray layouts of this map takes seconds, longer than a sampling period.
+  ASSERT_TRUE(Create(MapRequest("big", fcmi::testing::RandomMap(1024, 1024, 3), 3600)).ok());
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_FALSE(Info("big").surface_ready());
+  stub_.reset();
+  server_.reset();  // crashed here when the sampler outlived the compute thread
+}
+
 }  // namespace
 }  // namespace fcmi::server
