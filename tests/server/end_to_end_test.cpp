@@ -275,5 +275,41 @@ TEST(EndToEnd, SigtermWithCallsInFlightExitsCleanlyAndKeepsAcknowledgedUpdates) 
   fs::remove_all(dir);
 }
 
+// A map whose surface cannot be computed ends a watch of it as it ends the other calls. The
+// server runs out of memory for real: its address space is capped below what the map needs.
+TEST(EndToEnd, AWatchEndsWhenTheMapsSurfaceCannotBeComputed) {
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  GTEST_SKIP() << "sanitizers reserve more address space than the cap allows";
+#endif
+  const fs::path dir = fs::temp_directory_path() / ("fcmi-e2e-oom-" + std::to_string(getpid()));
+  ServerProcess server(dir, testing::FreePort(), {"--in-memory"},
+                       {"prlimit", "--as=1200000000", "--"});
+  ASSERT_TRUE(server.started());
+  v1::CreateMapRequest create;
+  create.set_map_id("huge");
+  create.mutable_geometry()->set_width(4096);
+  create.mutable_geometry()->set_height(4096);
+  create.mutable_geometry()->set_resolution(0.05);
+  v1::MapInfo info;
+  {
+    grpc::ClientContext context;
+    ASSERT_TRUE(server.stub().CreateMap(&context, create, &info).ok());
+  }
+  v1::WatchRequest request;
+  request.mutable_viewpoints()->set_map_id("huge");
+  request.mutable_viewpoints()->set_k(1);
+  request.mutable_viewpoints()->set_any_cell(true);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(20));
+  auto reader = server.stub().Watch(&context, request);
+  v1::WatchEvent event;
+  EXPECT_FALSE(reader->Read(&event));
+  const grpc::Status status = reader->Finish();
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << status.error_message();
+  EXPECT_NE(status.error_message().find("ran out of memory"), std::string::npos)
+      << status.error_message();
+  fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace fcmi::server

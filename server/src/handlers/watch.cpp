@@ -23,6 +23,9 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
       const auto snapshot = entry->WaitNewer(sent, kPoll);
       if (!snapshot) {
         Require(!entry->deleted(), grpc::StatusCode::NOT_FOUND, "map " + id + " was deleted");
+        // No newer surface is coming until an update retries it: end as the other calls do.
+        const std::string failure = entry->failure();
+        Require(failure.empty(), grpc::StatusCode::RESOURCE_EXHAUSTED, failure);
         continue;
       }
       bool ok = true;
