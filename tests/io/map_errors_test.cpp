@@ -42,6 +42,13 @@ class MapErrorTest : public ::testing::Test {
     return message;
   }
 
+  // The error from loading a YAML file and its image.
+  std::string YamlImageError(const std::string& text) {
+    const fs::path path = dir_ / "image.yaml";
+    testing::WriteFile(path, text);
+    return MapErrorOf([&] { return LoadMap(path); });
+  }
+
   TempDir dir_;
 };
 
@@ -62,7 +69,31 @@ TEST_F(MapErrorTest, MissingFile) {
 
 TEST_F(MapErrorTest, DirectoryInsteadOfFile) {
   fs::create_directories(dir_ / "d.yaml");
-  EXPECT_NE(MapErrorOf([&] { return LoadMapYaml(dir_ / "d.yaml"); }).find("not a regular file"),
+  EXPECT_NE(MapErrorOf([&] { return LoadMapYaml(dir_ / "d.yaml"); }).find("is a directory"),
+            std::string::npos);
+  fs::create_directories(dir_ / "d.npy");
+  EXPECT_NE(MapErrorOf([&] { return LoadMap(dir_ / "d.npy"); }).find("is a directory"),
+            std::string::npos);
+}
+
+// The image key naming a directory, or a Netpbm variant the decoder does not read, says so.
+TEST_F(MapErrorTest, ImageThatIsADirectoryOrAsciiPgm) {
+  EXPECT_NE(YamlImageError("image: .\nresolution: 1\norigin: [0, 0, 0]\n")
+                .find("map image is a directory"),
+            std::string::npos);
+  testing::WriteFile(dir_ / "ascii.pgm", "P2\n2 1\n255\n0 255\n");
+  EXPECT_NE(YamlImageError("image: ascii.pgm\nresolution: 1\norigin: [0, 0, 0]\n")
+                .find("ASCII (P2) PGM is not supported; convert it to binary PGM (P5)"),
+            std::string::npos);
+}
+
+// A path that cannot be looked up gives the system's reason, not "not found".
+TEST_F(MapErrorTest, UnreachablePathGivesTheReason) {
+  const fs::path long_name = dir_ / (std::string(300, 'n') + ".yaml");
+  EXPECT_NE(MapErrorOf([&] { return LoadMap(long_name); }).find("File name too long"),
+            std::string::npos);
+  testing::WriteFile(dir_ / "file", "x");
+  EXPECT_NE(MapErrorOf([&] { return LoadMap(dir_ / "file" / "m.npy"); }).find("Not a directory"),
             std::string::npos);
 }
 
@@ -158,7 +189,8 @@ TEST_F(MapErrorTest, CorruptAndTruncatedImages) {
 // parser rejects (no whitespace after maxval) but stb_image accepts, a short one it accepts,
 // and dimensions past the loader's limit are refused before decoding.
 TEST_F(MapErrorTest, HugeDeclaredImagesAreRefusedBeforeDecoding) {
-  testing::WriteFile(dir_ / "sloppy.pgm", std::string("P5\n30000\n30000\n2\x1a" "5\n2\x1a"));
+  testing::WriteFile(dir_ / "sloppy.pgm", std::string("P5\n30000\n30000\n2\x1a"
+                                                      "5\n2\x1a"));
   testing::WriteFile(dir_ / "short.pgm", "P5\n5000 5000\n255\nabc");
   testing::WriteFile(dir_ / "huge.pgm", "P5\n9000 9000\n255\n" + std::string(64, 'x'));
   for (const char* image : {"sloppy.pgm", "short.pgm", "huge.pgm"}) {

@@ -1,29 +1,28 @@
 #include "files.hpp"
 
 #include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
+#include <array>
 #include <cerrno>
+#include <charconv>
+#include <cstdio>
 #include <cstring>
+#include <optional>
+#include <random>
 #include <string>
 #include <system_error>
+#include <utility>
 
 #include "fcmi/io/error.hpp"
+#include "fcmi/io/output_files.hpp"
 
-namespace fcmi::io::detail {
+namespace fcmi::io {
 
 namespace fs = std::filesystem;
 
-namespace {
-
-[[noreturn]] void FailAndClean(const fs::path& path, const fs::path& temporary,
-                               const std::string& problem) {
-  std::error_code ignored;
-  fs::remove(temporary, ignored);
-  throw IoError(Message(path, problem));
-}
-
-}  // namespace
+namespace detail {
 
 std::string Message(const fs::path& path, std::string_view problem) {
   std::string text = path.string() + ": ";
@@ -37,67 +36,268 @@ std::string Message(const fs::path& path, std::string_view problem) {
   return text;
 }
 
+std::optional<std::string> UnreadableFileProblem(const fs::path& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) {
+    return errno == ENOENT ? std::string("file not found") : std::string(std::strerror(errno));
+  }
+  if (S_ISDIR(st.st_mode)) return "is a directory";
+  if (!S_ISREG(st.st_mode)) return "not a regular file";
+  if (::access(path.c_str(), R_OK) != 0) return std::string(std::strerror(errno));
+  return std::nullopt;
+}
+
+void WriteFileAtomically(const fs::path& requested, std::string_view bytes) {
+  OutputSet outputs;
+  outputs.Stage(ResolveOutput(requested), std::string(bytes));
+  outputs.Commit();
+}
+
+}  // namespace detail
+
 namespace {
 
-std::string SystemError(const std::string& what) { return what + ": " + std::strerror(errno); }
+using detail::Message;
 
-// Writes all bytes to an open descriptor and closes it; false with errno set on failure.
-bool WriteAllAndClose(int fd, std::string_view bytes) {
+[[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
+  throw IoError(Message(path, problem));
+}
+
+std::string ErrnoText(int error) { return std::strerror(error); }
+
+// Writes all bytes to an open descriptor; the errno value on failure, 0 when done.
+int WriteAll(int fd, std::string_view bytes) {
   std::size_t done = 0;
   while (done < bytes.size()) {
     const ssize_t n = ::write(fd, bytes.data() + done, bytes.size() - done);
     if (n < 0 && errno == EINTR) continue;
-    if (n <= 0) {
-      const int saved = n < 0 ? errno : ENOSPC;
-      ::close(fd);
-      errno = saved;
-      return false;
-    }
+    if (n < 0) return errno;
+    if (n == 0) return ENOSPC;
     done += static_cast<std::size_t>(n);
   }
-  return ::close(fd) == 0;
+  return 0;
 }
 
-// A device, a pipe or the like (/dev/stdout, a FIFO) is written in place: replacing it by a
-// file would break it, and it has no contents to keep whole.
-void WriteInPlace(const fs::path& path, std::string_view bytes) {
-  const int fd = ::open(path.c_str(), O_WRONLY | O_CLOEXEC);
-  if (fd < 0) throw IoError(Message(path, SystemError("cannot open for writing")));
-  if (!WriteAllAndClose(fd, bytes)) throw IoError(Message(path, SystemError("write failed")));
+// The descriptor a name stands for: "-" and /dev/stdout are 1, /dev/fd/N and /proc/self/fd/N
+// are N. Such a name is written through the descriptor this process already has, never opened
+// again: reopening a redirected standard output would lose its append mode and its offset, and
+// replacing the file behind it would lose what it held.
+std::optional<int> DescriptorNamed(const std::string& name) {
+  if (name == "-" || name == "/dev/stdout") return 1;
+  if (name == "/dev/stderr") return 2;
+  if (name == "/dev/stdin") return 0;
+  for (const std::string_view prefix : {"/dev/fd/", "/proc/self/fd/"}) {
+    if (name.size() <= prefix.size() || name.compare(0, prefix.size(), prefix) != 0) continue;
+    int fd = -1;
+    const char* first = name.data() + prefix.size();
+    const char* last = name.data() + name.size();
+    const auto [end, error] = std::from_chars(first, last, fd);
+    if (error == std::errc{} && end == last && fd >= 0) return fd;
+  }
+  return std::nullopt;
+}
+
+// Follows a chain of links, each target relative to its link's directory, to the first name
+// that is not a link; that name need not exist (a dangling link's target is created).
+fs::path FollowLinks(const fs::path& requested) {
+  constexpr int kMaxLinks = 40;  // as the kernel's own limit
+  fs::path path = requested;
+  for (int hops = 0; hops < kMaxLinks; ++hops) {
+    std::error_code error;
+    if (!fs::is_symlink(fs::symlink_status(path, error)) || error) return path;
+    const fs::path target = fs::read_symlink(path, error);
+    if (error) Fail(requested, "cannot read link: " + error.message());
+    path = target.is_absolute() ? target : path.parent_path() / target;
+  }
+  Fail(requested, ErrnoText(ELOOP));
+}
+
+void SetInode(OutputTarget& target, const struct stat& st) {
+  target.has_inode = true;
+  target.device_id = static_cast<std::uint64_t>(st.st_dev);
+  target.inode = static_cast<std::uint64_t>(st.st_ino);
+}
+
+OutputTarget ResolveDescriptor(const fs::path& requested, int fd) {
+  OutputTarget target;
+  target.requested = requested;
+  target.path = requested;
+  target.kind = OutputTarget::Kind::kDescriptor;
+  target.descriptor = fd;
+  const int flags = ::fcntl(fd, F_GETFL);
+  if (flags < 0) Fail(requested, "descriptor " + std::to_string(fd) + " is not open");
+  if ((flags & O_ACCMODE) == O_RDONLY) {
+    Fail(requested, "descriptor " + std::to_string(fd) + " is not open for writing");
+  }
+  struct stat st {};
+  if (::fstat(fd, &st) == 0) SetInode(target, st);
+  return target;
+}
+
+void CheckDirectory(const fs::path& requested, const fs::path& directory) {
+  struct stat st {};
+  if (::stat(directory.c_str(), &st) != 0) {
+    Fail(requested, "cannot write in " + directory.string() + ": " + ErrnoText(errno));
+  }
+  if (!S_ISDIR(st.st_mode)) {
+    Fail(requested, "cannot write in " + directory.string() + ": " + ErrnoText(ENOTDIR));
+  }
+  if (::access(directory.c_str(), W_OK | X_OK) != 0) {
+    Fail(requested, "cannot write in " + directory.string() + ": " + ErrnoText(errno));
+  }
+}
+
+// A new name in `directory`, created exclusively so that nothing already there (a file, or a
+// link planted to redirect the write) is ever opened. Permissions as for any new file.
+std::pair<fs::path, int> CreateTemporary(const fs::path& requested, const fs::path& directory) {
+  static constexpr std::string_view kAlphabet =
+      "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
+  std::random_device seed;
+  std::mt19937 random(seed());
+  std::uniform_int_distribution<std::size_t> pick(0, kAlphabet.size() - 1);
+  constexpr int kTries = 100;
+  for (int attempt = 0; attempt < kTries; ++attempt) {
+    std::string name = ".fcmi-";
+    for (int i = 0; i < 6; ++i) name.push_back(kAlphabet[pick(random)]);
+    fs::path path = directory / name;
+    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0666);
+    if (fd >= 0) return {std::move(path), fd};
+    if (errno != EEXIST) {
+      Fail(requested, "cannot create a file in " + directory.string() + ": " + ErrnoText(errno));
+    }
+  }
+  Fail(requested, "cannot create a file in " + directory.string() + ": " + ErrnoText(EEXIST));
+}
+
+// Closes a descriptor on every way out.
+class Descriptor {
+ public:
+  explicit Descriptor(int fd) : fd_(fd) {}
+  Descriptor(const Descriptor&) = delete;
+  Descriptor& operator=(const Descriptor&) = delete;
+  Descriptor(Descriptor&&) = delete;
+  Descriptor& operator=(Descriptor&&) = delete;
+  ~Descriptor() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  [[nodiscard]] int get() const { return fd_; }
+  // The errno value of close, 0 when it succeeded.
+  int Close() {
+    const int result = ::close(std::exchange(fd_, -1));
+    return result == 0 ? 0 : errno;
+  }
+
+ private:
+  int fd_;
+};
+
+void RemoveQuietly(const fs::path& path) {
+  std::error_code ignored;
+  fs::remove(path, ignored);
 }
 
 }  // namespace
 
-void WriteFileAtomically(const fs::path& requested, std::string_view bytes) {
+OutputTarget ResolveOutput(const fs::path& requested) {
+  if (requested.empty()) Fail(requested, "empty output name");
+  if (const std::optional<int> fd = DescriptorNamed(requested.string())) {
+    return ResolveDescriptor(requested, *fd);
+  }
+  OutputTarget target;
+  target.requested = requested;
+  target.path = FollowLinks(requested);
+  const fs::path directory =
+      target.path.has_parent_path() ? target.path.parent_path() : fs::path(".");
+  struct stat st {};
+  if (::stat(target.path.c_str(), &st) == 0) {
+    SetInode(target, st);
+    if (S_ISDIR(st.st_mode)) Fail(requested, "is a directory");
+    if (!S_ISREG(st.st_mode)) {
+      target.kind = OutputTarget::Kind::kDevice;
+      return target;
+    }
+    // Replacing is writing the file: refused where opening it for writing would be, and for
+    // a file its owner has made read-only.
+    if (::access(target.path.c_str(), W_OK) != 0 ||
+        (st.st_mode & (S_IWUSR | S_IWGRP | S_IWOTH)) == 0) {
+      Fail(requested, "cannot replace: " + ErrnoText(EACCES));
+    }
+  } else if (errno != ENOENT) {
+    Fail(requested, ErrnoText(errno));
+  }
+  CheckDirectory(requested, directory);
   std::error_code error;
-  // A link is followed: its target gets the new contents, and the link stays.
-  fs::path path = requested;
-  if (fs::is_symlink(fs::symlink_status(requested, error))) {
-    const fs::path target = fs::weakly_canonical(requested, error);
-    if (!error) path = target;
-  }
-  const fs::file_status status = fs::status(path, error);
-  if (fs::exists(status) && !fs::is_regular_file(status)) {
-    if (fs::is_directory(status)) throw IoError(Message(requested, "is a directory"));
-    WriteInPlace(path, bytes);
-    return;
-  }
-  fs::path temporary = path;
-  temporary += ".tmp";
-  const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0666);
-  if (fd < 0) {
-    throw IoError(
-        Message(requested, SystemError("cannot create " + temporary.filename().string())));
-  }
-  if (!WriteAllAndClose(fd, bytes)) {
-    FailAndClean(requested, temporary, SystemError("write failed"));
-  }
-  // A file written anew keeps the permissions of the one it replaces.
-  if (fs::exists(status)) fs::permissions(temporary, status.permissions(), error);
-  fs::rename(temporary, path, error);
-  if (error) {
-    FailAndClean(requested, temporary, "cannot write: " + error.message());
+  target.absolute = fs::weakly_canonical(fs::absolute(target.path, error), error);
+  return target;
+}
+
+bool SameFile(const OutputTarget& a, const OutputTarget& b) {
+  if (a.kind == OutputTarget::Kind::kDevice || b.kind == OutputTarget::Kind::kDevice) return false;
+  if (a.has_inode && b.has_inode) return a.device_id == b.device_id && a.inode == b.inode;
+  if (a.has_inode || b.has_inode) return false;
+  return a.absolute == b.absolute;
+}
+
+bool WritesTo(const OutputTarget& output, const fs::path& input) {
+  struct stat st {};
+  if (!output.has_inode || ::stat(input.c_str(), &st) != 0) return false;
+  return output.device_id == static_cast<std::uint64_t>(st.st_dev) &&
+         output.inode == static_cast<std::uint64_t>(st.st_ino);
+}
+
+OutputSet::~OutputSet() {
+  for (const Staged& staged : staged_) {
+    if (!staged.temporary.empty()) RemoveQuietly(staged.temporary);
   }
 }
 
-}  // namespace fcmi::io::detail
+void OutputSet::Stage(const OutputTarget& target, std::string bytes) {
+  if (target.kind != OutputTarget::Kind::kFile) {
+    staged_.push_back({target, {}, std::move(bytes)});
+    return;
+  }
+  const fs::path directory =
+      target.path.has_parent_path() ? target.path.parent_path() : fs::path(".");
+  auto [temporary, fd] = CreateTemporary(target.requested, directory);
+  staged_.push_back({target, temporary, {}});  // removed from here on unless committed
+  Descriptor file(fd);
+  int error = WriteAll(file.get(), bytes);
+  // A file written anew keeps the permissions of the one it replaces.
+  struct stat st {};
+  if (error == 0 && ::stat(target.path.c_str(), &st) == 0 && S_ISREG(st.st_mode)) {
+    (void)::fchmod(file.get(), st.st_mode & 0777);
+  }
+  const int closed = file.Close();
+  if (error == 0) error = closed;
+  if (error != 0) Fail(target.requested, "write failed: " + ErrnoText(error));
+}
+
+void OutputSet::Commit() {
+  for (Staged& staged : staged_) {
+    if (staged.temporary.empty()) continue;
+    if (::rename(staged.temporary.c_str(), staged.target.path.c_str()) != 0) {
+      Fail(staged.target.requested, "cannot write: " + ErrnoText(errno));
+    }
+    staged.temporary.clear();
+  }
+  for (const Staged& staged : staged_) {
+    const OutputTarget& target = staged.target;
+    if (target.kind == OutputTarget::Kind::kDescriptor) {
+      // Text already printed through stdio comes first.
+      if (target.descriptor == 1) std::fflush(stdout);
+      if (target.descriptor == 2) std::fflush(stderr);
+      if (const int error = WriteAll(target.descriptor, staged.bytes); error != 0) {
+        Fail(target.requested, "write failed: " + ErrnoText(error));
+      }
+    } else if (target.kind == OutputTarget::Kind::kDevice) {
+      Descriptor device(::open(target.path.c_str(), O_WRONLY | O_CLOEXEC));
+      if (device.get() < 0) Fail(target.requested, "cannot open for writing: " + ErrnoText(errno));
+      int error = WriteAll(device.get(), staged.bytes);
+      const int closed = device.Close();
+      if (error == 0) error = closed;
+      if (error != 0) Fail(target.requested, "write failed: " + ErrnoText(error));
+    }
+  }
+}
+
+}  // namespace fcmi::io

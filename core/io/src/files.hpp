@@ -1,6 +1,7 @@
 #pragma once
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -10,9 +11,14 @@ namespace fcmi::io::detail {
 // into the problem text, become '?'.
 [[nodiscard]] std::string Message(const std::filesystem::path& path, std::string_view problem);
 
-// Writes `bytes` to a temporary file beside `requested` and renames it into place, so readers
-// never see a half-written file (a link's target is replaced, the link kept). A device or pipe
-// (/dev/stdout) is written in place. Throws IoError with the system's reason.
+// Why `path` cannot be read as a regular file: "file not found", "is a directory", "not a
+// regular file" or the system's reason (e.g. "Permission denied" for a directory on the way
+// that may not be searched); nullopt when it can.
+[[nodiscard]] std::optional<std::string> UnreadableFileProblem(const std::filesystem::path& path);
+
+// One output written whole (see OutputSet in fcmi/io/output_files.hpp): a file through a
+// temporary renamed into place (a link's target is replaced, the link kept), a descriptor or
+// device in place. Throws IoError with the system's reason.
 void WriteFileAtomically(const std::filesystem::path& requested, std::string_view bytes);
 
 }  // namespace fcmi::io::detail

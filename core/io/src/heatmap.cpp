@@ -248,7 +248,7 @@ RgbImage RenderHeatmap(const Surface<float>& surface, const OccupancyGrid& grid,
   return image;
 }
 
-void WritePng(const std::filesystem::path& path, const RgbImage& image) {
+std::string EncodePng(const RgbImage& image) {
   png_image png{};
   png.version = PNG_IMAGE_VERSION;
   png.width = static_cast<png_uint_32>(image.width);
@@ -259,7 +259,7 @@ void WritePng(const std::filesystem::path& path, const RgbImage& image) {
     if (png_image_write_to_memory(&png, buffer, &size, 0, image.pixels.data(), 0, nullptr) == 0) {
       const std::string message = png.message;
       png_image_free(&png);
-      throw IoError(detail::Message(path, "cannot encode PNG: " + message));
+      throw IoError("cannot encode PNG: " + message);
     }
   };
   png_alloc_size_t size = 0;
@@ -267,6 +267,16 @@ void WritePng(const std::filesystem::path& path, const RgbImage& image) {
   std::string bytes(size, '\0');
   encode(bytes.data(), size);
   bytes.resize(size);
+  return bytes;
+}
+
+void WritePng(const std::filesystem::path& path, const RgbImage& image) {
+  std::string bytes;
+  try {
+    bytes = EncodePng(image);
+  } catch (const IoError& e) {
+    throw IoError(detail::Message(path, e.what()));
+  }
   detail::WriteFileAtomically(path, bytes);
 }
 

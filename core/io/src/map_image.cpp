@@ -1,8 +1,10 @@
 #include <stb/stb_image.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
+#include <fstream>
 #include <memory>
 #include <optional>
 #include <stdexcept>
@@ -101,13 +103,40 @@ void CheckImageSize(const fs::path& image, bool pnm_header_read) {
   CheckPnmLength(image, header);
 }
 
+// The Netpbm formats stb_image does not read (it reads binary PGM and PPM only), named, with
+// the one to convert to.
+void CheckNotPlainPnm(const fs::path& image) {
+  std::ifstream in(image, std::ios::binary);
+  std::array<char, 2> magic{};
+  if (!in.read(magic.data(), magic.size()) || magic[0] != 'P') return;
+  const char* problem = nullptr;
+  switch (magic[1]) {
+    case '1':
+      problem = "ASCII (P1) PBM is not supported; convert it to binary PGM (P5)";
+      break;
+    case '2':
+      problem = "ASCII (P2) PGM is not supported; convert it to binary PGM (P5)";
+      break;
+    case '3':
+      problem = "ASCII (P3) PPM is not supported; convert it to binary PPM (P6) or PGM (P5)";
+      break;
+    case '4':
+      problem = "PBM (P4) is not supported; convert it to binary PGM (P5)";
+      break;
+    default:
+      return;
+  }
+  Fail(image, std::string("cannot decode map image: ") + problem);
+}
+
 // Always 16 bits per channel: stb_image widens 8-bit images by repeating the byte, so the
 // high byte is the 8-bit value either way, as map_server reads 16-bit images.
 DecodedImage Decode(const fs::path& image) {
-  std::error_code error;
-  if (!fs::is_regular_file(image, error)) {
-    Fail(image, "map image not found (check the 'image' key of the YAML file)");
+  if (const std::optional<std::string> problem = detail::UnreadableFileProblem(image)) {
+    const std::string what = *problem == "file not found" ? "not found" : *problem;
+    Fail(image, "map image " + what + " (check the 'image' key of the YAML file)");
   }
+  CheckNotPlainPnm(image);
   const std::optional<detail::PnmHeader> pnm = detail::ReadPnmHeader(image);
   if (pnm) {
     if (pnm->maxval < 1 || pnm->maxval > 65535) {

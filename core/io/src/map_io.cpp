@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <system_error>
@@ -88,9 +89,8 @@ OccupancyGrid LoadNpyGrid(const fs::path& path, double resolution, Origin origin
 }
 
 OccupancyGrid LoadMap(const fs::path& path, const MapLoadOptions& options) {
-  std::error_code error;
-  if (!fs::exists(path, error)) {
-    Fail(path, "file not found");
+  if (const std::optional<std::string> problem = detail::UnreadableFileProblem(path)) {
+    Fail(path, *problem);
   }
   const std::string extension = LowerExtension(path);
   if (extension == ".yaml" || extension == ".yml") {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <optional>
 #include <string>
 #include <system_error>
 
@@ -26,9 +27,8 @@ std::string Lower(std::string text) {
 }
 
 YAML::Node LoadDocument(const fs::path& path) {
-  std::error_code error;
-  if (!fs::is_regular_file(path, error)) {
-    Fail(path, fs::exists(path, error) ? "not a regular file" : "file not found");
+  if (const std::optional<std::string> problem = detail::UnreadableFileProblem(path)) {
+    Fail(path, *problem);
   }
   try {
     YAML::Node root = YAML::LoadFile(path.string());

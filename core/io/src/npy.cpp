@@ -6,6 +6,7 @@
 #include <cstdint>
 #include <fstream>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string_view>
 #include <system_error>
@@ -332,8 +333,7 @@ std::string MakeHeader(std::string_view descr, int height, int width) {
 }
 
 template <typename T>
-void WriteTyped(const fs::path& path, std::span<const T> data, int height, int width,
-                std::string_view descr) {
+std::string EncodeTyped(std::span<const T> data, int height, int width, std::string_view descr) {
   if (height < 0 || width < 0 ||
       data.size() != static_cast<std::size_t>(height) * static_cast<std::size_t>(width)) {
     throw std::invalid_argument("WriteNpy: " + std::to_string(data.size()) +
@@ -345,15 +345,14 @@ void WriteTyped(const fs::path& path, std::span<const T> data, int height, int w
   for (const T value : data) {
     AppendLittle(bytes, value);
   }
-  detail::WriteFileAtomically(path, bytes);
+  return bytes;
 }
 
 }  // namespace
 
 NpyArray ReadNpy(const fs::path& path) {
-  std::error_code error;
-  if (!fs::is_regular_file(path, error)) {
-    Fail(path, fs::exists(path, error) ? "not a regular file" : "file not found");
+  if (const std::optional<std::string> problem = detail::UnreadableFileProblem(path)) {
+    Fail(path, *problem);
   }
   const std::uint64_t file_size = FileSize(path);
   std::ifstream in(path, std::ios::binary);
@@ -373,12 +372,20 @@ NpyArray ReadNpy(const fs::path& path) {
   return array;
 }
 
+std::string EncodeNpy(std::span<const float> data, int height, int width) {
+  return EncodeTyped(data, height, width, "<f4");
+}
+
+std::string EncodeNpy(std::span<const double> data, int height, int width) {
+  return EncodeTyped(data, height, width, "<f8");
+}
+
 void WriteNpy(const fs::path& path, std::span<const float> data, int height, int width) {
-  WriteTyped(path, data, height, width, "<f4");
+  detail::WriteFileAtomically(path, EncodeNpy(data, height, width));
 }
 
 void WriteNpy(const fs::path& path, std::span<const double> data, int height, int width) {
-  WriteTyped(path, data, height, width, "<f8");
+  detail::WriteFileAtomically(path, EncodeNpy(data, height, width));
 }
 
 }  // namespace fcmi::io

@@ -82,6 +82,9 @@ struct RgbImage {
                                      std::span<const Viewpoint> marks,
                                      const HeatmapOptions& options = {});
 
+// The bytes of an 8-bit RGB PNG. Throws IoError.
+[[nodiscard]] std::string EncodePng(const RgbImage& image);
+
 // Writes an 8-bit RGB PNG. Throws IoError.
 void WritePng(const std::filesystem::path& path, const RgbImage& image);
 

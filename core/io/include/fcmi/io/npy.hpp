@@ -27,6 +27,11 @@ struct NpyArray {
 // '<u8', '<i8', '|b1'). Throws IoError for anything else or any inconsistency.
 [[nodiscard]] NpyArray ReadNpy(const std::filesystem::path& path);
 
+// The bytes of a .npy file (version 1.0) of a 2-D array in C order, shape (height, width), as
+// '<f4' or '<f8'. Throws std::invalid_argument when the values do not fill the shape.
+[[nodiscard]] std::string EncodeNpy(std::span<const float> data, int height, int width);
+[[nodiscard]] std::string EncodeNpy(std::span<const double> data, int height, int width);
+
 // Writes a 2-D array in C order, shape (height, width), as '<f4' or '<f8'. The file is
 // written next to its destination and renamed, so a failed write leaves no partial file.
 // Throws IoError.

@@ -1,0 +1,77 @@
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "fcmi/io/error.hpp"
+
+namespace fcmi::io {
+
+// Where an output goes, found and checked before anything is computed.
+struct OutputTarget {
+  enum class Kind {
+    kFile,        // a regular file, created or replaced whole
+    kDescriptor,  // a descriptor this process has open: "-", /dev/stdout, /dev/fd/N, ...
+    kDevice,      // a device, FIFO or socket named by path, written in place
+  };
+  std::filesystem::path requested;  // as given, for messages
+  std::filesystem::path path;       // links followed, a dangling link's target included
+  Kind kind = Kind::kFile;
+  int descriptor = -1;  // kDescriptor only
+  // What the output writes: the existing file's (or descriptor's) inode, or for a file still
+  // to be created its absolute path with the directories' links resolved.
+  bool has_inode = false;
+  std::uint64_t device_id = 0;
+  std::uint64_t inode = 0;
+  std::filesystem::path absolute;
+
+  [[nodiscard]] bool IsStandardOutput() const {
+    return kind == Kind::kDescriptor && descriptor == 1;
+  }
+};
+
+// Resolves `requested` and checks that it can be written: "-", /dev/stdout, /dev/stderr,
+// /dev/fd/N and /proc/self/fd/N name this process's open descriptors; a link is followed to
+// its target, relative to the link's directory, also when the target does not exist yet; the
+// target's directory must exist and be writable; an existing file must not be a directory,
+// and must be writable and not write-protected (no write permission bit at all, which even
+// the superuser is not allowed to replace). Throws IoError.
+[[nodiscard]] OutputTarget ResolveOutput(const std::filesystem::path& requested);
+
+// Whether the two outputs would write the same file (devices named by path never clash).
+[[nodiscard]] bool SameFile(const OutputTarget& a, const OutputTarget& b);
+
+// Whether writing `output` would overwrite the existing file `input`.
+[[nodiscard]] bool WritesTo(const OutputTarget& output, const std::filesystem::path& input);
+
+// Outputs written all or none: each file is written to a temporary created exclusively under a
+// fresh short name (".fcmi-XXXXXX") in its target's directory, and Commit renames them into
+// place once every one is written. Temporaries not committed are removed on destruction.
+class OutputSet {
+ public:
+  OutputSet() = default;
+  OutputSet(const OutputSet&) = delete;
+  OutputSet& operator=(const OutputSet&) = delete;
+  OutputSet(OutputSet&&) = delete;
+  OutputSet& operator=(OutputSet&&) = delete;
+  ~OutputSet();
+
+  // A file's bytes go to its temporary now; a descriptor's or a device's wait for Commit.
+  // Throws IoError.
+  void Stage(const OutputTarget& target, std::string bytes);
+  // Renames the temporaries over their targets, then writes descriptors and devices (in
+  // place, at their current offset or append mode). Throws IoError.
+  void Commit();
+
+ private:
+  struct Staged {
+    OutputTarget target;
+    std::filesystem::path temporary;  // kFile: empty once renamed into place
+    std::string bytes;                // other kinds: written by Commit
+  };
+  std::vector<Staged> staged_;
+};
+
+}  // namespace fcmi::io
