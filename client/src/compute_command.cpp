@@ -1,15 +1,19 @@
 #include "compute_command.hpp"
 
+#include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "angles.hpp"
 #include "fcmi/io/heatmap.hpp"
 #include "fcmi/io/map_io.hpp"
 #include "fcmi/io/npy.hpp"
+#include "fcmi/io/output_files.hpp"
 #include "fcmi/map_state.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
@@ -30,7 +34,60 @@ struct ComputedSurface {
   std::optional<MapState> state;                   // for conditioned 360 degree selection
 };
 
-OccupancyGrid LoadInput(const ComputeArgs& args, bool resolution_given) {
+// An output file named by an option, resolved and checked before anything is computed.
+struct Output {
+  const char* option;
+  io::OutputTarget target;
+};
+
+// Every output can be written, and no two of them, nor an output and an input, are one file.
+std::vector<Output> ResolveOutputs(const ComputeArgs& args) {
+  std::vector<Output> outputs;
+  for (const auto& [option, path] :
+       {std::pair{"--out", &args.out}, std::pair{"--best-heading-out", &args.best_heading_out},
+        std::pair{"--png", &args.png}}) {
+    if (!path->empty()) outputs.push_back({option, io::ResolveOutput(*path)});
+  }
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    for (std::size_t j = 0; j < i; ++j) {
+      if (io::SameFile(outputs[j].target, outputs[i].target)) {
+        throw UsageError(std::string(outputs[j].option) + " and " + outputs[i].option +
+                         " name the same file");
+      }
+    }
+  }
+  return outputs;
+}
+
+void CheckNotInput(const std::vector<Output>& outputs, const std::filesystem::path& input,
+                   const char* what) {
+  for (const Output& output : outputs) {
+    if (io::WritesTo(output.target, input)) {
+      throw UsageError(std::string(output.option) + " would overwrite " + what + " " +
+                       input.string());
+    }
+  }
+}
+
+bool IsYaml(const std::filesystem::path& path) {
+  std::string extension = path.extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return extension == ".yaml" || extension == ".yml";
+}
+
+OccupancyGrid LoadInput(const ComputeArgs& args, bool resolution_given,
+                        const std::vector<Output>& outputs) {
+  CheckNotInput(outputs, args.input, "the input map");
+  if (!outputs.empty() && IsYaml(args.input)) {
+    std::filesystem::path image;
+    try {
+      image = io::ReadMapYaml(args.input).image;
+    } catch (const io::MapError&) {
+      // LoadMap reports it.
+    }
+    if (!image.empty()) CheckNotInput(outputs, image, "the map image");
+  }
   io::MapLoadOptions options;
   if (resolution_given) {
     options.resolution_override = args.resolution;
@@ -144,18 +201,32 @@ io::HeatmapOptions HeatmapOptionsFor(const MiParams& params) {
   return options;
 }
 
-void WriteOutputs(const ComputeArgs& args, const OccupancyGrid& grid, const MiParams& params,
-                  const ComputedSurface& computed, const std::vector<Viewpoint>& top) {
-  if (!args.out.empty()) {
-    io::WriteNpy(args.out, computed.surface.mi, grid.height(), grid.width());
+// All outputs or none: each is staged beside its target, and only when every one has been
+// written are they renamed into place.
+void WriteOutputs(const std::vector<Output>& outputs, const OccupancyGrid& grid,
+                  const MiParams& params, const ComputedSurface& computed,
+                  const std::vector<Viewpoint>& top) {
+  io::OutputSet staged;
+  for (const Output& output : outputs) {
+    const std::string_view option = output.option;
+    std::string bytes;
+    if (option == "--out") {
+      bytes = io::EncodeNpy(computed.surface.mi, grid.height(), grid.width());
+    } else if (option == "--best-heading-out") {
+      bytes = io::EncodeNpy(computed.best_heading->WorldHeadings(), grid.height(), grid.width());
+    } else {
+      bytes =
+          io::EncodePng(io::RenderHeatmap(computed.surface, grid, top, HeatmapOptionsFor(params)));
+    }
+    staged.Stage(output.target, std::move(bytes));
   }
-  if (!args.best_heading_out.empty()) {
-    io::WriteNpy(args.best_heading_out, computed.best_heading->WorldHeadings(), grid.height(),
-                 grid.width());
-  }
-  if (!args.png.empty()) {
-    io::WriteHeatmapPng(args.png, computed.surface, grid, top, HeatmapOptionsFor(params));
-  }
+  staged.Commit();
+}
+
+// The world heading in degrees of the beam a fixed-heading surface was computed for.
+double BeamHeadingDeg(const ComputeArgs& args, const OccupancyGrid& grid) {
+  const double grid_heading = HeadingIndex(args, grid) * kFullCircle / args.params.beams;
+  return std::remainder(grid_heading + grid.geometry().origin.yaw, kFullCircle) * kDegreesPerRadian;
 }
 
 }  // namespace
@@ -201,8 +272,9 @@ void ComputeCommand::AddOptions() {
   resolution_option_->check(Positive());
   app_->add_option("--out", args_.out,
                    "Write the surface as a float32 .npy array, shape (height, width), "
-                   "element [y][x] for cell (x, y)");
-  app_->add_option("--png", args_.png, "Write a heatmap picture of the surface as a PNG");
+                   "element [y][x] for cell (x, y); '-' or /dev/stdout for standard output");
+  app_->add_option("--png", args_.png,
+                   "Write a heatmap picture of the surface as a PNG ('-' for standard output)");
   app_->add_option("--top", args_.top, "Print the K best viewpoints (0 for none)")
       ->check(ClosedRange(0, 100000))
       ->capture_default_str();
@@ -240,7 +312,8 @@ void ComputeCommand::AddOptions() {
   app_->add_option("--best-heading-out", args_.best_heading_out,
                    "Write each cell's best heading (radians, world frame) as a float32 .npy "
                    "array; needs --fov below 360");
-  app_->add_flag("--json", args_.json, "Print the summary as JSON on stdout");
+  app_->add_flag("--json", args_.json,
+                 "Print the summary as JSON on stdout (on stderr when an output is stdout)");
 }
 
 int ComputeCommand::Run() const {
@@ -249,7 +322,8 @@ int ComputeCommand::Run() const {
   if (args_.heading_step > args_.params.beams) {
     throw UsageError("--heading-step must not exceed --beams");
   }
-  const OccupancyGrid grid = LoadInput(args_, resolution_option_->count() > 0);
+  const std::vector<Output> outputs = ResolveOutputs(args_);
+  const OccupancyGrid grid = LoadInput(args_, resolution_option_->count() > 0, outputs);
   const MiParams params = ParamsFrom(args_);
   // A map too large to draw fails before the compute and before --out is written.
   if (!args_.png.empty())
@@ -260,13 +334,15 @@ int ComputeCommand::Run() const {
                                 : args_.min_separation_cells * grid.geometry().resolution;
   const std::vector<Viewpoint> top =
       PickViewpoints(args_, grid, params, computed, separation, heading_given);
-  WriteOutputs(args_, grid, params, computed, top);
+  WriteOutputs(outputs, grid, params, computed, top);
 
   ComputeReport report;
   report.input = args_.input;
   report.geometry = grid.geometry();
   report.params = params;
-  report.precision = args_.precision;
+  // The conditioned 360 degree selection keeps its surface in double whatever was asked.
+  report.precision =
+      args_.conditioned && !LimitedFieldOfView(args_) ? std::string("f64") : args_.precision;
   report.threads = ThreadsUsed(args_.threads);
   report.rays_per_cell = args_.rays_per_cell;
   report.simd = ActiveSimdTarget();
@@ -276,13 +352,21 @@ int ComputeCommand::Run() const {
   report.clearance_m = args_.clearance_m;
   report.conditioned = args_.conditioned;
   report.fov_deg = args_.fov_deg;
-  if (heading_given) report.heading_deg = args_.heading_deg;
+  if (heading_given) {
+    report.heading_deg = BeamHeadingDeg(args_, grid);
+    report.requested_heading_deg = args_.heading_deg;
+  }
   report.best_heading_path = args_.best_heading_out;
   report.top = top;
+  report.top_requested = args_.top;
+  report.candidates = args_.candidates;
   report.surface_path = args_.out;
   report.heatmap_path = args_.png;
   const std::string text = args_.json ? FormatJson(report) : FormatSummary(report);
-  std::fputs(text.c_str(), stdout);
+  // An output on standard output owns it; the summary goes where messages go.
+  const bool stdout_taken = std::any_of(
+      outputs.begin(), outputs.end(), [](const Output& o) { return o.target.IsStandardOutput(); });
+  std::fputs(text.c_str(), stdout_taken ? stderr : stdout);
   return 0;
 }
 

@@ -32,6 +32,25 @@ namespace {
   va_end(args);
 }
 
+// Why fewer viewpoints than asked for were listed: every candidate cell was used or too close
+// to one listed (no candidate at all when none was listed).
+void AppendShortfall(std::string& out, const ComputeReport& report) {
+  const std::string cells =
+      report.candidates == "free" ? "known free cell (occupancy below 0.25)" : "cell";
+  if (report.top.empty()) {
+    Append(out,
+           "\nno viewpoint: no %s is at least %g m (--clearance) from every occupied or unknown "
+           "cell and the map's edge\n",
+           cells.c_str(), report.clearance_m);
+  } else {
+    Append(out,
+           "only %zu of %d viewpoints: no other %s with %g m clearance is at least %g m "
+           "(--min-separation) from those listed\n",
+           report.top.size(), report.top_requested, cells.c_str(), report.clearance_m,
+           report.min_separation_m);
+  }
+}
+
 void AppendTopTable(std::string& out, const ComputeReport& report) {
   Append(out, "\ntop %zu viewpoints (at least %g m apart, %g m clearance%s)\n", report.top.size(),
          report.min_separation_m, report.clearance_m,
@@ -123,8 +142,13 @@ std::string FormatSummary(const ComputeReport& report) {
   if (report.fov_deg >= 360.0) {
     Append(out, "sensor    360 deg\n");
   } else if (report.heading_deg) {
-    Append(out, "sensor    %g deg field of view, heading %g deg\n", report.fov_deg,
+    Append(out, "sensor    %g deg field of view, heading %g deg", report.fov_deg,
            *report.heading_deg);
+    const double requested = report.requested_heading_deg.value_or(*report.heading_deg);
+    if (std::abs(std::remainder(requested - *report.heading_deg, 360.0)) > 1e-9) {
+      Append(out, " (the beam nearest the requested %g deg)", requested);
+    }
+    Append(out, "\n");
   } else {
     Append(out, "sensor    %g deg field of view, best heading per cell\n", report.fov_deg);
   }
@@ -138,6 +162,9 @@ std::string FormatSummary(const ComputeReport& report) {
   }
   if (!report.top.empty()) {
     AppendTopTable(out, report);
+  }
+  if (static_cast<int>(report.top.size()) < report.top_requested) {
+    AppendShortfall(out, report);
   }
   return out;
 }
@@ -172,6 +199,11 @@ std::string FormatJson(const ComputeReport& report) {
     json.Number("heading_deg", *report.heading_deg);
   } else {
     json.Null("heading_deg");
+  }
+  if (report.requested_heading_deg) {
+    json.Number("requested_heading_deg", *report.requested_heading_deg);
+  } else {
+    json.Null("requested_heading_deg");
   }
   json.Number("min_separation_m", report.min_separation_m);
   json.Number("clearance_m", report.clearance_m);

@@ -31,8 +31,13 @@ struct ComputeReport {
   double clearance_m = 0.0;
   bool conditioned = false;
   double fov_deg = 360.0;
-  std::optional<double> heading_deg;  // a fixed heading; none means 360 or the best per cell
+  // A fixed heading: the beam's the surface was computed for, and the one asked for, which
+  // was rounded to it. None means 360 or the best heading per cell.
+  std::optional<double> heading_deg;
+  std::optional<double> requested_heading_deg;
   std::vector<Viewpoint> top;
+  int top_requested = 0;     // --top K
+  std::string candidates;    // "free" or "any"
   std::string surface_path;  // empty when not written
   std::string heatmap_path;
   std::string best_heading_path;

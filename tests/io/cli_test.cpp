@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 #include <stb/stb_image.h>
+#include <sys/stat.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -46,6 +48,26 @@ class CliTest : public ::testing::Test {
     EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
     EXPECT_EQ(run.err.back(), '\n');
     EXPECT_NE(run.err.find(fragment), std::string::npos) << run.err;
+  }
+
+  // Names in the scratch directory that an interrupted or failed write would leave.
+  std::vector<std::string> Leftovers() const {
+    std::vector<std::string> names;
+    for (const fs::directory_entry& entry : fs::recursive_directory_iterator(dir_.path())) {
+      const std::string name = entry.path().filename().string();
+      if (name.rfind(".fcmi-", 0) == 0 || name.ends_with(".tmp")) names.push_back(name);
+    }
+    return names;
+  }
+
+  // A small .npy map in the scratch directory.
+  fs::path SmallMap(const std::string& name = "in.npy") {
+    const std::vector<float> cells(std::size_t{10} * 12, 0.1F);
+    testing::WriteFile(dir_ / name, testing::NpyBytes(1,
+                                                      "{'descr': '<f4', 'fortran_order': "
+                                                      "False, 'shape': (10, 12), }\n",
+                                                      testing::FloatBytes(cells)));
+    return dir_ / name;
   }
 
   fs::path Npy(const std::string& name, const std::string& bytes) {
@@ -227,11 +249,30 @@ TEST_F(CliTest, FixedHeadingIsRoundedToTheBeamSpacing) {
   const RunResult run = Fcmi({"compute", (kMaps / "bucket.yaml").string(), "--fov", "120",
                               "--heading", "44", "--top", "2", "--json"});
   ASSERT_EQ(run.status, 0) << run.err;
-  EXPECT_NE(run.out.find("\"heading_deg\": 44"), std::string::npos) << run.out;
-  // 200 beams: headings every 1.8 degrees, so 44 becomes 43.2.
+  // 200 beams: headings every 1.8 degrees, so 44 becomes 43.2, the heading reported.
+  const std::vector<double> used = JsonNumbers(run.out, "heading_deg");
+  ASSERT_EQ(used.size(), 1U) << run.out;
+  EXPECT_NEAR(used[0], 43.2, 1e-9);
+  EXPECT_NE(run.out.find("\"requested_heading_deg\": 44"), std::string::npos) << run.out;
+  // The viewpoints' headings are in radians.
   for (const double heading : JsonNumbers(run.out, "heading")) {
     EXPECT_NEAR(heading, 43.2 * std::acos(-1.0) / 180, 1e-9);
   }
+}
+
+// The summary names the beam the surface was computed for, and the heading asked for.
+TEST_F(CliTest, FixedHeadingSummaryNamesTheBeamUsed) {
+  const RunResult run = Fcmi({"compute", (kMaps / "bucket.yaml").string(), "--fov", "90", "--beams",
+                              "72", "--heading", "2.6", "--top", "1"});
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_NE(run.out.find("heading 5 deg (the beam nearest the requested 2.6 deg)"),
+            std::string::npos)
+      << run.out;
+  EXPECT_NE(run.out.find("           5.0\n"), std::string::npos) << run.out;  // the table
+  const RunResult exact = Fcmi({"compute", (kMaps / "bucket.yaml").string(), "--fov", "90",
+                                "--beams", "72", "--heading", "5", "--top", "1"});
+  ASSERT_EQ(exact.status, 0) << exact.err;
+  EXPECT_NE(exact.out.find("heading 5 deg\n"), std::string::npos) << exact.out;
 }
 
 TEST_F(CliTest, ConditionedViewpointsForAFleet) {
@@ -241,6 +282,9 @@ TEST_F(CliTest, ConditionedViewpointsForAFleet) {
   ASSERT_EQ(plain.status, 0) << plain.err;
   ASSERT_EQ(fleet.status, 0) << fleet.err;
   EXPECT_NE(fleet.out.find("\"conditioned\": true"), std::string::npos);
+  // The 360 degree selection keeps its surface in double, and says so.
+  EXPECT_NE(fleet.out.find("\"precision\": \"f64\""), std::string::npos) << fleet.out;
+  EXPECT_NE(plain.out.find("\"precision\": \"f32\""), std::string::npos) << plain.out;
   const std::vector<double> plain_mi = JsonNumbers(plain.out, "mi");
   const std::vector<double> fleet_mi = JsonNumbers(fleet.out, "mi");
   ASSERT_EQ(plain_mi.size(), 4U);
@@ -259,6 +303,16 @@ TEST_F(CliTest, ClearanceKeepsViewpointsAwayFromObstacles) {
   const RunResult none = Fcmi({"compute", map, "--top", "3", "--clearance", "1000", "--json"});
   ASSERT_EQ(none.status, 0) << none.err;
   EXPECT_NE(none.out.find("\"top\": []"), std::string::npos) << none.out;
+  // The text summary says that none qualified, and why, rather than nothing.
+  const RunResult text = Fcmi({"compute", map, "--top", "3", "--clearance", "1000"});
+  ASSERT_EQ(text.status, 0) << text.err;
+  EXPECT_NE(text.out.find("no viewpoint: no known free cell"), std::string::npos) << text.out;
+  EXPECT_NE(text.out.find("1000 m (--clearance)"), std::string::npos) << text.out;
+  // Fewer than asked for: the separation left no other cell.
+  const RunResult few = Fcmi({"compute", (kMaps / "bucket.yaml").string(), "--beams", "8", "--top",
+                              "50", "--min-separation", "20"});
+  ASSERT_EQ(few.status, 0) << few.err;
+  EXPECT_NE(few.out.find(" of 50 viewpoints: no other"), std::string::npos) << few.out;
 }
 
 TEST_F(CliTest, NpyInputWithResolution) {
@@ -336,8 +390,7 @@ TEST_F(CliTest, OutputsFollowLinksAndWriteDevicesInPlace) {
   EXPECT_TRUE(fs::is_symlink(link));
   EXPECT_GT(fs::file_size(target), 100U);
   EXPECT_TRUE(fs::is_character_file("/dev/null"));
-  EXPECT_FALSE(fs::exists(dir_ / "link.npy.tmp"));
-  EXPECT_FALSE(fs::exists(dir_ / "real.npy.tmp"));
+  EXPECT_EQ(Leftovers(), std::vector<std::string>{});
 }
 
 TEST_F(CliTest, BadOptionValuesAreUsageErrors) {
@@ -390,6 +443,176 @@ TEST_F(CliTest, BadOptionValuesAreUsageErrors) {
   }
   // A number too small for a normal double is still that number, not "not a number".
   ExpectError({"compute", map, "--ln-lambda", "-1e-320"}, 2, "value -1e-320 is outside");
+}
+
+// The temporary an output is written to is a fresh name, created exclusively: a link planted
+// under a predictable name is never followed, a user's own file beside the output is never
+// touched, and an output name of the longest length a directory allows still works.
+TEST_F(CliTest, OutputsAreStagedUnderFreshTemporaryNames) {
+  const fs::path map = SmallMap();
+  const fs::path victim = dir_ / "victim.txt";
+  testing::WriteFile(victim, "precious");
+  fs::create_symlink(victim, dir_ / "p.npy.tmp");
+  const RunResult planted = Fcmi(
+      {"compute", map.string(), "--beams", "8", "--out", (dir_ / "p.npy").string(), "--top", "0"});
+  ASSERT_EQ(planted.status, 0) << planted.err;
+  EXPECT_EQ(testing::ReadFile(victim), "precious");
+  EXPECT_TRUE(fs::is_symlink(dir_ / "p.npy.tmp"));
+  ExpectValidSurface(dir_ / "p.npy", 10, 12);
+
+  testing::WriteFile(dir_ / "k.npy.tmp", "mine");
+  const RunResult beside = Fcmi(
+      {"compute", map.string(), "--beams", "8", "--out", (dir_ / "k.npy").string(), "--top", "0"});
+  ASSERT_EQ(beside.status, 0) << beside.err;
+  EXPECT_EQ(testing::ReadFile(dir_ / "k.npy.tmp"), "mine");
+  ExpectValidSurface(dir_ / "k.npy", 10, 12);
+
+  const std::string longest = std::string(251, 'n') + ".npy";  // 255 bytes
+  const RunResult named = Fcmi(
+      {"compute", map.string(), "--beams", "8", "--out", (dir_ / longest).string(), "--top", "0"});
+  ASSERT_EQ(named.status, 0) << named.err;
+  ExpectValidSurface(dir_ / longest, 10, 12);
+  fs::remove(dir_ / "p.npy.tmp");
+  fs::remove(dir_ / "k.npy.tmp");
+  EXPECT_EQ(Leftovers(), std::vector<std::string>{});
+}
+
+// Standard output as an output is the descriptor already open: a log appended to keeps what it
+// held, and the summary goes to stderr instead of after the array.
+TEST_F(CliTest, StandardOutputIsWrittenThroughItsDescriptor) {
+  const fs::path map = SmallMap();
+  for (const char* name : {"/dev/stdout", "-", "/dev/fd/1", "/proc/self/fd/1"}) {
+    SCOPED_TRACE(name);
+    const fs::path log = dir_ / "log.txt";
+    testing::WriteFile(log, "earlier line\n");
+    const RunResult run = testing::RunCommandInto(
+        kFcmi, {"compute", map.string(), "--beams", "8", "--out", name, "--top", "2"}, log,
+        /*append=*/true, dir_.path());
+    ASSERT_EQ(run.status, 0) << run.err;
+    const std::string bytes = testing::ReadFile(log);
+    ASSERT_EQ(bytes.rfind("earlier line\n", 0), 0U) << bytes.substr(0, 40);
+    const testing::SimpleNpy npy = testing::ParseNpyFloat32(bytes.substr(13));
+    EXPECT_EQ(npy.shape, (std::vector<std::size_t>{10, 12}));
+    EXPECT_EQ(bytes.size(), 13 + 128 + 10 * 12 * 4U);  // nothing after the array
+    EXPECT_NE(run.err.find("MI        max"), std::string::npos) << run.err;
+  }
+  const fs::path out = dir_ / "out.bin";
+  const RunResult json = testing::RunCommandInto(
+      kFcmi, {"compute", map.string(), "--beams", "8", "--png", "-", "--json"}, out,
+      /*append=*/false, dir_.path());
+  ASSERT_EQ(json.status, 0) << json.err;
+  EXPECT_EQ(testing::ReadFile(out).substr(1, 3), "PNG");
+  EXPECT_EQ(json.err.front(), '{') << json.err;
+  // Both outputs on standard output would be one stream: refused.
+  ExpectError({"compute", map.string(), "--out", "-", "--png", "/dev/stdout"}, 2, "same file");
+}
+
+// A run that fails writes nothing: every output is checked before the computation, and all
+// are renamed into place only once each has been written.
+TEST_F(CliTest, FailedRunLeavesNoOutput) {
+  const fs::path map = SmallMap();
+  const fs::path kept = dir_ / "a.npy";
+  testing::WriteFile(kept, "old");
+  ExpectError({"compute", map.string(), "--beams", "8", "--out", kept.string(), "--png",
+               (dir_ / "missing" / "x.png").string()},
+              1, "No such file or directory");
+  EXPECT_EQ(testing::ReadFile(kept), "old");
+  ExpectError({"compute", map.string(), "--beams", "8", "--out", (dir_ / "new.npy").string(),
+               "--png", (dir_ / "missing" / "x.png").string()},
+              1, "missing");
+  EXPECT_FALSE(fs::exists(dir_ / "new.npy"));
+  // An output directory that is a file.
+  ExpectError({"compute", map.string(), "--beams", "8", "--out", (dir_ / "new.npy").string(),
+               "--png", (kept / "x.png").string()},
+              1, "Not a directory");
+  EXPECT_FALSE(fs::exists(dir_ / "new.npy"));
+  EXPECT_EQ(Leftovers(), std::vector<std::string>{});
+}
+
+// A write-protected file is not replaced, as cp or numpy.save would not write it.
+TEST_F(CliTest, ReadOnlyOutputIsRefused) {
+  const fs::path map = SmallMap();
+  const fs::path locked = dir_ / "locked.npy";
+  testing::WriteFile(locked, "keep");
+  fs::permissions(locked, fs::perms::owner_read | fs::perms::group_read | fs::perms::others_read);
+  ExpectError({"compute", map.string(), "--beams", "8", "--out", locked.string()}, 1,
+              "Permission denied");
+  EXPECT_EQ(testing::ReadFile(locked), "keep");
+  EXPECT_EQ(Leftovers(), std::vector<std::string>{});
+  // A writable one is replaced and keeps its permissions.
+  const fs::path open = dir_ / "open.npy";
+  testing::WriteFile(open, "old");
+  fs::permissions(open, fs::perms::owner_read | fs::perms::owner_write);
+  const RunResult run = Fcmi({"compute", map.string(), "--beams", "8", "--out", open.string()});
+  ASSERT_EQ(run.status, 0) << run.err;
+  ExpectValidSurface(open, 10, 12);
+  EXPECT_EQ(fs::status(open).permissions(), fs::perms::owner_read | fs::perms::owner_write);
+}
+
+// A link whose target does not exist yet creates the target, relative to the link's
+// directory, and stays a link.
+TEST_F(CliTest, DanglingLinkOutputCreatesItsTarget) {
+  const fs::path map = SmallMap();
+  fs::create_directory(dir_ / "r");
+  fs::create_symlink(dir_ / "r" / "new.npy", dir_ / "d.npy");
+  fs::create_symlink("r/rel.npy", dir_ / "rel.npy");  // relative to dir_, not the working dir
+  const RunResult run =
+      Fcmi({"compute", map.string(), "--beams", "8", "--out", (dir_ / "d.npy").string(),
+            "--best-heading-out", (dir_ / "h.npy").string(), "--fov", "90"});
+  ASSERT_EQ(run.status, 0) << run.err;
+  EXPECT_TRUE(fs::is_symlink(dir_ / "d.npy"));
+  ExpectValidSurface(dir_ / "r" / "new.npy", 10, 12);
+  const RunResult relative =
+      Fcmi({"compute", map.string(), "--beams", "8", "--out", (dir_ / "rel.npy").string()});
+  ASSERT_EQ(relative.status, 0) << relative.err;
+  EXPECT_TRUE(fs::is_symlink(dir_ / "rel.npy"));
+  ExpectValidSurface(dir_ / "r" / "rel.npy", 10, 12);
+}
+
+// Two outputs that are one file, or an output that is an input, are usage errors.
+TEST_F(CliTest, ClashingOutputsAreUsageErrors) {
+  const fs::path map = SmallMap();
+  const std::string same = (dir_ / "same").string();
+  ExpectError({"compute", map.string(), "--out", same, "--png", same}, 2,
+              "--out and --png name the same file");
+  EXPECT_FALSE(fs::exists(same));
+  ExpectError({"compute", map.string(), "--out", same, "--png", (dir_ / "." / "same").string()}, 2,
+              "same file");
+  const std::string before = testing::ReadFile(map);
+  ExpectError({"compute", map.string(), "--out", map.string()}, 2,
+              "--out would overwrite the input map");
+  fs::create_symlink(map, dir_ / "alias.npy");
+  ExpectError({"compute", map.string(), "--out", (dir_ / "alias.npy").string()}, 2, "input map");
+  EXPECT_EQ(testing::ReadFile(map), before);
+  testing::WritePgm(dir_ / "map.pgm", 4, 3, 255, std::vector<std::uint16_t>(12, 254));
+  testing::WriteFile(dir_ / "map.yaml", "image: map.pgm\nresolution: 0.5\norigin: [0, 0, 0]\n");
+  const std::string image = testing::ReadFile(dir_ / "map.pgm");
+  ExpectError({"compute", (dir_ / "map.yaml").string(), "--png", (dir_ / "map.pgm").string()}, 2,
+              "--png would overwrite the map image");
+  EXPECT_EQ(testing::ReadFile(dir_ / "map.pgm"), image);
+  // Writing one device twice is no clash.
+  const RunResult devices =
+      Fcmi({"compute", map.string(), "--beams", "8", "--out", "/dev/null", "--png", "/dev/null"});
+  EXPECT_EQ(devices.status, 0) << devices.err;
+}
+
+// An input that cannot be reached says why, not that it is missing.
+TEST_F(CliTest, InputErrorsNameTheRealCause) {
+  ExpectError({"compute", (dir_ / (std::string(300, 'n') + ".npy")).string()}, 1,
+              "File name too long");
+  fs::create_directory(dir_ / "closed");
+  const fs::path hidden = SmallMap("closed/in.npy");
+  fs::permissions(dir_ / "closed", fs::perms::none);
+  if (::geteuid() != 0) {  // the superuser searches any directory
+    ExpectError({"compute", hidden.string()}, 1, "Permission denied");
+  }
+  fs::permissions(dir_ / "closed", fs::perms::owner_all);
+  testing::WriteFile(dir_ / "dir.yaml", "image: .\nresolution: 1\norigin: [0, 0, 0]\n");
+  ExpectError({"compute", (dir_ / "dir.yaml").string()}, 1, "map image is a directory");
+  testing::WriteFile(dir_ / "ascii.pgm", "P2\n2 1\n255\n0 255\n");
+  testing::WriteFile(dir_ / "ascii.yaml", "image: ascii.pgm\nresolution: 1\norigin: [0, 0, 0]\n");
+  ExpectError({"compute", (dir_ / "ascii.yaml").string()}, 1,
+              "ASCII (P2) PGM is not supported; convert it to binary PGM (P5)");
 }
 
 }  // namespace

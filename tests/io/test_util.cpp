@@ -199,20 +199,37 @@ std::vector<double> JsonNumbers(const std::string& json, const std::string& key)
   return values;
 }
 
-CommandResult RunCommand(const std::filesystem::path& binary, const std::vector<std::string>& args,
-                         const std::filesystem::path& scratch) {
+namespace {
+
+CommandResult RunShell(const fs::path& binary, const std::vector<std::string>& args,
+                       const std::string& stdout_redirect, const fs::path& scratch) {
   std::string command = Quote(binary.string());
   for (const std::string& arg : args) command.append(" ").append(Quote(arg));
-  const auto out = scratch / "stdout.txt";
   const auto err = scratch / "stderr.txt";
-  command.append(" >").append(Quote(out.string()));
+  command.append(" ").append(stdout_redirect);
   command.append(" 2>").append(Quote(err.string())).append(" </dev/null");
   const int raw = std::system(command.c_str());
   CommandResult run;
   run.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  run.out = ReadFile(out);
   run.err = ReadFile(err);
   return run;
+}
+
+}  // namespace
+
+CommandResult RunCommand(const std::filesystem::path& binary, const std::vector<std::string>& args,
+                         const std::filesystem::path& scratch) {
+  const auto out = scratch / "stdout.txt";
+  CommandResult run = RunShell(binary, args, ">" + Quote(out.string()), scratch);
+  run.out = ReadFile(out);
+  return run;
+}
+
+CommandResult RunCommandInto(const std::filesystem::path& binary,
+                             const std::vector<std::string>& args,
+                             const std::filesystem::path& stdout_file, bool append,
+                             const std::filesystem::path& scratch) {
+  return RunShell(binary, args, (append ? ">>" : ">") + Quote(stdout_file.string()), scratch);
 }
 
 }  // namespace fcmi::io::testing

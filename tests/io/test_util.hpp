@@ -49,6 +49,13 @@ struct CommandResult {
                                        const std::vector<std::string>& args,
                                        const std::filesystem::path& scratch);
 
+// The same with stdout sent to `stdout_file` (appended to it when `append`) instead of
+// captured; `out` is left empty.
+[[nodiscard]] CommandResult RunCommandInto(const std::filesystem::path& binary,
+                                           const std::vector<std::string>& args,
+                                           const std::filesystem::path& stdout_file, bool append,
+                                           const std::filesystem::path& scratch);
+
 // The numbers after every `"key": ` in a JSON text, in order (enough for the tools' output).
 [[nodiscard]] std::vector<double> JsonNumbers(const std::string& json, const std::string& key);
 
