@@ -77,6 +77,12 @@ MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limi
                 Str(limits.max_beams));
     config.params.beams = static_cast<int>(sensor.beams());
   }
+  // The default counts against the limit too: the server may be started below it.
+  Require(static_cast<std::uint32_t>(config.params.beams) <= limits.max_beams,
+          StatusCode::INVALID_ARGUMENT,
+          "settings.sensor.beams is unset and its default of " + Str(config.params.beams) +
+              " beams is above this server's limit of " + Str(limits.max_beams) + ": set at most " +
+              Str(limits.max_beams));
   if (sensor.ln_lambda() != 0.0) config.params.ln_lambda = sensor.ln_lambda();
   try {
     Validate(config.params, {.beams = "settings.sensor.beams",

@@ -294,6 +294,18 @@ TEST_F(Server, RejectsBadMapsWithTheFieldNamed) {
   EXPECT_NE(missing.error_message().find("nope"), std::string::npos);
 }
 
+TEST_F(Server, TheDefaultBeamCountIsHeldToTheServersLimit) {
+  options_.limits.max_beams = 50;
+  Start();
+  const OccupancyGrid grid = fcmi::testing::RandomMap(10, 10, 2);
+  const grpc::Status unset = Create(MapRequest("unset", grid, 0));
+  EXPECT_EQ(unset.error_code(), StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(unset.error_message().find("default of 200 beams is above this server's limit of 50"),
+            std::string::npos)
+      << unset.error_message();
+  EXPECT_TRUE(Create(MapRequest("set", grid, 50)).ok());
+}
+
 TEST_F(Server, MapCountAndCellBudgetsAreEnforced) {
   options_.limits.max_maps = 2;
   options_.limits.max_total_cells = 250;
