@@ -3,6 +3,8 @@
 #include <cmath>
 #include <limits>
 
+#include "fcmi/number_text.hpp"
+
 namespace fcmi::server {
 
 namespace {
@@ -127,8 +129,7 @@ std::vector<float> ToOccupancy(const v1::CellValues& cells, std::size_t count,
       for (std::size_t i = 0; i < count; ++i) {
         const float v = OccupancyOrUnknown(values[static_cast<int>(i)]);
         Require(IsValidOccupancy(v), StatusCode::INVALID_ARGUMENT,
-                field + ".occupancy[" + Str(i) +
-                    "] = " + std::to_string(values[static_cast<int>(i)]) +
+                field + ".occupancy[" + Str(i) + "] = " + NumberText(values[static_cast<int>(i)]) +
                     " is neither in [0, 1] nor unknown (-1)");
         out[i] = v;
       }

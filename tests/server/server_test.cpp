@@ -306,6 +306,16 @@ TEST_F(Server, TheDefaultBeamCountIsHeldToTheServersLimit) {
   EXPECT_TRUE(Create(MapRequest("set", grid, 50)).ok());
 }
 
+TEST_F(Server, AnOccupancyOutsideZeroToOneIsShownExactly) {
+  v1::CreateMapRequest r = MapRequest("bad", fcmi::testing::RandomMap(10, 10, 2));
+  r.mutable_cells()->mutable_occupancy()->set_values(7, 1.0000001F);
+  const grpc::Status s = Create(r);
+  EXPECT_EQ(s.error_code(), StatusCode::INVALID_ARGUMENT);
+  // Not "1.000000", which looks valid.
+  EXPECT_NE(s.error_message().find("cells.occupancy[7] = 1.0000001"), std::string::npos)
+      << s.error_message();
+}
+
 TEST_F(Server, MapCountAndCellBudgetsAreEnforced) {
   options_.limits.max_maps = 2;
   options_.limits.max_total_cells = 250;
