@@ -167,6 +167,9 @@ std::vector<float> ToOccupancy(const v1::CellValues& cells, std::size_t count,
 
 MapUpdate ToUpdate(const v1::UpdateMapRequest& request, const GridGeometry& geometry,
                    const ServerLimits& limits) {
+  // An empty update would still take a version, and look to its readers like a change.
+  Require(request.patches_size() > 0 || request.has_cells(), StatusCode::INVALID_ARGUMENT,
+          "the update changes nothing: give patches or cells");
   MapUpdate update;
   for (int i = 0; i < request.patches_size(); ++i) {
     const v1::Patch& p = request.patches(i);
@@ -193,9 +196,13 @@ MapUpdate ToUpdate(const v1::UpdateMapRequest& request, const GridGeometry& geom
     Require(sparse.x_size() == sparse.y_size(), StatusCode::INVALID_ARGUMENT,
             "cells: x has " + Str(sparse.x_size()) + " entries and y " + Str(sparse.y_size()));
     const auto count = static_cast<std::size_t>(sparse.x_size());
+    Require(count > 0, StatusCode::INVALID_ARGUMENT,
+            "cells lists no cells: give their cells.x, cells.y and values in cells.cells, or "
+            "leave cells unset");
     Require(count <= limits.max_patch_cells, StatusCode::RESOURCE_EXHAUSTED,
             "cells: " + Str(count) + " cells exceed the limit of " + Str(limits.max_patch_cells));
-    const std::vector<float> values = ToOccupancy(sparse.cells(), count, "cells.cells");
+    const std::vector<float> values =
+        ToOccupancy(sparse.cells(), count, "cells.cells (the values of the cells listed)");
     for (std::size_t i = 0; i < count; ++i) {
       const auto x = sparse.x(static_cast<int>(i));
       const auto y = sparse.y(static_cast<int>(i));

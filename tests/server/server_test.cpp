@@ -400,6 +400,22 @@ TEST_F(Server, UpdatesCountVersionsAndCheckThem) {
   EXPECT_EQ(Info("m").version(), 13U);
 }
 
+TEST_F(Server, AnUpdateThatChangesNothingIsRefused) {
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(10, 10, 2))).ok());
+  v1::UpdateMapRequest empty;
+  empty.set_map_id("m");
+  grpc::Status s = Update(empty);
+  EXPECT_EQ(s.error_code(), StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("the update changes nothing: give patches or cells"),
+            std::string::npos)
+      << s.error_message();
+  empty.mutable_cells();  // present, listing nothing
+  s = Update(empty);
+  EXPECT_EQ(s.error_code(), StatusCode::INVALID_ARGUMENT);
+  EXPECT_NE(s.error_message().find("cells lists no cells"), std::string::npos) << s.error_message();
+  EXPECT_EQ(Info("m").version(), 0U);
+}
+
 // With a small message limit the chunks shrink to fit it, and sides are limited so that one
 // row still fits.
 TEST_F(Server, ChunksFollowASmallMessageLimit) {
