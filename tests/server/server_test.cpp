@@ -654,6 +654,28 @@ TEST_F(Server, ADeadlineStopsASlowSurface) {
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(10));
 }
 
+TEST_F(Server, DeletingAMapStopsItsFieldOfViewWork) {
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(900, 900, 10), 400)).ok());
+  AwaitSurface("m", 0);
+  v1::GetSurfaceRequest request = SurfaceOf("m");
+  request.mutable_field_of_view()->set_fov(1.0);
+  SurfaceRead read;
+  std::thread reader([&] { read = ReadSurface(*stub_, request); });
+  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the pass has started
+  const auto start = std::chrono::steady_clock::now();
+  {
+    grpc::ClientContext context;
+    v1::DeleteMapRequest del;
+    del.set_map_id("m");
+    v1::DeleteMapResponse deleted;
+    ASSERT_TRUE(stub_->DeleteMap(&context, del, &deleted).ok());
+  }
+  reader.join();
+  EXPECT_EQ(read.status.error_code(), StatusCode::NOT_FOUND) << read.status.error_message();
+  EXPECT_EQ(read.chunks, 0);
+  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(2));
+}
+
 TEST_F(Server, ReadersSeeConsistentSnapshotsWhileWritersUpdate) {
   const OccupancyGrid grid = fcmi::testing::RandomRooms(60, 40, 11);
   ASSERT_TRUE(Create(MapRequest("m", grid)).ok());

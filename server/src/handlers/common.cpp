@@ -18,10 +18,16 @@ void ThrowIfEnded(grpc::ServerContext& context) {
        expired ? "the deadline passed" : "the call was cancelled");
 }
 
-// A progress callback that aborts the computation once its request is cancelled.
-std::function<void(double)> AbortWhen(const std::atomic<bool>& cancelled) {
-  return [&cancelled](double) {
+void ThrowIfDeleted(const MapEntry& entry) {
+  Require(!entry.deleted(), StatusCode::NOT_FOUND, "map " + entry.id() + " was deleted");
+}
+
+// A progress callback that aborts the computation once its request is cancelled or its map
+// deleted: the compute thread is not kept for a result nobody may have.
+std::function<void(double)> AbortWhen(const std::atomic<bool>& cancelled, const MapEntry& entry) {
+  return [&cancelled, &entry](double) {
     if (cancelled.load()) throw TaskCancelled();
+    ThrowIfDeleted(entry);
   };
 }
 
@@ -91,7 +97,7 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
       [&](const std::atomic<bool>& cancelled) {
         SurfaceOptions options;
         options.pool = &service.scheduler.pool();
-        options.progress = AbortWhen(cancelled);
+        options.progress = AbortWhen(cancelled, entry);
         Computed out;
         if (fov.heading) {
           const int index =
@@ -106,6 +112,7 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
         return out;
       },
       [&] { return Ended(context); });
+  ThrowIfDeleted(entry);  // during the last stretch, after the last progress report
   result.mi = Crop(computed.mi, geometry.width, result.region);
   if (!computed.headings.empty()) {
     result.best_heading = Crop(computed.headings, geometry.width, result.region);
@@ -136,15 +143,16 @@ void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, Ma
     std::tie(picks, version) = service.scheduler.Run<Result>(
         [&](const std::atomic<bool>& cancelled) -> Result {
           if (cancelled.load()) throw TaskCancelled();
+          ThrowIfDeleted(entry);
           if (plain) {
             SurfaceOptions options;
             options.pool = &service.scheduler.pool();
-            options.progress = AbortWhen(cancelled);
+            options.progress = AbortWhen(cancelled, entry);
             const BestHeadingSurface best =
                 ComputeBestHeading(snapshot.grid, config.params, fov.fov, 1, options);
             return {TopViewpoints(best, snapshot.grid, query), snapshot.version};
           }
-          fleet.progress = AbortWhen(cancelled);
+          fleet.progress = AbortWhen(cancelled, entry);
           // The map state behind the latest snapshot: conditioned picks start from it.
           const MapState* state = entry.StateForCompute();
           const auto current = entry.Snapshot();
@@ -153,6 +161,7 @@ void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, Ma
           return {ConditionedViewpoints(*state, query, fleet), current->version};
         },
         [&] { return Ended(context); });
+    ThrowIfDeleted(entry);
   }
   reply->set_version(version);
   for (const Viewpoint& v : picks) FillViewpoint(v, reply->add_viewpoints());
