@@ -11,6 +11,8 @@ namespace {
 using grpc::StatusCode;
 
 constexpr std::size_t kMaxIdLength = 64;
+// The most a v1::Viewpoint takes in a reply: four doubles, two uint32s, tags and its length.
+constexpr std::uint64_t kMaxViewpointBytes = 4 * 9 + 2 * 6 + 2;
 
 std::string Str(std::uint64_t v) { return std::to_string(v); }
 
@@ -258,6 +260,13 @@ ViewpointQuery ToViewpointQuery(const v1::GetViewpointsRequest& request,
                                 const GridGeometry& geometry, const ServerLimits& limits) {
   Require(request.k() >= 1 && request.k() <= limits.max_viewpoints, StatusCode::INVALID_ARGUMENT,
           "k must be in 1.." + Str(limits.max_viewpoints));
+  // Refused up front, with a way out, rather than failing in gRPC's send with its own words.
+  const std::uint64_t reply_bytes = std::uint64_t{request.k()} * kMaxViewpointBytes;
+  Require(reply_bytes + ServerLimits::kReplyOverheadBytes <= limits.max_message_bytes,
+          StatusCode::RESOURCE_EXHAUSTED,
+          "k = " + Str(request.k()) + " viewpoints may take up to " + Str(reply_bytes) +
+              " bytes, over this server's message limit of " + Str(limits.max_message_bytes) +
+              " bytes: ask for a smaller k, or raise the server's --max-message-bytes");
   Require(std::isfinite(request.min_separation_m()) && request.min_separation_m() >= 0.0,
           StatusCode::INVALID_ARGUMENT, "min_separation_m must be a non-negative number");
   Require(std::isfinite(request.clearance_m()) && request.clearance_m() >= 0.0,

@@ -416,6 +416,33 @@ TEST_F(Server, AnUpdateThatChangesNothingIsRefused) {
   EXPECT_EQ(Info("m").version(), 0U);
 }
 
+TEST_F(Server, ViewpointRepliesOverTheMessageLimitAreRefusedWithAWayOut) {
+  options_.limits.max_message_bytes = kMinMessageBytes;
+  options_.limits.max_viewpoints = 5000;
+  Start();
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(60, 60, 4))).ok());
+  v1::GetViewpointsRequest request;
+  request.set_map_id("m");
+  request.set_any_cell(true);
+  request.set_k(1000);  // fits
+  {
+    grpc::ClientContext context;
+    v1::GetViewpointsResponse reply;
+    const grpc::Status s = stub_->GetViewpoints(&context, request, &reply);
+    ASSERT_TRUE(s.ok()) << s.error_message();
+    EXPECT_EQ(reply.viewpoints_size(), 1000);
+  }
+  request.set_k(3000);
+  grpc::ClientContext context;
+  v1::GetViewpointsResponse reply;
+  const grpc::Status s = stub_->GetViewpoints(&context, request, &reply);
+  EXPECT_EQ(s.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(s.error_message().find("ask for a smaller k, or raise the server's "
+                                   "--max-message-bytes"),
+            std::string::npos)
+      << s.error_message();
+}
+
 // With a small message limit the chunks shrink to fit it, and sides are limited so that one
 // row still fits.
 TEST_F(Server, ChunksFollowASmallMessageLimit) {
