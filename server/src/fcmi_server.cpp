@@ -61,7 +61,15 @@ void FcmiServer::Open() {
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();
   if (!server_ || port_ == 0) {
-    throw std::runtime_error("cannot listen on " + options_.listen_address);
+    // gRPC says only that the port could not be added; with TLS the usual cause is a key that
+    // gRPC cannot load or that does not belong to the certificate.
+    throw std::runtime_error(
+        "cannot listen on " + options_.listen_address +
+        (options_.tls_cert.empty()
+             ? std::string(": is the address in use, or not one of this host's?")
+             : ": is the address in use, or not one of this host's? Or the TLS certificate (" +
+                   options_.tls_cert + ") or key (" + options_.tls_key +
+                   ") is not valid PEM, or the key does not match the certificate"));
   }
   const bool loopback = options_.listen_address.rfind("127.", 0) == 0 ||
                         options_.listen_address.rfind("localhost:", 0) == 0 ||
@@ -81,7 +89,7 @@ void FcmiServer::Open() {
 void FcmiServer::StartMetrics() {
   const std::string dir = options_.data_dir;
   const bool stored = store_ != nullptr;
-  metrics_ = std::make_unique<Metrics>(options_.metrics_address, [this, dir, stored] {
+  auto sample = [this, dir, stored] {
     MetricSamples s;
     s.maps = static_cast<double>(registry_->size());
     s.queue_depth = static_cast<double>(scheduler_->queued());
@@ -93,7 +101,15 @@ void FcmiServer::StartMetrics() {
       }
     }
     return s;
-  });
+  };
+  try {
+    metrics_ = std::make_unique<Metrics>(options_.metrics_address, sample);
+  } catch (const std::exception& e) {
+    // civetweb's own words ("null context when constructing CivetServer") do not say why.
+    spdlog::debug("metrics: {}", e.what());
+    throw std::runtime_error("cannot serve metrics on " + options_.metrics_address +
+                             " (--metrics): is the port in use?");
+  }
   Metrics* metrics = metrics_.get();
   scheduler_->SetObserver([metrics](double seconds) { metrics->ObserveCompute(seconds); });
   spdlog::info("metrics on {} (port {})", options_.metrics_address, metrics_->port());

@@ -195,5 +195,37 @@ TEST_F(Security, ABadTokensFileStopsTheServerWithItsLine) {
   }
 }
 
+TEST_F(Security, AKeyThatIsNotTheCertificatesIsNamedAtStartUp) {
+  MakeCertificates(dir_);
+  options_.tls_cert = (dir_ / "server.crt").string();
+  options_.tls_key = (dir_ / "client.key").string();
+  options_.listen_address = "127.0.0.1:0";
+  options_.in_memory = true;
+  try {
+    FcmiServer server(options_);
+    FAIL() << "started";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("the key does not match the certificate"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST_F(Security, ABusyMetricsPortIsNamedAtStartUp) {
+  options_.metrics_address = "127.0.0.1:0";
+  Start();
+  ServerOptions second = options_;
+  second.metrics_address = "127.0.0.1:" + std::to_string(server_->metrics_port());
+  try {
+    FcmiServer server(second);
+    FAIL() << "started";
+  } catch (const std::exception& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot serve metrics on " + second.metrics_address +
+                                         " (--metrics): is the port in use?"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace fcmi::server
