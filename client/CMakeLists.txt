@@ -3,6 +3,7 @@ add_executable(fcmi
   src/compute_command.cpp
   src/json_writer.cpp
   src/main.cpp
+  src/named_outputs.cpp
   src/progress_bar.cpp
   src/report.cpp
   src/remote.cpp

@@ -18,6 +18,7 @@
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "fcmi/viewpoints.hpp"
+#include "named_outputs.hpp"
 #include "progress_bar.hpp"
 #include "report.hpp"
 #include "validators.hpp"
@@ -34,39 +35,12 @@ struct ComputedSurface {
   std::optional<MapState> state;                   // for conditioned 360 degree selection
 };
 
-// An output file named by an option, resolved and checked before anything is computed.
-struct Output {
-  const char* option;
-  io::OutputTarget target;
-};
+using Output = NamedOutput;
 
 // Every output can be written, and no two of them, nor an output and an input, are one file.
 std::vector<Output> ResolveOutputs(const ComputeArgs& args) {
-  std::vector<Output> outputs;
-  for (const auto& [option, path] :
-       {std::pair{"--out", &args.out}, std::pair{"--best-heading-out", &args.best_heading_out},
-        std::pair{"--png", &args.png}}) {
-    if (!path->empty()) outputs.push_back({option, io::ResolveOutput(*path)});
-  }
-  for (std::size_t i = 0; i < outputs.size(); ++i) {
-    for (std::size_t j = 0; j < i; ++j) {
-      if (io::SameFile(outputs[j].target, outputs[i].target)) {
-        throw UsageError(std::string(outputs[j].option) + " and " + outputs[i].option +
-                         " name the same file");
-      }
-    }
-  }
-  return outputs;
-}
-
-void CheckNotInput(const std::vector<Output>& outputs, const std::filesystem::path& input,
-                   const char* what) {
-  for (const Output& output : outputs) {
-    if (io::WritesTo(output.target, input)) {
-      throw UsageError(std::string(output.option) + " would overwrite " + what + " " +
-                       input.string());
-    }
-  }
+  return ResolveNamedOutputs(
+      {{"--out", &args.out}, {"--best-heading-out", &args.best_heading_out}, {"--png", &args.png}});
 }
 
 bool IsYaml(const std::filesystem::path& path) {
@@ -226,7 +200,7 @@ void WriteOutputs(const std::vector<Output>& outputs, const OccupancyGrid& grid,
 // The world heading in degrees of the beam a fixed-heading surface was computed for.
 double BeamHeadingDeg(const ComputeArgs& args, const OccupancyGrid& grid) {
   const double grid_heading = HeadingIndex(args, grid) * kFullCircle / args.params.beams;
-  return std::remainder(grid_heading + grid.geometry().origin.yaw, kFullCircle) * kDegreesPerRadian;
+  return AngleDifference(grid_heading, -grid.geometry().origin.yaw) * kDegreesPerRadian;
 }
 
 }  // namespace
@@ -363,10 +337,7 @@ int ComputeCommand::Run() const {
   report.surface_path = args_.out;
   report.heatmap_path = args_.png;
   const std::string text = args_.json ? FormatJson(report) : FormatSummary(report);
-  // An output on standard output owns it; the summary goes where messages go.
-  const bool stdout_taken = std::any_of(
-      outputs.begin(), outputs.end(), [](const Output& o) { return o.target.IsStandardOutput(); });
-  std::fputs(text.c_str(), stdout_taken ? stderr : stdout);
+  std::fputs(text.c_str(), SummaryStream(outputs));
   return 0;
 }
 

@@ -1,7 +1,12 @@
+#include <algorithm>
 #include <cstdio>
+#include <string_view>
 
 #include "angles.hpp"
+#include "fcmi/io/heatmap.hpp"
 #include "fcmi/io/npy.hpp"
+#include "fcmi/io/output_files.hpp"
+#include "named_outputs.hpp"
 #include "remote_commands.hpp"
 #include "remote_format.hpp"
 #include "surface_fetch.hpp"
@@ -52,25 +57,36 @@ class SurfaceCommand final : public RemoteCommand {
     } else if (best_heading_) {
       request.mutable_field_of_view()->set_best_heading(true);
     }
+    // Checked before the fetch; written all or none.
+    const std::vector<NamedOutput> outputs =
+        ResolveNamedOutputs({{"--out", &out_}, {"--png", &png_}});
     const FetchedSurface surface = FetchSurface(remote, request);
-    if (!out_.empty()) io::WriteNpy(out_, surface.mi, surface.region.height, surface.region.width);
-    if (!png_.empty()) {
-      WriteSurfacePng(png_, surface, FetchRegionGrid(remote, id_, surface.region), {});
+    io::OutputSet staged;
+    for (const NamedOutput& output : outputs) {
+      staged.Stage(output.target,
+                   output.option == std::string_view("--out")
+                       ? io::EncodeNpy(surface.mi, surface.region.height, surface.region.width)
+                       : io::EncodePng(RenderSurfaceHeatmap(
+                             surface, FetchRegionGrid(remote, id_, surface.region), {})));
     }
+    staged.Commit();
     float peak = 0.0F;
     for (const float v : surface.mi) peak = std::max(peak, v);
+    std::FILE* summary = SummaryStream(outputs);
     if (remote_.json) {
-      std::printf(
+      std::fprintf(
+          summary,
           "{\n  \"map_id\": \"%s\",\n  \"version\": %llu,\n  \"region\": [%d, %d, %d, %d],\n"
           "  \"max_mi\": %.9g\n}\n",
           id_.c_str(), static_cast<unsigned long long>(surface.version), surface.region.x,
           surface.region.y, surface.region.width, surface.region.height, peak);
     } else {
-      std::printf("%s version %llu: %d x %d cells at (%d, %d), max MI %.6g\n", id_.c_str(),
-                  static_cast<unsigned long long>(surface.version), surface.region.width,
-                  surface.region.height, surface.region.x, surface.region.y, peak);
+      std::fprintf(summary, "%s version %llu: %d x %d cells at (%d, %d), max MI %.6g\n",
+                   id_.c_str(), static_cast<unsigned long long>(surface.version),
+                   surface.region.width, surface.region.height, surface.region.x, surface.region.y,
+                   peak);
       for (const std::string* path : {&out_, &png_}) {
-        if (!path->empty()) std::printf("wrote %s\n", path->c_str());
+        if (!path->empty()) std::fprintf(summary, "wrote %s\n", path->c_str());
       }
     }
     return kOk;

@@ -80,8 +80,8 @@ OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id, const CellR
   return {geometry, std::move(cells)};
 }
 
-void WriteSurfacePng(const std::string& path, const FetchedSurface& surface,
-                     const OccupancyGrid& region_grid, const std::vector<Viewpoint>& marks) {
+io::RgbImage RenderSurfaceHeatmap(const FetchedSurface& surface, const OccupancyGrid& region_grid,
+                                  const std::vector<Viewpoint>& marks) {
   io::HeatmapOptions options;
   options.title = "MI (cells), version " + std::to_string(surface.version);
   const Surface<float> s{region_grid.geometry(), surface.mi};
@@ -92,7 +92,12 @@ void WriteSurfacePng(const std::string& path, const FetchedSurface& surface,
     v.cell_y -= surface.region.y;
     if (region_grid.geometry().Contains(v.cell_x, v.cell_y)) local.push_back(v);
   }
-  io::WriteHeatmapPng(path, s, region_grid, local, options);
+  return io::RenderHeatmap(s, region_grid, local, options);
+}
+
+void WriteSurfacePng(const std::string& path, const FetchedSurface& surface,
+                     const OccupancyGrid& region_grid, const std::vector<Viewpoint>& marks) {
+  io::WritePng(path, RenderSurfaceHeatmap(surface, region_grid, marks));
 }
 
 }  // namespace fcmi::cli

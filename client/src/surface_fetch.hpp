@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "fcmi/grid.hpp"
+#include "fcmi/io/heatmap.hpp"
 #include "fcmi/viewpoints.hpp"
 #include "remote.hpp"
 
@@ -29,8 +30,13 @@ void AddChunk(const v1::SurfaceChunk& chunk, FetchedSurface& surface);
 [[nodiscard]] OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id,
                                             const CellRect& region);
 
-// A heatmap PNG of a fetched surface over its map region, titled with the version, with the
+// A heatmap of a fetched surface over its map region, titled with the version, with the
 // viewpoints ringed.
+[[nodiscard]] io::RgbImage RenderSurfaceHeatmap(const FetchedSurface& surface,
+                                                const OccupancyGrid& region_grid,
+                                                const std::vector<Viewpoint>& marks);
+
+// The same heatmap, written as a PNG.
 void WriteSurfacePng(const std::string& path, const FetchedSurface& surface,
                      const OccupancyGrid& region_grid, const std::vector<Viewpoint>& marks);
 

@@ -220,7 +220,10 @@ CommandResult RunShell(const fs::path& binary, const std::vector<std::string>& a
 CommandResult RunCommand(const std::filesystem::path& binary, const std::vector<std::string>& args,
                          const std::filesystem::path& scratch) {
   const auto out = scratch / "stdout.txt";
-  CommandResult run = RunShell(binary, args, ">" + Quote(out.string()), scratch);
+  // Appended, not "+": GCC 12 warns falsely (-Wrestrict) about operator+ on a literal.
+  std::string redirect = ">";
+  redirect += Quote(out.string());
+  CommandResult run = RunShell(binary, args, redirect, scratch);
   run.out = ReadFile(out);
   return run;
 }

@@ -150,6 +150,17 @@ TEST_F(ClientTest, SurfaceToNpyAndAPictureWithTheVersion) {
   ASSERT_EQ(best.status, 0) << best.err;
   ExpectError({"surface", "m", "--roi", "80,80,40,40"}, 1, "region");
   ExpectError({"surface", "m", "--heading", "10", "--best-heading"}, 2, "excludes");
+  // Outputs are checked before the fetch and written all or none; one on standard output
+  // sends the summary to standard error.
+  ExpectError({"surface", "m", "--out", npy.string(), "--png", npy.string()}, 2, "same file");
+  const fs::path lone_png = dir_ / "lone.png";
+  ExpectError({"surface", "m", "--png", lone_png.string(), "--out", (dir_ / "no/s.npy").string()},
+              1, "no");
+  EXPECT_FALSE(fs::exists(lone_png));
+  const CommandResult piped = Fcmi({"surface", "m", "--out", "-"});
+  ASSERT_EQ(piped.status, 0) << piped.err;
+  EXPECT_EQ(piped.out.rfind("\x93NUMPY", 0), 0U);
+  EXPECT_NE(piped.err.find("version"), std::string::npos) << piped.err;
 }
 
 TEST_F(ClientTest, ViewpointsEvalAndWatch) {

@@ -1,0 +1,32 @@
+#pragma once
+
+#include <cstdio>
+#include <filesystem>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "fcmi/io/output_files.hpp"
+
+namespace fcmi::cli {
+
+// An output file named by an option, resolved and checked before anything is computed or
+// fetched.
+struct NamedOutput {
+  const char* option;
+  io::OutputTarget target;
+};
+
+// The outputs given (empty paths are left out), each checked to be writable, no two of them
+// one file (a UsageError names both options).
+[[nodiscard]] std::vector<NamedOutput> ResolveNamedOutputs(
+    const std::vector<std::pair<const char*, const std::string*>>& options);
+
+// Refuses (UsageError) an output that would overwrite `input`; `what` names it.
+void CheckNotInput(const std::vector<NamedOutput>& outputs, const std::filesystem::path& input,
+                   const char* what);
+
+// Where a command's summary goes: standard output, unless an output is written there.
+[[nodiscard]] std::FILE* SummaryStream(const std::vector<NamedOutput>& outputs);
+
+}  // namespace fcmi::cli
