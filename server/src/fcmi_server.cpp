@@ -9,6 +9,7 @@
 #include <iterator>
 #include <stdexcept>
 #include <thread>
+#include <utility>
 
 #include "access.hpp"
 #include "compute_scheduler.hpp"
@@ -19,7 +20,7 @@
 
 namespace fcmi::server {
 
-FcmiServer::FcmiServer(const ServerOptions& options) : options_(options) {
+FcmiServer::FcmiServer(ServerOptions options) : options_(std::move(options)) {
   try {
     Open();
   } catch (...) {

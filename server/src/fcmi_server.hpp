@@ -23,7 +23,7 @@ class FcmiServer {
  public:
   // Opens the store, restores its maps, and starts listening. Throws std::runtime_error when
   // the store cannot be opened or the address cannot be bound.
-  explicit FcmiServer(const ServerOptions& options);
+  explicit FcmiServer(ServerOptions options);
   ~FcmiServer();
   FcmiServer(const FcmiServer&) = delete;
   FcmiServer& operator=(const FcmiServer&) = delete;

@@ -46,7 +46,8 @@ class Security : public testing::ServerTest {
     ServerTest::TearDown();
     fs::remove_all(dir_);
   }
-  std::unique_ptr<v1::Fcmi::Stub> Stub(std::shared_ptr<grpc::ChannelCredentials> credentials) {
+  std::unique_ptr<v1::Fcmi::Stub> Stub(
+      const std::shared_ptr<grpc::ChannelCredentials>& credentials) {
     grpc::ChannelArguments args;
     args.SetInt(GRPC_ARG_INITIAL_RECONNECT_BACKOFF_MS, 10);
     return v1::Fcmi::NewStub(grpc::CreateCustomChannel(
