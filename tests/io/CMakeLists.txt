@@ -4,6 +4,7 @@ fcmi_add_test(io_tests
   map_errors_test.cpp
   map_image_test.cpp
   npy_test.cpp
+  output_files_test.cpp
   shipped_maps_test.cpp
   test_util.cpp
   LIBS fcmi_io fcmi_core ${STB_LIBRARY} PNG::PNG)

@@ -97,14 +97,34 @@ std::optional<int> DescriptorNamed(const std::string& name) {
   return std::nullopt;
 }
 
+// The kernel's fs.protected_symlinks rule, which following a link by hand would bypass: a link
+// in a sticky, world-writable directory (/tmp) is followed only when it belongs to the caller
+// or to the directory's owner, so that another user's planted link cannot redirect the write.
+void CheckLinkMayBeFollowed(const fs::path& requested, const fs::path& link,
+                            const struct stat& link_st) {
+  const fs::path directory = link.has_parent_path() ? link.parent_path() : fs::path(".");
+  struct stat dir_st {};
+  if (::stat(directory.c_str(), &dir_st) != 0) {
+    Fail(requested, "cannot read link's directory " + directory.string() + ": " + ErrnoText(errno));
+  }
+  constexpr mode_t kShared = S_ISVTX | S_IWOTH;
+  if ((dir_st.st_mode & kShared) != kShared) return;
+  if (link_st.st_uid == ::geteuid() || link_st.st_uid == dir_st.st_uid) return;
+  Fail(requested, "refusing to follow link " + link.string() +
+                      ": it is in a sticky world-writable directory and owned by neither you "
+                      "nor the directory's owner");
+}
+
 // Follows a chain of links, each target relative to its link's directory, to the first name
 // that is not a link; that name need not exist (a dangling link's target is created).
 fs::path FollowLinks(const fs::path& requested) {
   constexpr int kMaxLinks = 40;  // as the kernel's own limit
   fs::path path = requested;
   for (int hops = 0; hops < kMaxLinks; ++hops) {
+    struct stat link_st {};
+    if (::lstat(path.c_str(), &link_st) != 0 || !S_ISLNK(link_st.st_mode)) return path;
+    CheckLinkMayBeFollowed(requested, path, link_st);
     std::error_code error;
-    if (!fs::is_symlink(fs::symlink_status(path, error)) || error) return path;
     const fs::path target = fs::read_symlink(path, error);
     if (error) Fail(requested, "cannot read link: " + error.message());
     path = target.is_absolute() ? target : path.parent_path() / target;
