@@ -107,7 +107,7 @@ int NearestHeadingIndex(int beams, double heading) {
   if (beams <= 0) throw std::invalid_argument("beams must be positive");
   if (!std::isfinite(heading)) throw std::invalid_argument("heading must be finite");
   // Within one turn first: the heading in beam spacings could be past any int.
-  const double turn = std::remainder(heading, kFullCircle);
+  const double turn = ReduceAngle(heading);
   return Wrap(static_cast<int>(std::lround(turn / (kFullCircle / beams))), beams);
 }
 

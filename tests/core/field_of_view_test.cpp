@@ -68,7 +68,8 @@ TEST(NearestHeadingIndex, AnyFiniteHeadingWithinOneTurn) {
     const int index = NearestHeadingIndex(200, far);
     EXPECT_GE(index, 0) << far;
     EXPECT_LT(index, 200) << far;
-    EXPECT_EQ(index, NearestHeadingIndex(200, std::remainder(far, kFullCircle))) << far;
+    // The direction (cos, sin) of the heading, as everywhere else.
+    EXPECT_EQ(index, NearestHeadingIndex(200, std::atan2(std::sin(far), std::cos(far)))) << far;
   }
   const double inf = std::numeric_limits<double>::infinity();
   for (const double bad : {std::nan(""), inf, -inf}) {

@@ -99,25 +99,32 @@ TEST(PoseEvaluator, ACellCentreInWorldCoordinatesGivesTheCellsMi) {
   }
 }
 
-// A heading or yaw many turns out is the same direction as its remainder within one turn;
-// subtracting them unreduced would round the fraction of a turn away.
+// A heading or yaw many turns out means the direction (cos, sin) of it, as the map's own
+// rotation of its cells does: a world heading along the map's x axis (read off the world
+// positions of two cells) is the grid heading 0, and a heading of 1e17 rad looks where
+// (cos 1e17, sin 1e17) points. Unreduced differences, or a reduction by the double nearest
+// 2 pi, look elsewhere.
 TEST(PoseEvaluator, HeadingsAndYawsFarBeyondOneTurnKeepTheirDirection) {
   const OccupancyGrid random = testing::RandomMap(30, 20, 8);
   const std::vector<float> cells(random.cells().begin(), random.cells().end());
   const MiParams params{.beams = 72};
-  for (const double yaw : {0.0, 1e17, -3e300}) {
-    const double reduced_yaw = std::remainder(yaw, kFullCircle);
-    const OccupancyGrid far({30, 20, 0.1, {1.0, 2.0, yaw}}, cells);
-    const OccupancyGrid near({30, 20, 0.1, {1.0, 2.0, reduced_yaw}}, cells);
-    const PoseEvaluator far_oracle(far, params);
-    const PoseEvaluator near_oracle(near, params);
-    const WorldPoint pose = near.CellCentreWorld(12, 9);
-    for (const double heading : {0.4, 1e17, -1e300, 1e300}) {
-      const double reduced = std::remainder(heading, kFullCircle);
-      const double expected = near_oracle.EvaluateWorld(pose, reduced, 1.0);
+  const GridPoint start{12.5, 9.5};
+  for (const double yaw : {0.0, 2.5, 1e17, -3e300}) {
+    const OccupancyGrid grid({30, 20, 0.1, {1.0, 2.0, yaw}}, cells);
+    const PoseEvaluator oracle(grid, params);
+    const WorldPoint from = grid.CellCentreWorld(12, 9);
+    const WorldPoint along_x = grid.CellCentreWorld(13, 9);
+    const double x_axis = std::atan2(along_x.y - from.y, along_x.x - from.x);
+    for (const double grid_heading : {0.0, 0.4, 2.0}) {
+      const double expected = oracle.Evaluate(start, grid_heading, 1.0);
       EXPECT_GT(expected, 0.0);
-      EXPECT_NEAR(far_oracle.EvaluateWorld(far.CellCentreWorld(12, 9), heading, 1.0), expected,
-                  1e-6 * expected)
+      EXPECT_NEAR(oracle.EvaluateWorld(from, x_axis + grid_heading, 1.0), expected, 1e-9 * expected)
+          << "yaw " << yaw << ", grid heading " << grid_heading;
+    }
+    for (const double heading : {1e17, -1e300, 1e300}) {
+      const double direction = std::atan2(std::sin(heading), std::cos(heading));
+      const double expected = oracle.EvaluateWorld(from, direction, 1.0);
+      EXPECT_NEAR(oracle.EvaluateWorld(from, heading, 1.0), expected, 1e-9 * expected)
           << "yaw " << yaw << ", heading " << heading;
     }
   }

@@ -163,9 +163,13 @@ TEST(TopViewpoints, CarryTheBestHeadingInTheWorldFrame) {
     const std::vector<Viewpoint> top = TopViewpoints(best, grid, ViewpointQuery{.k = 3});
     ASSERT_EQ(top.size(), 3U);
     const std::vector<float> world = best.WorldHeadings();
+    // The map's x axis in the world, from the world positions of two cells.
+    const WorldPoint from = grid.CellCentreWorld(0, 0);
+    const WorldPoint along_x = grid.CellCentreWorld(1, 0);
+    const double x_axis = std::atan2(along_x.y - from.y, along_x.x - from.x);
     for (const Viewpoint& v : top) {
       ASSERT_TRUE(v.heading.has_value());
-      const double expected = best.HeadingAt(v.cell_x, v.cell_y) + std::remainder(yaw, kFullCircle);
+      const double expected = best.HeadingAt(v.cell_x, v.cell_y) + x_axis;
       EXPECT_NEAR(std::remainder(*v.heading - expected, kFullCircle), 0.0, 1e-9) << yaw;
       EXPECT_NEAR(std::remainder(world[g.Index(v.cell_x, v.cell_y)] - expected, kFullCircle), 0.0,
                   1e-6)

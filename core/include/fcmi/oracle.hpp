@@ -19,12 +19,20 @@ inline constexpr double kFullCircle = 2.0 * std::numbers::pi;
 // beams allowed (2 pi / 100000).
 inline constexpr double kFieldOfViewTolerance = 1e-6;
 
-// a - b as an angle in [-pi, pi]. Each is reduced to one turn first (std::remainder is exact),
-// so that a heading or yaw far beyond one turn keeps its fraction of a turn, which a - b
-// itself would round away.
+// The angle in [-pi, pi] of the direction (cos a, sin a). Beyond one half turn it is taken
+// from cos and sin themselves, whose argument reduction is exact, so that a heading many turns
+// out points where the map's own rotation (the cos and sin of its yaw) says. std::remainder
+// by the double nearest 2 pi would drift from that by about 2.4e-16 rad per turn: 2.4 rad at
+// 1e17 rad.
+[[nodiscard]] inline double ReduceAngle(double a) {
+  if (std::abs(a) <= std::numbers::pi) return a;
+  return std::atan2(std::sin(a), std::cos(a));
+}
+
+// a - b as an angle in [-pi, pi]. Each is reduced first, so that a heading or yaw far beyond
+// one turn keeps its direction, which a - b itself would round away.
 [[nodiscard]] inline double AngleDifference(double a, double b) {
-  return std::remainder(std::remainder(a, kFullCircle) - std::remainder(b, kFullCircle),
-                        kFullCircle);
+  return std::remainder(ReduceAngle(a) - ReduceAngle(b), kFullCircle);
 }
 
 // The definition itself: for each beam, a true ray from the exact pose, walked back with the
