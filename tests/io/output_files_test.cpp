@@ -4,11 +4,15 @@
 #include "fcmi/io/output_files.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/inotify.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
+#include <array>
+#include <cstring>
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "test_util.hpp"
 
@@ -76,6 +80,96 @@ TEST_F(OutputFilesTest, LinksInStickyDirectoriesFollowTheKernelRule) {
   fs::create_symlink(planted, first);
   EXPECT_NE(IoErrorOf([&] { (void)ResolveOutput(first); }), "");
   EXPECT_EQ(testing::ReadFile(victim), "precious");
+}
+
+// Sets the file mode creation mask for one test, restored after.
+class ScopedUmask {
+ public:
+  explicit ScopedUmask(mode_t mask) : saved_(::umask(mask)) {}
+  ~ScopedUmask() { ::umask(saved_); }
+  ScopedUmask(const ScopedUmask&) = delete;
+  ScopedUmask& operator=(const ScopedUmask&) = delete;
+
+ private:
+  mode_t saved_;
+};
+
+// What happens to the temporaries (".fcmi-*") in a directory, in order: 'a' for a change of
+// permissions, 'w' for a write.
+class TemporaryEvents {
+ public:
+  explicit TemporaryEvents(const fs::path& directory)
+      : fd_(::inotify_init1(IN_NONBLOCK | IN_CLOEXEC)) {
+    if (fd_ < 0 || ::inotify_add_watch(fd_, directory.c_str(), IN_ATTRIB | IN_MODIFY) < 0) {
+      ADD_FAILURE() << "inotify: " << std::strerror(errno);
+    }
+  }
+  ~TemporaryEvents() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  TemporaryEvents(const TemporaryEvents&) = delete;
+  TemporaryEvents& operator=(const TemporaryEvents&) = delete;
+
+  [[nodiscard]] std::string Read() const {
+    std::string events;
+    alignas(inotify_event) std::array<char, 4096> buffer{};
+    ssize_t n = 0;
+    while ((n = ::read(fd_, buffer.data(), buffer.size())) > 0) {
+      for (ssize_t at = 0; at < n;) {
+        inotify_event event{};
+        std::memcpy(&event, buffer.data() + at, sizeof event);
+        const std::string name =
+            event.len > 0 ? std::string(buffer.data() + at + sizeof event) : "";
+        if (name.rfind(".fcmi-", 0) == 0) {
+          if ((event.mask & IN_ATTRIB) != 0) events += 'a';
+          if ((event.mask & IN_MODIFY) != 0) events += 'w';
+        }
+        at += static_cast<ssize_t>(sizeof event + event.len);
+      }
+    }
+    return events;
+  }
+
+ private:
+  int fd_;
+};
+
+mode_t ModeOf(const fs::path& path) {
+  struct stat st {};
+  EXPECT_EQ(::stat(path.c_str(), &st), 0) << path;
+  return st.st_mode & 07777;
+}
+
+// A temporary gets its final permissions before any data, so no one they shut out can open it
+// and read what is written: a replaced file's, or for a new file those the umask leaves.
+TEST_F(OutputFilesTest, TemporaryHasItsFinalPermissionsBeforeTheData) {
+  const ScopedUmask mask(027);
+  const fs::path replaced = dir_ / "replaced.npy";
+  testing::WriteFile(replaced, "old");
+  ASSERT_EQ(::chmod(replaced.c_str(), 0600), 0);
+  const fs::path shared = dir_ / "shared.npy";
+  testing::WriteFile(shared, "old");
+  ASSERT_EQ(::chmod(shared.c_str(), 0666), 0);  // wider than the umask allows a new file
+  const fs::path created = dir_ / "created.npy";
+  for (const fs::path& path : {replaced, shared, created}) {
+    SCOPED_TRACE(path.filename().string());
+    const mode_t expected = path == replaced ? 0600 : path == shared ? 0666 : 0640;
+    TemporaryEvents events(dir_.path());
+    OutputSet outputs;
+    outputs.Stage(ResolveOutput(path), std::string(1000, 'x'));
+    const std::string seen = events.Read();
+    ASSERT_NE(seen.find('w'), std::string::npos) << seen;
+    EXPECT_EQ(seen.front(), 'a') << seen;                     // permissions first
+    EXPECT_EQ(seen.find('a', 1), std::string::npos) << seen;  // and never changed after
+    for (const fs::directory_entry& entry : fs::directory_iterator(dir_.path())) {
+      if (entry.path().filename().string().rfind(".fcmi-", 0) == 0) {
+        EXPECT_EQ(ModeOf(entry.path()), expected) << entry.path();
+      }
+    }
+    outputs.Commit();
+    EXPECT_EQ(ModeOf(path), expected);
+    EXPECT_EQ(testing::ReadFile(path), std::string(1000, 'x'));
+  }
 }
 
 }  // namespace

@@ -168,7 +168,8 @@ void CheckDirectory(const fs::path& requested, const fs::path& directory) {
 }
 
 // A new name in `directory`, created exclusively so that nothing already there (a file, or a
-// link planted to redirect the write) is ever opened. Permissions as for any new file.
+// link planted to redirect the write) is ever opened. Mode 0600, as mkstemp: only the caller
+// may open it until its final permissions are set.
 std::pair<fs::path, int> CreateTemporary(const fs::path& requested, const fs::path& directory) {
   static constexpr std::string_view kAlphabet =
       "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
@@ -180,13 +181,39 @@ std::pair<fs::path, int> CreateTemporary(const fs::path& requested, const fs::pa
     std::string name = ".fcmi-";
     for (int i = 0; i < 6; ++i) name.push_back(kAlphabet[pick(random)]);
     fs::path path = directory / name;
-    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0666);
+    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0600);
     if (fd >= 0) return {std::move(path), fd};
     if (errno != EEXIST) {
       Fail(requested, "cannot create a file in " + directory.string() + ": " + ErrnoText(errno));
     }
   }
   Fail(requested, "cannot create a file in " + directory.string() + ": " + ErrnoText(EEXIST));
+}
+
+// The process's file mode creation mask. Read from /proc where it can be: setting it to read
+// it back would, for that moment, let files another thread creates be made without it.
+mode_t CurrentUmask() {
+  if (std::FILE* status = std::fopen("/proc/self/status", "re")) {
+    std::array<char, 256> line{};
+    unsigned int mask = 0;
+    bool found = false;
+    while (!found && std::fgets(line.data(), static_cast<int>(line.size()), status) != nullptr) {
+      found = std::sscanf(line.data(), "Umask: %o", &mask) == 1;
+    }
+    std::fclose(status);
+    if (found) return static_cast<mode_t>(mask);
+  }
+  const mode_t mask = ::umask(0);
+  ::umask(mask);
+  return mask;
+}
+
+// The permissions a staged file ends with: those of the file it replaces, or those of any
+// new file.
+mode_t FinalMode(const fs::path& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode)) return st.st_mode & 0777;
+  return 0666 & ~CurrentUmask();
 }
 
 // Closes a descriptor on every way out.
@@ -281,12 +308,12 @@ void OutputSet::Stage(const OutputTarget& target, std::string bytes) {
   auto [temporary, fd] = CreateTemporary(target.requested, directory);
   staged_.push_back({target, temporary, {}});  // removed from here on unless committed
   Descriptor file(fd);
-  int error = WriteAll(file.get(), bytes);
-  // A file written anew keeps the permissions of the one it replaces.
-  struct stat st {};
-  if (error == 0 && ::stat(target.path.c_str(), &st) == 0 && S_ISREG(st.st_mode)) {
-    (void)::fchmod(file.get(), st.st_mode & 0777);
+  // The final permissions before any byte is written, so that no one the final mode shuts out
+  // can read the data: a file written anew keeps those of the one it replaces.
+  if (::fchmod(file.get(), FinalMode(target.path)) != 0) {
+    Fail(target.requested, "cannot set permissions: " + ErrnoText(errno));
   }
+  int error = WriteAll(file.get(), bytes);
   const int closed = file.Close();
   if (error == 0) error = closed;
   if (error != 0) Fail(target.requested, "write failed: " + ErrnoText(error));
