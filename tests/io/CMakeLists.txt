@@ -22,3 +22,10 @@ add_dependencies(cli_tests fcmi)
 fcmi_add_test(container_files_tests container_files_test.cpp test_util.cpp
   LIBS yaml-cpp ${STB_LIBRARY} PNG::PNG)
 target_include_directories(container_files_tests PRIVATE ${STB_INCLUDE_DIR})
+
+# OutputSet when memory runs out. It replaces operator new, which the sanitizers also replace.
+if(NOT FCMI_SANITIZE)
+  fcmi_add_test(output_alloc_tests output_alloc_test.cpp test_util.cpp
+    LIBS fcmi_io ${STB_LIBRARY} PNG::PNG)
+  target_include_directories(output_alloc_tests PRIVATE ${STB_INCLUDE_DIR})
+endif()

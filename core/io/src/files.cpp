@@ -167,29 +167,6 @@ void CheckDirectory(const fs::path& requested, const fs::path& directory) {
   }
 }
 
-// A new name in `directory`, created exclusively so that nothing already there (a file, or a
-// link planted to redirect the write) is ever opened. Mode 0600, as mkstemp: only the caller
-// may open it until its final permissions are set.
-std::pair<fs::path, int> CreateTemporary(const fs::path& requested, const fs::path& directory) {
-  static constexpr std::string_view kAlphabet =
-      "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
-  std::random_device seed;
-  std::mt19937 random(seed());
-  std::uniform_int_distribution<std::size_t> pick(0, kAlphabet.size() - 1);
-  constexpr int kTries = 100;
-  for (int attempt = 0; attempt < kTries; ++attempt) {
-    std::string name = ".fcmi-";
-    for (int i = 0; i < 6; ++i) name.push_back(kAlphabet[pick(random)]);
-    fs::path path = directory / name;
-    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0600);
-    if (fd >= 0) return {std::move(path), fd};
-    if (errno != EEXIST) {
-      Fail(requested, "cannot create a file in " + directory.string() + ": " + ErrnoText(errno));
-    }
-  }
-  Fail(requested, "cannot create a file in " + directory.string() + ": " + ErrnoText(EEXIST));
-}
-
 // The process's file mode creation mask. Read from /proc where it can be: setting it to read
 // it back would, for that moment, let files another thread creates be made without it.
 mode_t CurrentUmask() {
@@ -241,6 +218,50 @@ class Descriptor {
 void RemoveQuietly(const fs::path& path) {
   std::error_code ignored;
   fs::remove(path, ignored);
+}
+
+// A staged file's temporary, closed and removed on every way out unless Keep hands its name
+// over: nothing that throws between its creation and its hand-over can leak it.
+class Temporary {
+ public:
+  Temporary(fs::path path, int fd) noexcept : path_(std::move(path)), file_(fd) {}
+  Temporary(const Temporary&) = delete;
+  Temporary& operator=(const Temporary&) = delete;
+  Temporary(Temporary&&) = delete;
+  Temporary& operator=(Temporary&&) = delete;
+  ~Temporary() {
+    if (!path_.empty()) RemoveQuietly(path_);
+  }
+  [[nodiscard]] const fs::path& path() const { return path_; }
+  [[nodiscard]] Descriptor& file() { return file_; }
+  void Keep() noexcept { path_.clear(); }
+
+ private:
+  fs::path path_;
+  Descriptor file_;
+};
+
+// A new name in `directory`, created exclusively so that nothing already there (a file, or a
+// link planted to redirect the write) is ever opened. Mode 0600, as mkstemp: only the caller
+// may open it until its final permissions are set.
+Temporary CreateTemporary(const fs::path& requested, const fs::path& directory) {
+  static constexpr std::string_view kAlphabet =
+      "abcdefghijklmnopqrstuvwxyzABCDEFGHIJKLMNOPQRSTUVWXYZ0123456789";
+  std::random_device seed;
+  std::mt19937 random(seed());
+  std::uniform_int_distribution<std::size_t> pick(0, kAlphabet.size() - 1);
+  constexpr int kTries = 100;
+  for (int attempt = 0; attempt < kTries; ++attempt) {
+    std::string name = ".fcmi-";
+    for (int i = 0; i < 6; ++i) name.push_back(kAlphabet[pick(random)]);
+    fs::path path = directory / name;
+    const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC | O_NOFOLLOW, 0600);
+    if (fd >= 0) return {std::move(path), fd};  // owned from the start
+    if (errno != EEXIST) {
+      Fail(requested, "cannot create a file in " + directory.string() + ": " + ErrnoText(errno));
+    }
+  }
+  Fail(requested, "cannot create a file in " + directory.string() + ": " + ErrnoText(EEXIST));
 }
 
 }  // namespace
@@ -305,9 +326,8 @@ void OutputSet::Stage(const OutputTarget& target, std::string bytes) {
   }
   const fs::path directory =
       target.path.has_parent_path() ? target.path.parent_path() : fs::path(".");
-  auto [temporary, fd] = CreateTemporary(target.requested, directory);
-  staged_.push_back({target, temporary, {}});  // removed from here on unless committed
-  Descriptor file(fd);
+  Temporary temporary = CreateTemporary(target.requested, directory);
+  Descriptor& file = temporary.file();
   // The final permissions before any byte is written, so that no one the final mode shuts out
   // can read the data: a file written anew keeps those of the one it replaces.
   if (::fchmod(file.get(), FinalMode(target.path)) != 0) {
@@ -317,6 +337,8 @@ void OutputSet::Stage(const OutputTarget& target, std::string bytes) {
   const int closed = file.Close();
   if (error == 0) error = closed;
   if (error != 0) Fail(target.requested, "write failed: " + ErrnoText(error));
+  staged_.push_back({target, temporary.path(), {}});
+  temporary.Keep();  // removed by the destructor from here on unless committed
 }
 
 void OutputSet::Commit() {
