@@ -43,17 +43,10 @@ std::vector<Output> ResolveOutputs(const ComputeArgs& args) {
       {{"--out", &args.out}, {"--best-heading-out", &args.best_heading_out}, {"--png", &args.png}});
 }
 
-bool IsYaml(const std::filesystem::path& path) {
-  std::string extension = path.extension().string();
-  std::transform(extension.begin(), extension.end(), extension.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return extension == ".yaml" || extension == ".yml";
-}
-
 OccupancyGrid LoadInput(const ComputeArgs& args, bool resolution_given,
                         const std::vector<Output>& outputs) {
   CheckNotInput(outputs, args.input, "the input map");
-  if (!outputs.empty() && IsYaml(args.input)) {
+  if (!outputs.empty() && io::IsMapYaml(args.input)) {
     std::filesystem::path image;
     try {
       image = io::ReadMapYaml(args.input).image;
@@ -94,8 +87,15 @@ void CheckCombinations(const ComputeArgs& args, bool heading_given) {
 }
 
 int HeadingIndex(const ComputeArgs& args, const OccupancyGrid& grid) {
-  return NearestHeadingIndex(args.params.beams,
-                             args.heading_deg * kRadiansPerDegree - grid.geometry().origin.yaw);
+  return NearestHeadingIndex(
+      args.params.beams,
+      AngleDifference(args.heading_deg * kRadiansPerDegree, grid.geometry().origin.yaw));
+}
+
+// The world heading (radians) of the beam a fixed-heading surface is computed for.
+double BeamWorldHeading(const ComputeArgs& args, const OccupancyGrid& grid) {
+  const double grid_heading = HeadingIndex(args, grid) * kFullCircle / args.params.beams;
+  return AngleDifference(grid_heading, -grid.geometry().origin.yaw);
 }
 
 ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params, const ComputeArgs& args,
@@ -156,9 +156,8 @@ std::vector<Viewpoint> PickViewpoints(const ComputeArgs& args, const OccupancyGr
   if (computed.best_heading) return TopViewpoints(*computed.best_heading, grid, query);
   std::vector<Viewpoint> top = TopViewpoints(computed.surface, grid, query);
   if (heading_given) {
-    const double heading = HeadingIndex(args, grid) * kFullCircle / params.beams;
-    for (Viewpoint& v : top)
-      v.heading = std::remainder(heading + grid.geometry().origin.yaw, kFullCircle);
+    const double heading = BeamWorldHeading(args, grid);
+    for (Viewpoint& v : top) v.heading = heading;
   }
   return top;
 }
@@ -195,12 +194,6 @@ void WriteOutputs(const std::vector<Output>& outputs, const OccupancyGrid& grid,
     staged.Stage(output.target, std::move(bytes));
   }
   staged.Commit();
-}
-
-// The world heading in degrees of the beam a fixed-heading surface was computed for.
-double BeamHeadingDeg(const ComputeArgs& args, const OccupancyGrid& grid) {
-  const double grid_heading = HeadingIndex(args, grid) * kFullCircle / args.params.beams;
-  return AngleDifference(grid_heading, -grid.geometry().origin.yaw) * kDegreesPerRadian;
 }
 
 }  // namespace
@@ -327,7 +320,7 @@ int ComputeCommand::Run() const {
   report.conditioned = args_.conditioned;
   report.fov_deg = args_.fov_deg;
   if (heading_given) {
-    report.heading_deg = BeamHeadingDeg(args_, grid);
+    report.heading_deg = BeamWorldHeading(args_, grid) * kDegreesPerRadian;
     report.requested_heading_deg = args_.heading_deg;
   }
   report.best_heading_path = args_.best_heading_out;

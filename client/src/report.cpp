@@ -32,20 +32,20 @@ namespace {
   va_end(args);
 }
 
-// Why fewer viewpoints than asked for were listed: every candidate cell was used or too close
-// to one listed (no candidate at all when none was listed).
+// Why fewer viewpoints than asked for were listed: every candidate cell was used, too close to
+// one listed, or expects no information (no candidate at all when none was listed).
 void AppendShortfall(std::string& out, const ComputeReport& report) {
   const std::string cells =
       report.candidates == "free" ? "known free cell (occupancy below 0.25)" : "cell";
   if (report.top.empty()) {
     Append(out,
-           "\nno viewpoint: no %s is at least %g m (--clearance) from every occupied or unknown "
-           "cell and the map's edge\n",
+           "\nno viewpoint: no %s with positive MI is at least %g m (--clearance) from every "
+           "occupied or unknown cell and the map's edge\n",
            cells.c_str(), report.clearance_m);
   } else {
     Append(out,
-           "only %zu of %d viewpoints: no other %s with %g m clearance is at least %g m "
-           "(--min-separation) from those listed\n",
+           "only %zu of %d viewpoints: no other %s with positive MI and %g m clearance is at "
+           "least %g m (--min-separation) from those listed\n",
            report.top.size(), report.top_requested, cells.c_str(), report.clearance_m,
            report.min_separation_m);
   }

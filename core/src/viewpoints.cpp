@@ -116,12 +116,15 @@ std::vector<Viewpoint> SortedTop(std::span<const T> mi, const GridGeometry& surf
   detail::ValidateQuery(grid, query);
   const GridGeometry& geometry = grid.geometry();
   // The same cell count is not enough: a transposed surface would put every pick elsewhere.
-  if (mi.size() != geometry.CellCount() || surface_geometry.width != geometry.width ||
-      surface_geometry.height != geometry.height) {
+  if (surface_geometry.width != geometry.width || surface_geometry.height != geometry.height) {
     throw std::invalid_argument("the surface is " + std::to_string(surface_geometry.width) + " x " +
                                 std::to_string(surface_geometry.height) + " cells, the grid " +
                                 std::to_string(geometry.width) + " x " +
                                 std::to_string(geometry.height));
+  }
+  if (mi.size() != geometry.CellCount()) {
+    throw std::invalid_argument("the surface holds " + std::to_string(mi.size()) + " values for " +
+                                std::to_string(geometry.CellCount()) + " cells");
   }
   const std::vector<std::uint8_t> mask = CandidateMask(grid, query.candidates);
   std::vector<std::size_t> order;

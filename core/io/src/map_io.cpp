@@ -29,6 +29,15 @@ std::string LowerExtension(const fs::path& path) {
   return extension;
 }
 
+}  // namespace
+
+bool IsMapYaml(const fs::path& path) {
+  const std::string extension = LowerExtension(path);
+  return extension == ".yaml" || extension == ".yml";
+}
+
+namespace {
+
 // NaN marks unknown cells; anything else must already be a probability.
 std::vector<float> ToCells(const fs::path& path, const NpyArray& array) {
   std::vector<float> cells(array.values.size());
@@ -93,7 +102,7 @@ OccupancyGrid LoadMap(const fs::path& path, const MapLoadOptions& options) {
     Fail(path, *problem);
   }
   const std::string extension = LowerExtension(path);
-  if (extension == ".yaml" || extension == ".yml") {
+  if (IsMapYaml(path)) {
     return LoadMapYaml(path, options);
   }
   if (extension == ".npy") {

@@ -49,6 +49,9 @@ struct MapLoadOptions {
 [[nodiscard]] OccupancyGrid LoadNpyGrid(const std::filesystem::path& path, double resolution = 1.0,
                                         Origin origin = {});
 
+// Whether LoadMap reads `path` as a map_server YAML (extension .yaml or .yml, any case).
+[[nodiscard]] bool IsMapYaml(const std::filesystem::path& path);
+
 // Chooses the loader by extension: .yaml/.yml or .npy. Throws MapError.
 [[nodiscard]] OccupancyGrid LoadMap(const std::filesystem::path& path,
                                     const MapLoadOptions& options = {});
