@@ -529,6 +529,23 @@ TEST_F(CliTest, FailedRunLeavesNoOutput) {
   EXPECT_EQ(Leftovers(), std::vector<std::string>{});
 }
 
+// A device is written before any file is renamed into place, so a device that fails (/dev/full
+// takes nothing) leaves every file as it was.
+TEST_F(CliTest, FailingDeviceReplacesNoFile) {
+  const fs::path map = SmallMap();
+  const fs::path out = dir_ / "a.npy";
+  ExpectError(
+      {"compute", map.string(), "--beams", "8", "--out", out.string(), "--png", "/dev/full"}, 1,
+      "/dev/full");
+  EXPECT_FALSE(fs::exists(out));
+  testing::WriteFile(out, "old");
+  ExpectError(
+      {"compute", map.string(), "--beams", "8", "--out", out.string(), "--png", "/dev/full"}, 1,
+      "No space left on device");
+  EXPECT_EQ(testing::ReadFile(out), "old");
+  EXPECT_EQ(Leftovers(), std::vector<std::string>{});
+}
+
 // A write-protected file is not replaced, as cp or numpy.save would not write it.
 TEST_F(CliTest, ReadOnlyOutputIsRefused) {
   const fs::path map = SmallMap();

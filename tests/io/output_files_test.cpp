@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <sys/inotify.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <array>
@@ -170,6 +171,25 @@ TEST_F(OutputFilesTest, TemporaryHasItsFinalPermissionsBeforeTheData) {
     EXPECT_EQ(ModeOf(path), expected);
     EXPECT_EQ(testing::ReadFile(path), std::string(1000, 'x'));
   }
+}
+
+// A device, FIFO or socket the caller may not write is refused when it is resolved, before
+// anything is computed, not when it is written.
+TEST_F(OutputFilesTest, UnwritableDeviceIsRefusedUpFront) {
+  const fs::path fifo = dir_ / "fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0444), 0);
+  // The superuser may write anything: the check runs as another user in a child process.
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    if (::geteuid() == 0 && ::setresuid(kNobody, kNobody, kNobody) != 0) ::_exit(3);
+    const std::string message = IoErrorOf([&] { (void)ResolveOutput(fifo); });
+    ::_exit(message.find("Permission denied") != std::string::npos ? 0 : 1);
+  }
+  int status = 0;
+  ASSERT_EQ(::waitpid(child, &status, 0), child);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 0) << "1: not refused, 3: cannot change user";
 }
 
 }  // namespace

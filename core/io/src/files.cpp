@@ -281,6 +281,11 @@ OutputTarget ResolveOutput(const fs::path& requested) {
     SetInode(target, st);
     if (S_ISDIR(st.st_mode)) Fail(requested, "is a directory");
     if (!S_ISREG(st.st_mode)) {
+      // Written in place at Commit, but refused now if it could not be opened for writing,
+      // before anything is computed. (Not opened here: opening a FIFO would wait for a reader.)
+      if (::access(target.path.c_str(), W_OK) != 0) {
+        Fail(requested, "cannot write: " + ErrnoText(errno));
+      }
       target.kind = OutputTarget::Kind::kDevice;
       return target;
     }
@@ -342,13 +347,8 @@ void OutputSet::Stage(const OutputTarget& target, std::string bytes) {
 }
 
 void OutputSet::Commit() {
-  for (Staged& staged : staged_) {
-    if (staged.temporary.empty()) continue;
-    if (::rename(staged.temporary.c_str(), staged.target.path.c_str()) != 0) {
-      Fail(staged.target.requested, "cannot write: " + ErrnoText(errno));
-    }
-    staged.temporary.clear();
-  }
+  // Descriptors and devices first: their writes cannot be taken back, but a failing one must
+  // leave every file as it was, which the renames after it would not.
   for (const Staged& staged : staged_) {
     const OutputTarget& target = staged.target;
     if (target.kind == OutputTarget::Kind::kDescriptor) {
@@ -366,6 +366,13 @@ void OutputSet::Commit() {
       if (error == 0) error = closed;
       if (error != 0) Fail(target.requested, "write failed: " + ErrnoText(error));
     }
+  }
+  for (Staged& staged : staged_) {
+    if (staged.temporary.empty()) continue;
+    if (::rename(staged.temporary.c_str(), staged.target.path.c_str()) != 0) {
+      Fail(staged.target.requested, "cannot write: " + ErrnoText(errno));
+    }
+    staged.temporary.clear();
   }
 }
 

@@ -36,10 +36,11 @@ struct OutputTarget {
 // /dev/fd/N and /proc/self/fd/N name this process's open descriptors; a link is followed to
 // its target, relative to the link's directory, also when the target does not exist yet, but
 // not when it sits in a sticky, world-writable directory and belongs to neither the caller nor
-// that directory's owner (the kernel's fs.protected_symlinks rule); the
-// target's directory must exist and be writable; an existing file must not be a directory,
-// and must be writable and not write-protected (no write permission bit at all, which even
-// the superuser is not allowed to replace). Throws IoError.
+// that directory's owner (the kernel's fs.protected_symlinks rule); a device, FIFO or socket
+// must be writable; otherwise the target's directory must exist and be writable, and an
+// existing file must not be a directory, and must be writable and not write-protected (no
+// write permission bit at all, which even the superuser is not allowed to replace). Throws
+// IoError.
 [[nodiscard]] OutputTarget ResolveOutput(const std::filesystem::path& requested);
 
 // Whether the two outputs would write the same file (devices named by path never clash).
@@ -48,9 +49,10 @@ struct OutputTarget {
 // Whether writing `output` would overwrite the existing file `input`.
 [[nodiscard]] bool WritesTo(const OutputTarget& output, const std::filesystem::path& input);
 
-// Outputs written all or none: each file is written to a temporary created exclusively under a
+// Files written all or none: each file is written to a temporary created exclusively under a
 // fresh short name (".fcmi-XXXXXX") in its target's directory, and Commit renames them into
-// place once every one is written. Temporaries not committed are removed on destruction.
+// place once every one, and every descriptor and device, is written. Temporaries not committed
+// are removed on destruction.
 class OutputSet {
  public:
   OutputSet() = default;
@@ -63,8 +65,9 @@ class OutputSet {
   // A file's bytes go to its temporary now; a descriptor's or a device's wait for Commit.
   // Throws IoError.
   void Stage(const OutputTarget& target, std::string bytes);
-  // Renames the temporaries over their targets, then writes descriptors and devices (in
-  // place, at their current offset or append mode). Throws IoError.
+  // Writes descriptors and devices (in place, at their current offset or append mode), then
+  // renames the temporaries over their targets: a failing write replaces no file, though a
+  // descriptor or device written before it stays written. Throws IoError.
   void Commit();
 
  private:
