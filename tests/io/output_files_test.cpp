@@ -3,6 +3,7 @@
 
 #include "fcmi/io/output_files.hpp"
 
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <sys/inotify.h>
 #include <sys/stat.h>
@@ -190,6 +191,26 @@ TEST_F(OutputFilesTest, UnwritableDeviceIsRefusedUpFront) {
   ASSERT_EQ(::waitpid(child, &status, 0), child);
   ASSERT_TRUE(WIFEXITED(status));
   EXPECT_EQ(WEXITSTATUS(status), 0) << "1: not refused, 3: cannot change user";
+}
+
+// Standard input is never an output, even when it is open for writing (a terminal is, and so
+// is `<>` in the shell): writing there is no one's intent.
+TEST_F(OutputFilesTest, StandardInputIsNoOutput) {
+  const fs::path file = dir_ / "stdin.txt";
+  testing::WriteFile(file, "input");
+  const int saved = ::dup(0);
+  ASSERT_GE(saved, 0);
+  const int rw = ::open(file.c_str(), O_RDWR | O_CLOEXEC);
+  ASSERT_GE(rw, 0);
+  ASSERT_EQ(::dup2(rw, 0), 0);
+  ::close(rw);
+  for (const char* name : {"/dev/stdin", "/dev/fd/0", "/proc/self/fd/0"}) {
+    const std::string message = IoErrorOf([&] { (void)ResolveOutput(name); });
+    EXPECT_NE(message.find("is standard input"), std::string::npos) << name << ": " << message;
+  }
+  ASSERT_EQ(::dup2(saved, 0), 0);
+  ::close(saved);
+  EXPECT_EQ(testing::ReadFile(file), "input");
 }
 
 }  // namespace

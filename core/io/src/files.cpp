@@ -78,10 +78,10 @@ int WriteAll(int fd, std::string_view bytes) {
   return 0;
 }
 
-// The descriptor a name stands for: "-" and /dev/stdout are 1, /dev/fd/N and /proc/self/fd/N
-// are N. Such a name is written through the descriptor this process already has, never opened
-// again: reopening a redirected standard output would lose its append mode and its offset, and
-// replacing the file behind it would lose what it held.
+// The descriptor a name stands for: "-" and /dev/stdout are 1, /dev/stdin 0 (to be refused,
+// not opened), /dev/fd/N and /proc/self/fd/N are N. Such a name is written through the descriptor
+// this process already has, never opened again: reopening a redirected standard output would lose
+// its append mode and its offset, and replacing the file behind it would lose what it held.
 std::optional<int> DescriptorNamed(const std::string& name) {
   if (name == "-" || name == "/dev/stdout") return 1;
   if (name == "/dev/stderr") return 2;
@@ -144,6 +144,8 @@ OutputTarget ResolveDescriptor(const fs::path& requested, int fd) {
   target.path = requested;
   target.kind = OutputTarget::Kind::kDescriptor;
   target.descriptor = fd;
+  // Often open for writing too (a terminal is), but never where output is meant to go.
+  if (fd == 0) Fail(requested, "descriptor 0 is standard input");
   const int flags = ::fcntl(fd, F_GETFL);
   if (flags < 0) Fail(requested, "descriptor " + std::to_string(fd) + " is not open");
   if ((flags & O_ACCMODE) == O_RDONLY) {

@@ -32,15 +32,14 @@ struct OutputTarget {
   }
 };
 
-// Resolves `requested` and checks that it can be written: "-", /dev/stdout, /dev/stderr,
-// /dev/fd/N and /proc/self/fd/N name this process's open descriptors; a link is followed to
-// its target, relative to the link's directory, also when the target does not exist yet, but
-// not when it sits in a sticky, world-writable directory and belongs to neither the caller nor
-// that directory's owner (the kernel's fs.protected_symlinks rule); a device, FIFO or socket
-// must be writable; otherwise the target's directory must exist and be writable, and an
-// existing file must not be a directory, and must be writable and not write-protected (no
-// write permission bit at all, which even the superuser is not allowed to replace). Throws
-// IoError.
+// Resolves `requested` and checks that it can be written: "-", /dev/stdout, /dev/stderr, /dev/fd/N
+// and /proc/self/fd/N name this process's open descriptors, standard input refused; a link is
+// followed to its target, relative to the link's directory, also when the target does not exist
+// yet, but not when it sits in a sticky, world-writable directory and belongs to neither the
+// caller nor that directory's owner (the kernel's fs.protected_symlinks rule); a device, FIFO or
+// socket must be writable; otherwise the target's directory must exist and be writable, and an
+// existing file must not be a directory, and must be writable and not write-protected (no write
+// permission bit at all, which even the superuser is not allowed to replace). Throws IoError.
 [[nodiscard]] OutputTarget ResolveOutput(const std::filesystem::path& requested);
 
 // Whether the two outputs would write the same file (devices named by path never clash).
