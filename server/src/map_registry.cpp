@@ -69,7 +69,9 @@ bool MapEntry::deleted() const {
 
 std::string MapEntry::failure() const {
   const std::scoped_lock lock(mutex_);
-  return failure_;
+  // An accepted update advances version_ and queues a retry: the old failure says nothing of
+  // that, and readers waiting for it must not end on it.
+  return failed_version_ == version_ ? failure_ : std::string();
 }
 
 std::pair<OccupancyGrid, std::uint64_t> MapEntry::LatestGrid() const {
@@ -291,6 +293,7 @@ void MapRegistry::Refresh(MapEntry& entry) {
     const std::scoped_lock lock(entry.mutex_);
     entry.failure_ = "the surface of map " + entry.id() + " at version " + std::to_string(version) +
                      " could not be computed: " + reason;
+    entry.failed_version_ = version;
   }
   entry.changed_.notify_all();
 }

@@ -45,8 +45,8 @@ class MapEntry {
                                                              std::chrono::milliseconds timeout);
   [[nodiscard]] std::uint64_t version() const;
   [[nodiscard]] bool deleted() const;
-  // Why the latest surface could not be computed (the server ran out of memory, say); empty
-  // when it was. The next update tries again.
+  // Why the surface of the current version could not be computed (the server ran out of
+  // memory, say); empty when it was, or when an update since has queued another try.
   [[nodiscard]] std::string failure() const;
   // The grid at version(), copied under the lock, with that version.
   [[nodiscard]] std::pair<OccupancyGrid, std::uint64_t> LatestGrid() const;
@@ -73,7 +73,8 @@ class MapEntry {
   bool refresh_queued_ = false;
   bool deleted_ = false;
   std::string failure_;
-  std::unique_ptr<MapState> state_;  // the compute thread's alone
+  std::uint64_t failed_version_ = 0;  // the version failure_ is about
+  std::unique_ptr<MapState> state_;   // the compute thread's alone
 };
 
 // Maps by ID, their updates in order, and the refreshes that keep their surfaces current.

@@ -295,6 +295,43 @@ TEST(RegistryConcurrency, AMapWhoseSurfaceFailsLeavesTheOthersServed) {
   EXPECT_TRUE(good->failure().empty());
 }
 
+// Readers end on a failure only while no retry is queued: an accepted update makes the old
+// failure stale at once, and a failure of the retry counts again.
+TEST(RegistryConcurrency, AFailureCountsOnlyForTheVersionItFailedAt) {
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(ServerLimits{}, scheduler, nullptr);
+  MapConfig broken = SmallConfig();
+  broken.params.beams = 0;  // every pass of this map fails
+  const auto bad = registry.Create("bad", broken, RandomGrid(1));
+  auto failed_at = [&](const std::string& version) {
+    for (int tries = 0; tries < 6000; ++tries) {
+      if (bad->failure().find("at version " + version + " ") != std::string::npos) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return false;
+  };
+  ASSERT_TRUE(failed_at("0")) << bad->failure();
+  // Hold the compute thread, so that the retry is queued but not yet run.
+  std::atomic<bool> release{false};
+  std::atomic<bool> blocking{false};
+  std::thread blocker([&] {
+    (void)scheduler.Run<int>(
+        [&](const std::atomic<bool>&) {
+          blocking = true;
+          while (!release.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+          return 0;
+        },
+        {});
+  });
+  while (!blocking.load()) std::this_thread::yield();
+  std::mt19937 rng(4);
+  EXPECT_EQ(registry.Update(bad, RandomPatch(rng), std::nullopt), 1U);
+  EXPECT_EQ(bad->failure(), "");
+  release = true;
+  blocker.join();
+  EXPECT_TRUE(failed_at("1")) << bad->failure();
+}
+
 // Updates queued behind a long pass, more cells than the map holds, are folded in as the
 // whole latest grid: the surface that follows is still the surface of the final grid.
 TEST(RegistryConcurrency, UpdatesQueuedBehindALongPassConvergeToTheFinalGrid) {
