@@ -610,6 +610,43 @@ TEST_F(Server, EvaluatesPosesExactly) {
             StatusCode::INVALID_ARGUMENT);
 }
 
+// Exact evaluations run on the handler thread, one pose after another: deleting the map ends
+// them instead of leaving the thread busy for the rest of the request.
+TEST_F(Server, DeletingAMapStopsItsPoseEvaluation) {
+  options_.limits.max_poses = 20000;  // seconds of work, more when sanitized
+  Start();
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(200, 200, 5), 400)).ok());
+  AwaitSurface("m", 0);
+  v1::EvaluatePosesRequest request;
+  request.set_map_id("m");
+  for (int i = 0; i < 20000; ++i) {
+    v1::Pose* pose = request.add_poses();
+    pose->set_x(0.5 + 0.05 * (i % 150));
+    pose->set_y(0.5 + 0.05 * ((i / 150) % 150));
+  }
+  grpc::Status status;
+  std::atomic<bool> done{false};
+  std::thread caller([&] {
+    grpc::ClientContext context;
+    v1::EvaluatePosesResponse reply;
+    status = stub_->EvaluatePoses(&context, request, &reply);
+    done = true;
+  });
+  // Whether or not the evaluation has begun, the call must end as NOT_FOUND: the map is gone
+  // either before it is found or while its poses are evaluated.
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  EXPECT_FALSE(done.load()) << "the evaluation should take far longer: " << status.error_message();
+  {
+    grpc::ClientContext context;
+    v1::DeleteMapRequest del;
+    del.set_map_id("m");
+    v1::DeleteMapResponse deleted;
+    ASSERT_TRUE(stub_->DeleteMap(&context, del, &deleted).ok());
+  }
+  caller.join();
+  EXPECT_EQ(status.error_code(), StatusCode::NOT_FOUND) << status.error_message();
+}
+
 TEST_F(Server, WatchSendsEachNewVersionAndASlowReaderGetsTheLatest) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(60, 40, 9))).ok());
   grpc::ClientContext context;
