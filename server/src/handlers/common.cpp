@@ -1,6 +1,7 @@
 #include "common.hpp"
 
 #include "fcmi/field_of_view.hpp"
+#include "fcmi/oracle.hpp"
 #include "fcmi/viewpoints.hpp"
 
 namespace fcmi::server {
@@ -100,8 +101,8 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
         options.progress = AbortWhen(cancelled, entry);
         Computed out;
         if (fov.heading) {
-          const int index =
-              NearestHeadingIndex(config.params.beams, *fov.heading - geometry.origin.yaw);
+          const int index = NearestHeadingIndex(config.params.beams,
+                                                AngleDifference(*fov.heading, geometry.origin.yaw));
           out.mi = ComputeHeadingSurface(snapshot.grid, config.params, fov.fov, index, options).mi;
         } else {
           const BestHeadingSurface best =
