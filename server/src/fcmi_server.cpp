@@ -106,10 +106,10 @@ void FcmiServer::StartMetrics() {
   try {
     metrics_ = std::make_unique<Metrics>(options_.metrics_address, sample);
   } catch (const std::exception& e) {
-    // civetweb's own words ("null context when constructing CivetServer") do not say why.
-    spdlog::debug("metrics: {}", e.what());
+    // civetweb's own words ("null context when constructing CivetServer") rarely say why, so
+    // the likely cause follows them; they are kept, since the cause may be another.
     throw std::runtime_error("cannot serve metrics on " + options_.metrics_address +
-                             " (--metrics): is the port in use?");
+                             " (--metrics): " + e.what() + "; for example, the port is in use");
   }
   Metrics* metrics = metrics_.get();
   scheduler_->SetObserver([metrics](double seconds) { metrics->ObserveCompute(seconds); });

@@ -221,10 +221,14 @@ TEST_F(Security, ABusyMetricsPortIsNamedAtStartUp) {
     FcmiServer server(second);
     FAIL() << "started";
   } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("cannot serve metrics on " + second.metrics_address +
-                                         " (--metrics): is the port in use?"),
-              std::string::npos)
-        << e.what();
+    // The reason given comes first, then the likely cause, which may not be the one.
+    const std::string message = e.what();
+    const std::string prefix =
+        "cannot serve metrics on " + second.metrics_address + " (--metrics): ";
+    const std::string hint = "; for example, the port is in use";
+    EXPECT_EQ(message.rfind(prefix, 0), 0U) << message;
+    ASSERT_GT(message.size(), prefix.size() + hint.size()) << message;
+    EXPECT_EQ(message.substr(message.size() - hint.size()), hint) << message;
   }
 }
 
