@@ -146,6 +146,8 @@ std::shared_ptr<grpc::ServerCredentials> FcmiServer::Credentials() const {
 
 int FcmiServer::metrics_port() const { return metrics_ ? metrics_->port() : 0; }
 
+int FcmiServer::active_calls() const { return service_ ? service_->active_calls() : 0; }
+
 FcmiServer::~FcmiServer() {
   Shutdown();
   StopParts();

@@ -33,6 +33,8 @@ class FcmiServer {
   [[nodiscard]] std::size_t restored_maps() const { return restored_; }
   // The metrics port, or 0 without metrics.
   [[nodiscard]] int metrics_port() const;
+  // fcmi.v1 calls in their handlers now: lets a caller see that a call has reached the server.
+  [[nodiscard]] int active_calls() const;
   // Stops accepting calls, ends the ones in flight within `grace`, and flushes the store.
   void Shutdown(std::chrono::milliseconds grace = std::chrono::seconds(5));
   void Wait();

@@ -720,12 +720,21 @@ TEST_F(Server, ADeadlineStopsASlowSurface) {
 
 TEST_F(Server, DeletingAMapStopsItsFieldOfViewWork) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(900, 900, 10), 400)).ok());
+  const auto created = std::chrono::steady_clock::now();
   AwaitSurface("m", 0);
+  // The best-heading pass below takes longer than the first surface did; both slow down alike
+  // under load or a sanitizer, so the first surface's time is the yardstick, not a fixed bound.
+  const auto first_surface = std::chrono::steady_clock::now() - created;
   v1::GetSurfaceRequest request = SurfaceOf("m");
   request.mutable_field_of_view()->set_fov(1.0);
   SurfaceRead read;
-  std::thread reader([&] { read = ReadSurface(*stub_, request); });
-  std::this_thread::sleep_for(std::chrono::milliseconds(200));  // the pass has started
+  std::thread reader([&] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
+  // Once the call is in its handler, its job is queued or running: either way only the
+  // deletion can stop it short of a whole pass.
+  for (int i = 0; i < 60000 && server_->active_calls() == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_EQ(server_->active_calls(), 1);
   const auto start = std::chrono::steady_clock::now();
   {
     grpc::ClientContext context;
@@ -735,9 +744,13 @@ TEST_F(Server, DeletingAMapStopsItsFieldOfViewWork) {
     ASSERT_TRUE(stub_->DeleteMap(&context, del, &deleted).ok());
   }
   reader.join();
+  const auto stopped = std::chrono::steady_clock::now() - start;
   EXPECT_EQ(read.status.error_code(), StatusCode::NOT_FOUND) << read.status.error_message();
   EXPECT_EQ(read.chunks, 0);
-  EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(2));
+  EXPECT_LT(stopped, first_surface / 2)
+      << "stopped after " << std::chrono::duration<double>(stopped).count()
+      << " s; the first surface took " << std::chrono::duration<double>(first_surface).count()
+      << " s";
 }
 
 TEST_F(Server, ReadersSeeConsistentSnapshotsWhileWritersUpdate) {
@@ -1194,7 +1207,13 @@ TEST_F(Server, ShutsDownWithMetricsWhileAPassRuns) {
   Start();
   // Building the ray layouts of this map takes seconds, longer than a sampling period.
   ASSERT_TRUE(Create(MapRequest("big", fcmi::testing::RandomMap(1024, 1024, 3), 3600)).ok());
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));
+  // A sample that counts the new map shows the sampler running while the pass does.
+  bool sampled = false;
+  for (int i = 0; i < 600 && !sampled; ++i) {
+    sampled = HttpGet(server_->metrics_port(), "/metrics").find("fcmi_maps 1") != std::string::npos;
+    if (!sampled) std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  ASSERT_TRUE(sampled);
   EXPECT_FALSE(Info("big").surface_ready());
   stub_.reset();
   server_.reset();  // crashed here when the sampler outlived the compute thread
