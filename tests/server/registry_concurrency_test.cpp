@@ -88,6 +88,37 @@ std::vector<float> CellsOf(const OccupancyGrid& grid) {
 }
 
 // What the writers did: each accepted update with the version the registry gave it.
+// Holds the scheduler's compute thread with a job of its own until released, so that the
+// work queued meanwhile waits behind it.
+class ComputeThreadHold {
+ public:
+  explicit ComputeThreadHold(ComputeScheduler& scheduler)
+      : thread_([this, &scheduler] {
+          (void)scheduler.Run<int>(
+              [this](const std::atomic<bool>&) {
+                holding_ = true;
+                while (!release_.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+                return 0;
+              },
+              {});
+        }) {
+    while (!holding_.load()) std::this_thread::yield();
+  }
+  ComputeThreadHold(const ComputeThreadHold&) = delete;
+  ComputeThreadHold& operator=(const ComputeThreadHold&) = delete;
+  ~ComputeThreadHold() { Release(); }
+
+  void Release() {
+    release_ = true;
+    if (thread_.joinable()) thread_.join();
+  }
+
+ private:
+  std::atomic<bool> release_{false};
+  std::atomic<bool> holding_{false};
+  std::thread thread_;
+};
+
 class UpdateLog {
  public:
   void Record(std::uint64_t version, MapUpdate update) {
@@ -312,23 +343,11 @@ TEST(RegistryConcurrency, AFailureCountsOnlyForTheVersionItFailedAt) {
   };
   ASSERT_TRUE(failed_at("0")) << bad->failure();
   // Hold the compute thread, so that the retry is queued but not yet run.
-  std::atomic<bool> release{false};
-  std::atomic<bool> blocking{false};
-  std::thread blocker([&] {
-    (void)scheduler.Run<int>(
-        [&](const std::atomic<bool>&) {
-          blocking = true;
-          while (!release.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-          return 0;
-        },
-        {});
-  });
-  while (!blocking.load()) std::this_thread::yield();
+  ComputeThreadHold hold(scheduler);
   std::mt19937 rng(4);
   EXPECT_EQ(registry.Update(bad, RandomPatch(rng), std::nullopt), 1U);
   EXPECT_EQ(bad->failure(), "");
-  release = true;
-  blocker.join();
+  hold.Release();
   EXPECT_TRUE(failed_at("1")) << bad->failure();
 }
 
@@ -340,18 +359,7 @@ TEST(RegistryConcurrency, UpdatesQueuedBehindALongPassConvergeToTheFinalGrid) {
   const OccupancyGrid initial = RandomGrid(3);
   const auto entry = registry.Create("busy", SmallConfig(), initial);
   ASSERT_NE(entry->WaitNewer(std::nullopt, std::chrono::seconds(60)), nullptr);
-  std::atomic<bool> release{false};
-  std::atomic<bool> blocking{false};
-  std::thread blocker([&] {
-    (void)scheduler.Run<int>(
-        [&](const std::atomic<bool>&) {
-          blocking = true;
-          while (!release.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-          return 0;
-        },
-        {});
-  });
-  while (!blocking.load()) std::this_thread::yield();
+  ComputeThreadHold hold(scheduler);
   std::mt19937 rng(11);
   OccupancyGrid expected = initial;
   std::uint64_t version = 0;
@@ -360,8 +368,7 @@ TEST(RegistryConcurrency, UpdatesQueuedBehindALongPassConvergeToTheFinalGrid) {
     ApplyUpdate(update, expected);
     version = registry.Update(entry, update, std::nullopt);
   }
-  release = true;
-  blocker.join();
+  hold.Release();
   const auto snapshot = AwaitVersion(*entry, version);
   ASSERT_NE(snapshot, nullptr);
   EXPECT_EQ(CellsOf(snapshot->grid), CellsOf(expected));

@@ -68,6 +68,17 @@ class Security : public testing::ServerTest {
     v1::MapInfo info;
     return stub.CreateMap(&context, MapRequest(id, fcmi::testing::RandomMap(8, 8, 1), 8), &info);
   }
+  // The message of the error that stops a server with these options from starting; empty
+  // (and a failure) if it starts.
+  static std::string StartUpError(const ServerOptions& options) {
+    try {
+      const FcmiServer server(options);
+    } catch (const std::exception& e) {
+      return e.what();
+    }
+    ADD_FAILURE() << "started";
+    return "";
+  }
   fs::path dir_;
 };
 
@@ -188,12 +199,8 @@ TEST_F(Security, ABadTokensFileStopsTheServerWithItsLine) {
   options_.tokens_file = (dir_ / "tokens").string();
   options_.listen_address = "127.0.0.1:0";
   options_.in_memory = true;
-  try {
-    FcmiServer server(options_);
-    FAIL() << "started";
-  } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("line 2"), std::string::npos) << e.what();
-  }
+  const std::string message = StartUpError(options_);
+  EXPECT_NE(message.find("line 2"), std::string::npos) << message;
 }
 
 TEST_F(Security, AKeyThatIsNotTheCertificatesIsNamedAtStartUp) {
@@ -202,14 +209,8 @@ TEST_F(Security, AKeyThatIsNotTheCertificatesIsNamedAtStartUp) {
   options_.tls_key = (dir_ / "client.key").string();
   options_.listen_address = "127.0.0.1:0";
   options_.in_memory = true;
-  try {
-    FcmiServer server(options_);
-    FAIL() << "started";
-  } catch (const std::exception& e) {
-    EXPECT_NE(std::string(e.what()).find("the key does not match the certificate"),
-              std::string::npos)
-        << e.what();
-  }
+  const std::string message = StartUpError(options_);
+  EXPECT_NE(message.find("the key does not match the certificate"), std::string::npos) << message;
 }
 
 TEST_F(Security, ABusyMetricsPortIsNamedAtStartUp) {
@@ -217,19 +218,13 @@ TEST_F(Security, ABusyMetricsPortIsNamedAtStartUp) {
   Start();
   ServerOptions second = options_;
   second.metrics_address = "127.0.0.1:" + std::to_string(server_->metrics_port());
-  try {
-    FcmiServer server(second);
-    FAIL() << "started";
-  } catch (const std::exception& e) {
-    // The reason given comes first, then the likely cause, which may not be the one.
-    const std::string message = e.what();
-    const std::string prefix =
-        "cannot serve metrics on " + second.metrics_address + " (--metrics): ";
-    const std::string hint = "; for example, the port is in use";
-    EXPECT_EQ(message.rfind(prefix, 0), 0U) << message;
-    ASSERT_GT(message.size(), prefix.size() + hint.size()) << message;
-    EXPECT_EQ(message.substr(message.size() - hint.size()), hint) << message;
-  }
+  // The reason given comes first, then the likely cause, which may not be the one.
+  const std::string message = StartUpError(second);
+  const std::string prefix = "cannot serve metrics on " + second.metrics_address + " (--metrics): ";
+  const std::string hint = "; for example, the port is in use";
+  EXPECT_EQ(message.rfind(prefix, 0), 0U) << message;
+  ASSERT_GT(message.size(), prefix.size() + hint.size()) << message;
+  EXPECT_EQ(message.substr(message.size() - hint.size()), hint) << message;
 }
 
 }  // namespace

@@ -68,6 +68,14 @@ class ServerTest : public ::testing::Test {
     return status;
   }
 
+  grpc::Status Delete(const std::string& id) {
+    grpc::ClientContext context;
+    v1::DeleteMapRequest request;
+    request.set_map_id(id);
+    v1::DeleteMapResponse reply;
+    return stub_->DeleteMap(&context, request, &reply);
+  }
+
   grpc::Status GetMap(const v1::GetMapRequest& request, v1::GetMapResponse* reply) {
     grpc::ClientContext context;
     return stub_->GetMap(&context, request, reply);

@@ -235,13 +235,8 @@ TEST_F(Server, CreateGetListDelete) {
   ASSERT_EQ(ids.size(), 7U);
   EXPECT_TRUE(std::is_sorted(ids.begin(), ids.end()));
 
-  grpc::ClientContext delete_context;
-  v1::DeleteMapRequest del;
-  del.set_map_id("lab");
-  v1::DeleteMapResponse deleted;
-  ASSERT_TRUE(stub_->DeleteMap(&delete_context, del, &deleted).ok());
-  grpc::ClientContext again;
-  EXPECT_EQ(stub_->DeleteMap(&again, del, &deleted).error_code(), StatusCode::NOT_FOUND);
+  ASSERT_TRUE(Delete("lab").ok());
+  EXPECT_EQ(Delete("lab").error_code(), StatusCode::NOT_FOUND);
 }
 
 TEST_F(Server, RejectsBadMapsWithTheFieldNamed) {
@@ -636,13 +631,7 @@ TEST_F(Server, DeletingAMapStopsItsPoseEvaluation) {
   // either before it is found or while its poses are evaluated.
   std::this_thread::sleep_for(std::chrono::milliseconds(300));
   EXPECT_FALSE(done.load()) << "the evaluation should take far longer: " << status.error_message();
-  {
-    grpc::ClientContext context;
-    v1::DeleteMapRequest del;
-    del.set_map_id("m");
-    v1::DeleteMapResponse deleted;
-    ASSERT_TRUE(stub_->DeleteMap(&context, del, &deleted).ok());
-  }
+  ASSERT_TRUE(Delete("m").ok());
   caller.join();
   EXPECT_EQ(status.error_code(), StatusCode::NOT_FOUND) << status.error_message();
 }
@@ -694,11 +683,7 @@ TEST_F(Server, WatchesASurfaceRegionAndEndsWhenTheMapGoes) {
   ASSERT_TRUE(reader->Read(&event));
   EXPECT_EQ(event.version(), version);
   EXPECT_EQ(event.surface_chunk().version(), version);
-  grpc::ClientContext delete_context;
-  v1::DeleteMapRequest del;
-  del.set_map_id("m");
-  v1::DeleteMapResponse deleted;
-  ASSERT_TRUE(stub_->DeleteMap(&delete_context, del, &deleted).ok());
+  ASSERT_TRUE(Delete("m").ok());
   while (reader->Read(&event)) {
   }
   EXPECT_EQ(reader->Finish().error_code(), StatusCode::NOT_FOUND);
@@ -736,13 +721,7 @@ TEST_F(Server, DeletingAMapStopsItsFieldOfViewWork) {
   }
   ASSERT_EQ(server_->active_calls(), 1);
   const auto start = std::chrono::steady_clock::now();
-  {
-    grpc::ClientContext context;
-    v1::DeleteMapRequest del;
-    del.set_map_id("m");
-    v1::DeleteMapResponse deleted;
-    ASSERT_TRUE(stub_->DeleteMap(&context, del, &deleted).ok());
-  }
+  ASSERT_TRUE(Delete("m").ok());
   reader.join();
   const auto stopped = std::chrono::steady_clock::now() - start;
   EXPECT_EQ(read.status.error_code(), StatusCode::NOT_FOUND) << read.status.error_message();
@@ -801,11 +780,7 @@ TEST_F(Server, StoreBringsMapsBackAtTheirVersion) {
   for (std::uint32_t i = 0; i < 300; ++i) {  // past a compaction
     ASSERT_TRUE(Update(PatchUpdate("kept", i % 40, i % 20, 3, 3, (i % 10) * 0.1F)).ok());
   }
-  grpc::ClientContext context;
-  v1::DeleteMapRequest del;
-  del.set_map_id("gone");
-  v1::DeleteMapResponse deleted;
-  ASSERT_TRUE(stub_->DeleteMap(&context, del, &deleted).ok());
+  ASSERT_TRUE(Delete("gone").ok());
   auto cells = [&] {
     grpc::ClientContext c;
     v1::GetMapRequest get;
