@@ -81,8 +81,7 @@ std::vector<std::uint8_t> CandidateMask(const OccupancyGrid& grid,
 namespace detail {
 
 double WorldHeading(const GridGeometry& geometry, double grid_heading) {
-  const double world = AngleDifference(grid_heading, -geometry.origin.yaw);
-  return std::atan2(std::sin(world), std::cos(world));
+  return AngleDifference(grid_heading, -geometry.origin.yaw);
 }
 
 bool FarEnough(const GridGeometry& geometry, int x, int y, std::span<const GridPoint> taken,

@@ -75,18 +75,17 @@ MapConfig ToConfig(const v1::CreateMapRequest& request, const ServerLimits& limi
   Require(v1::Semantics_IsValid(s.semantics()), StatusCode::INVALID_ARGUMENT,
           "settings.semantics is not a known value");
   const v1::SensorSettings& sensor = s.sensor();
-  if (sensor.beams() != 0) {
-    Require(sensor.beams() <= limits.max_beams, StatusCode::INVALID_ARGUMENT,
-            "settings.sensor.beams " + Str(sensor.beams()) + " exceeds the limit of " +
-                Str(limits.max_beams));
-    config.params.beams = static_cast<int>(sensor.beams());
-  }
   // The default counts against the limit too: the server may be started below it.
-  Require(static_cast<std::uint32_t>(config.params.beams) <= limits.max_beams,
-          StatusCode::INVALID_ARGUMENT,
-          "settings.sensor.beams is unset and its default of " + Str(config.params.beams) +
-              " beams is above this server's limit of " + Str(limits.max_beams) + ": set at most " +
-              Str(limits.max_beams));
+  const bool beams_given = sensor.beams() != 0;
+  const std::uint64_t beams =
+      beams_given ? sensor.beams() : static_cast<std::uint64_t>(config.params.beams);
+  Require(beams <= limits.max_beams, StatusCode::INVALID_ARGUMENT,
+          beams_given ? "settings.sensor.beams " + Str(beams) + " exceeds the limit of " +
+                            Str(limits.max_beams)
+                      : "settings.sensor.beams is unset and its default of " + Str(beams) +
+                            " beams is above this server's limit of " + Str(limits.max_beams) +
+                            ": set at most " + Str(limits.max_beams));
+  config.params.beams = static_cast<int>(beams);
   if (sensor.ln_lambda() != 0.0) config.params.ln_lambda = sensor.ln_lambda();
   try {
     Validate(config.params, {.beams = "settings.sensor.beams",

@@ -19,10 +19,6 @@ void ThrowIfEnded(grpc::ServerContext& context) {
        expired ? "the deadline passed" : "the call was cancelled");
 }
 
-void ThrowIfDeleted(const MapEntry& entry) {
-  Require(!entry.deleted(), StatusCode::NOT_FOUND, "map " + entry.id() + " was deleted");
-}
-
 // A progress callback that aborts the computation once its request is cancelled or its map
 // deleted: the compute thread is not kept for a result nobody may have.
 std::function<void(double)> AbortWhen(const std::atomic<bool>& cancelled, const MapEntry& entry) {
@@ -33,6 +29,16 @@ std::function<void(double)> AbortWhen(const std::atomic<bool>& cancelled, const 
 }
 
 }  // namespace
+
+void ThrowIfDeleted(const MapEntry& entry) {
+  Require(!entry.deleted(), StatusCode::NOT_FOUND, "map " + entry.id() + " was deleted");
+}
+
+void ThrowIfNoSurfaceIsComing(const MapEntry& entry) {
+  ThrowIfDeleted(entry);
+  const std::string failure = entry.failure();
+  Require(failure.empty(), StatusCode::RESOURCE_EXHAUSTED, failure);
+}
 
 std::vector<float> Crop(std::span<const float> full, int width, const CellRect& r) {
   std::vector<float> out;
@@ -54,9 +60,7 @@ std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, 
                                                  grpc::ServerContext& context) {
   while (true) {
     if (auto snapshot = entry.WaitNewer(std::nullopt, kPoll)) return snapshot;
-    Require(!entry.deleted(), StatusCode::NOT_FOUND, "map " + entry.id() + " was deleted");
-    const std::string failure = entry.failure();
-    Require(failure.empty(), StatusCode::RESOURCE_EXHAUSTED, failure);
+    ThrowIfNoSurfaceIsComing(entry);
     ThrowIfEnded(context);
     ThrowIfStopping(service);
   }

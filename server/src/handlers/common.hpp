@@ -35,6 +35,12 @@ grpc::Status Guarded(Body&& body) {
   }
 }
 
+// Throws RpcError NOT_FOUND once the entry's map has been deleted.
+void ThrowIfDeleted(const MapEntry& entry);
+// Also RESOURCE_EXHAUSTED with its reason when the current version's surface could not be
+// computed: no newer surface comes until an update retries it.
+void ThrowIfNoSurfaceIsComing(const MapEntry& entry);
+
 // The entry's first snapshot, waiting while the first surface is computed. Throws RpcError
 // CANCELLED or DEADLINE_EXCEEDED when the call ends first, NOT_FOUND when the map goes.
 std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, MapEntry& entry,

@@ -28,8 +28,7 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
     for (int i = 0; i < request.poses_size(); ++i) {
       Require(!Ended(context), grpc::StatusCode::CANCELLED, "the call was cancelled");
       // Each pose is an exact evaluation on this thread: a deleted map stops them too.
-      Require(!entry->deleted(), grpc::StatusCode::NOT_FOUND,
-              "map " + request.map_id() + " was deleted");
+      ThrowIfDeleted(*entry);
       const v1::Pose& p = request.poses(i);
       reply->add_mi(oracle.EvaluateWorld({p.x(), p.y()}, p.has_heading() ? p.heading() : 0.0, fov));
     }

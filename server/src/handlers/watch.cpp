@@ -22,10 +22,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
       ThrowIfStopping(service);
       const auto snapshot = entry->WaitNewer(sent, kPoll);
       if (!snapshot) {
-        Require(!entry->deleted(), grpc::StatusCode::NOT_FOUND, "map " + id + " was deleted");
-        // No newer surface is coming until an update retries it: end as the other calls do.
-        const std::string failure = entry->failure();
-        Require(failure.empty(), grpc::StatusCode::RESOURCE_EXHAUSTED, failure);
+        ThrowIfNoSurfaceIsComing(*entry);  // ends as the other calls do
         continue;
       }
       bool ok = true;
