@@ -25,6 +25,15 @@ namespace {
 using grpc::StatusCode;
 using testing::ServerTest;
 
+// The side of a random map whose 400-beam surface takes about a second on one core, long
+// enough for a deadline or a deletion to land mid-pass. Sanitized builds compute about 40x
+// slower, so a ninth of the cells takes them a few seconds.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+constexpr int kSlowMapSide = 300;
+#else
+constexpr int kSlowMapSide = 900;
+#endif
+
 struct SurfaceRead {
   grpc::Status status;
   std::uint64_t version = 0;
@@ -99,8 +108,8 @@ class Server : public ServerTest {
       const v1::MapInfo info = Info(id);
       return info.surface_ready() && info.surface_version() >= version;
     };
-    // Sanitized builds compute many times slower (the 900 x 900 map below takes 40 s under
-    // AddressSanitizer, more on a loaded machine): allow three minutes.
+    // Sanitized builds compute many times slower, more so on a loaded machine: allow three
+    // minutes.
     for (int i = 0; i < 36000 && !ready(); ++i) {
       std::this_thread::sleep_for(std::chrono::milliseconds(5));
     }
@@ -690,7 +699,8 @@ TEST_F(Server, WatchesASurfaceRegionAndEndsWhenTheMapGoes) {
 }
 
 TEST_F(Server, ADeadlineStopsASlowSurface) {
-  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(900, 900, 10), 400)).ok());
+  ASSERT_TRUE(
+      Create(MapRequest("m", fcmi::testing::RandomMap(kSlowMapSide, kSlowMapSide, 10), 400)).ok());
   AwaitSurface("m", 0);
   v1::GetSurfaceRequest request = SurfaceOf("m");
   request.mutable_field_of_view()->set_fov(1.0);
@@ -704,7 +714,8 @@ TEST_F(Server, ADeadlineStopsASlowSurface) {
 }
 
 TEST_F(Server, DeletingAMapStopsItsFieldOfViewWork) {
-  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(900, 900, 10), 400)).ok());
+  ASSERT_TRUE(
+      Create(MapRequest("m", fcmi::testing::RandomMap(kSlowMapSide, kSlowMapSide, 10), 400)).ok());
   const auto created = std::chrono::steady_clock::now();
   AwaitSurface("m", 0);
   // The best-heading pass below takes longer than the first surface did; both slow down alike
