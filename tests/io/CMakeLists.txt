@@ -29,3 +29,8 @@ if(NOT FCMI_SANITIZE)
     LIBS fcmi_io ${STB_LIBRARY} PNG::PNG)
   target_include_directories(output_alloc_tests PRIVATE ${STB_INCLUDE_DIR})
 endif()
+
+# OutputSet's syncs to disk, watched and failed through a replaced fsync.
+fcmi_add_test(output_sync_tests output_sync_test.cpp test_util.cpp
+  LIBS fcmi_io ${STB_LIBRARY} PNG::PNG)
+target_include_directories(output_sync_tests PRIVATE ${STB_INCLUDE_DIR})

@@ -217,6 +217,21 @@ class Descriptor {
   int fd_;
 };
 
+// The errno value of fsync, 0 when it succeeded or the file system cannot sync (EINVAL):
+// a file renamed over the old one before its data reaches the disk can come back empty after
+// a crash.
+int SyncToDisk(int fd) {
+  if (::fsync(fd) == 0 || errno == EINVAL) return 0;
+  return errno;
+}
+
+// Makes a rename into the directory survive a crash. Best effort: the file is already in
+// place, and a directory that cannot be synced loses nothing that is not lost already.
+void SyncDirectory(const fs::path& directory) noexcept {
+  const Descriptor handle(::open(directory.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC));
+  if (handle.get() >= 0) ::fsync(handle.get());
+}
+
 void RemoveQuietly(const fs::path& path) {
   std::error_code ignored;
   fs::remove(path, ignored);
@@ -328,7 +343,7 @@ OutputSet::~OutputSet() {
 
 void OutputSet::Stage(const OutputTarget& target, std::string bytes) {
   if (target.kind != OutputTarget::Kind::kFile) {
-    staged_.push_back({target, {}, std::move(bytes)});
+    staged_.push_back({target, {}, {}, std::move(bytes)});
     return;
   }
   const fs::path directory =
@@ -341,10 +356,11 @@ void OutputSet::Stage(const OutputTarget& target, std::string bytes) {
     Fail(target.requested, "cannot set permissions: " + ErrnoText(errno));
   }
   int error = WriteAll(file.get(), bytes);
+  if (error == 0) error = SyncToDisk(file.get());
   const int closed = file.Close();
   if (error == 0) error = closed;
   if (error != 0) Fail(target.requested, "write failed: " + ErrnoText(error));
-  staged_.push_back({target, temporary.path(), {}});
+  staged_.push_back({target, temporary.path(), directory, {}});
   temporary.Keep();  // removed by the destructor from here on unless committed
 }
 
@@ -375,6 +391,7 @@ void OutputSet::Commit() {
       Fail(staged.target.requested, "cannot write: " + ErrnoText(errno));
     }
     staged.temporary.clear();
+    SyncDirectory(staged.directory);
   }
 }
 

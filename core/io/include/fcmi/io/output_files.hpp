@@ -49,9 +49,9 @@ struct OutputTarget {
 [[nodiscard]] bool WritesTo(const OutputTarget& output, const std::filesystem::path& input);
 
 // Files written all or none: each file is written to a temporary created exclusively under a
-// fresh short name (".fcmi-XXXXXX") in its target's directory, and Commit renames them into
-// place once every one, and every descriptor and device, is written. Temporaries not committed
-// are removed on destruction.
+// fresh short name (".fcmi-XXXXXX") in its target's directory and synced to disk, and Commit
+// renames them into place once every one, and every descriptor and device, is written.
+// Temporaries not committed are removed on destruction.
 class OutputSet {
  public:
   OutputSet() = default;
@@ -73,6 +73,7 @@ class OutputSet {
   struct Staged {
     OutputTarget target;
     std::filesystem::path temporary;  // kFile: empty once renamed into place
+    std::filesystem::path directory;  // kFile: where the temporary is, synced after the rename
     std::string bytes;                // other kinds: written by Commit
   };
   std::vector<Staged> staged_;
