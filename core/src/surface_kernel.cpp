@@ -27,53 +27,76 @@ struct Lanes3 {
   hn::Vec<D> b1, d0, d1;
 };
 
-// gamma(3, s) series as in beam_recursion.hpp, times 1 / (2 q s^3).
+// gamma(3, s) series as in beam_recursion.hpp, times 1 / (2 q s^3): sum_n s^n / (n + 3)!, used
+// for s < 0.5. In float, a degree-4 polynomial fitted to it on [0, 0.5] (relative error below
+// 8e-8, as the 8-term series rounded in float) takes 3 operations less.
 template <class D>
 HWY_INLINE hn::Vec<D> Gamma3SeriesSum(D d, hn::Vec<D> s) {
   using T = hn::TFromD<D>;
-  constexpr int kTerms = sizeof(T) == 4 ? 8 : 15;
-  // c_n = 1 / (n + 3)!
-  double coefficients[kTerms];
-  double c = 1.0 / 6.0;
-  for (int n = 0; n < kTerms; ++n) {
-    coefficients[n] = c;
-    c /= (n + 4);
+  if constexpr (sizeof(T) == 4) {
+    auto sum = hn::Set(d, 2.3227733618114144e-4F);
+    sum = hn::MulAdd(sum, s, hn::Set(d, 1.373716746456921e-3F));
+    sum = hn::MulAdd(sum, s, hn::Set(d, 8.336060680449009e-3F));
+    sum = hn::MulAdd(sum, s, hn::Set(d, 4.166649654507637e-2F));
+    return hn::MulAdd(sum, s, hn::Set(d, 1.0F / 6.0F));
+  } else {
+    // c_n = 1 / (n + 3)!
+    constexpr int kTerms = 15;
+    double coefficients[kTerms];
+    double c = 1.0 / 6.0;
+    for (int n = 0; n < kTerms; ++n) {
+      coefficients[n] = c;
+      c /= (n + 4);
+    }
+    auto sum = hn::Set(d, coefficients[kTerms - 1]);
+    for (int n = kTerms - 2; n >= 0; --n) {
+      sum = hn::MulAdd(sum, s, hn::Set(d, coefficients[n]));
+    }
+    return sum;
   }
-  auto sum = hn::Set(d, static_cast<T>(coefficients[kTerms - 1]));
-  for (int n = kTerms - 2; n >= 0; --n) {
-    sum = hn::MulAdd(sum, s, hn::Set(d, static_cast<T>(coefficients[n])));
-  }
-  return sum;
 }
 
-// e^x for x <= 0 in float: e^x = 2^n e^r with |r| <= ln 2 / 2 and a degree-7 Taylor
-// polynomial (error below 1e-8 relative), 0 below e^-87. Lighter than the general hn::Exp,
-// which handles the whole range.
+// 2^n p for float vectors, n integer-valued: one instruction with AVX-512, else the exponent
+// bits of `shifted` (0x4B400000 + n, see ExpNonPositive).
+template <class D>
+HWY_INLINE hn::Vec<D> TimesPowerOfTwo(D d, hn::Vec<D> p, hn::Vec<D> n, hn::Vec<D> shifted) {
+#if HWY_TARGET == HWY_AVX3 || HWY_TARGET == HWY_AVX3_DL
+  if constexpr (hn::MaxLanes(d) == 16) {
+    (void)shifted;
+    return hn::Vec<D>{_mm512_scalef_ps(p.raw, n.raw)};
+  }
+#endif
+  (void)n;
+  const hn::RebindToSigned<D> di;
+  const auto exponent =
+      hn::ShiftLeft<23>(hn::Add(hn::BitCast(di, shifted), hn::Set(di, 127 - 0x4B400000)));
+  return hn::Mul(p, hn::BitCast(d, exponent));
+}
+
+// e^x for x <= 0 in float: e^x = 2^n e^r with |r| <= ln 2 / 2 and a degree-5 polynomial
+// fitted for relative error on that interval (below 1.7e-7 evaluated in float, as a degree-7
+// Taylor polynomial), 0 below e^-87. Lighter than the general hn::Exp, which handles the whole
+// range. One constant for ln 2 suffices: its rounding error times n (at most 126) stays below
+// 2.4e-7 in r, and only where e^x is below 1e-38; where e^x matters (n above -30) below 6e-8.
 template <class D>
 HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
   if constexpr (sizeof(hn::TFromD<D>) == 8) {
     return hn::Exp(d, x);
   } else {
-    const hn::RebindToSigned<D> di;
     const auto clamped = hn::Max(x, hn::Set(d, -87.0F));
     // Adding 1.5 * 2^23 rounds to an integer held in the low mantissa bits.
     const auto shift = hn::Set(d, 12582912.0F);
     const auto shifted = hn::MulAdd(clamped, hn::Set(d, 1.44269504088896341F), shift);
     const auto n = hn::Sub(shifted, shift);
-    auto r = hn::NegMulAdd(n, hn::Set(d, 0.693145751953125F), clamped);
-    r = hn::NegMulAdd(n, hn::Set(d, 1.428606765330187e-6F), r);
-    // Estrin's scheme: a shorter dependency chain than Horner's.
-    const auto r2 = hn::Mul(r, r);
-    const auto r4 = hn::Mul(r2, r2);
-    auto pair = [&](float c0, float c1) { return hn::MulAdd(hn::Set(d, c1), r, hn::Set(d, c0)); };
-    const auto low = hn::MulAdd(pair(0.5F, 1.0F / 6.0F), r2, pair(1.0F, 1.0F));
-    const auto high =
-        hn::MulAdd(pair(1.0F / 720.0F, 1.0F / 5040.0F), r2, pair(1.0F / 24.0F, 1.0F / 120.0F));
-    const auto p = hn::MulAdd(high, r4, low);
-    // 2^n from the integer bits of `shifted` (0x4B400000 + n).
-    const auto exponent =
-        hn::ShiftLeft<23>(hn::Add(hn::BitCast(di, shifted), hn::Set(di, 127 - 0x4B400000)));
-    const auto result = hn::Mul(p, hn::BitCast(d, exponent));
+    const auto r = hn::NegMulAdd(n, hn::Set(d, 0.693147180559945F), clamped);
+    // Horner's scheme: the kernel is bound by the number of operations, not their latency.
+    auto p = hn::Set(d, 8.290297351777554e-3F);
+    p = hn::MulAdd(p, r, hn::Set(d, 4.1897911578416824e-2F));
+    p = hn::MulAdd(p, r, hn::Set(d, 0.1666763573884964F));
+    p = hn::MulAdd(p, r, hn::Set(d, 0.4999915063381195F));
+    p = hn::MulAdd(p, r, hn::Set(d, 0.9999997019767761F));
+    p = hn::MulAdd(p, r, hn::Set(d, 1.0F));
+    const auto result = TimesPowerOfTwo(d, p, n, shifted);
     return hn::IfThenZeroElse(hn::Lt(x, hn::Set(d, -87.0F)), result);
   }
 }
