@@ -27,23 +27,23 @@ struct Lanes3 {
   hn::Vec<D> b1, d0, d1;
 };
 
-// gamma(3, s) series as in beam_recursion.hpp, times 1 / (2 q s^3): sum_n s^n / (n + 3)!, used
+// gamma(3, s) series as in beam_recursion.hpp, times 1 / (q s^3): sum_n 2 s^n / (n + 3)!, used
 // for s < 0.5. In float, a degree-4 polynomial fitted to it on [0, 0.5] (relative error below
 // 8e-8, as the 8-term series rounded in float) takes 3 operations less.
 template <class D>
 HWY_INLINE hn::Vec<D> Gamma3SeriesSum(D d, hn::Vec<D> s) {
   using T = hn::TFromD<D>;
   if constexpr (sizeof(T) == 4) {
-    auto sum = hn::Set(d, 2.3227733618114144e-4F);
-    sum = hn::MulAdd(sum, s, hn::Set(d, 1.373716746456921e-3F));
-    sum = hn::MulAdd(sum, s, hn::Set(d, 8.336060680449009e-3F));
-    sum = hn::MulAdd(sum, s, hn::Set(d, 4.166649654507637e-2F));
-    return hn::MulAdd(sum, s, hn::Set(d, 1.0F / 6.0F));
+    auto sum = hn::Set(d, 2.0F * 2.3227733618114144e-4F);
+    sum = hn::MulAdd(sum, s, hn::Set(d, 2.0F * 1.373716746456921e-3F));
+    sum = hn::MulAdd(sum, s, hn::Set(d, 2.0F * 8.336060680449009e-3F));
+    sum = hn::MulAdd(sum, s, hn::Set(d, 2.0F * 4.166649654507637e-2F));
+    return hn::MulAdd(sum, s, hn::Set(d, 2.0F / 6.0F));
   } else {
-    // c_n = 1 / (n + 3)!
+    // c_n = 2 / (n + 3)!
     constexpr int kTerms = 15;
     double coefficients[kTerms];
-    double c = 1.0 / 6.0;
+    double c = 2.0 / 6.0;
     for (int n = 0; n < kTerms; ++n) {
       coefficients[n] = c;
       c /= (n + 4);
@@ -134,7 +134,7 @@ HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> 
   // s. gamma(2) and gamma(1) follow upward, adding positive terms, so they stay accurate.
   // Written with q s and q s^2 so that s near 1e30 (opaque cells) gives 0, not 0 * inf.
   const auto g3_closed = hn::Sub(two, hn::MulAdd(two, hn::Add(q, qs), qss));
-  const auto g3_series = hn::Mul(hn::Mul(two, qss), hn::Mul(s, Gamma3SeriesSum(d, s)));
+  const auto g3_series = hn::Mul(qss, hn::Mul(s, Gamma3SeriesSum(d, s)));
   const auto g3 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), g3_series, g3_closed);
   const auto g2 = hn::Mul(hn::Set(d, T(0.5)), hn::Add(g3, qss));
   const auto g1 = hn::Add(g2, qs);
@@ -232,7 +232,9 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
                             hn::Vec<D> w, const hn::TFromD<D>* rho, int times, Lanes3<D>& st,
                             AfterFirst after_first) {
   const PieceClass<D> kind = Classify(d, lambda, w);
-  if (hn::AllTrue(d, kind.opaque)) {
+  // Uncertain maps have vectors of only general lanes: one test sends them on.
+  const bool general = hn::AllFalse(d, hn::Or(kind.opaque, kind.clear));
+  if (!general && hn::AllTrue(d, kind.opaque)) {
     st = OpaqueState(d, g, inv_lambda);
     if (rho != nullptr) {
       const auto weight = hn::LoadU(d, rho);
@@ -242,7 +244,7 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
     after_first();
     return;
   }
-  if (hn::AllTrue(d, kind.clear)) {
+  if (!general && hn::AllTrue(d, kind.clear)) {
     for (int i = 0; i < times; ++i) {
       st.b1 = hn::Add(w, st.b1);
       st.d1 = hn::MulAdd(w, st.d0, st.d1);
@@ -250,7 +252,7 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
     }
     return;
   }
-  auto c = hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
+  auto c = !general && hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
                ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
                : Coefficients(d, lambda, g, inv_lambda, w);
   if (rho != nullptr) WeighInformation(hn::LoadU(d, rho), c);
@@ -276,9 +278,10 @@ HWY_INLINE SharedPiece<D> HalfPieceUpdate(D d, const RateLines<hn::TFromD<D>>& r
   const auto g = hn::LoadU(d, r.g + at);
   const auto inv_lambda = Reciprocal(d, lambda);
   const PieceClass<D> kind = Classify(d, lambda, w);
-  const bool opaque = hn::AllTrue(d, kind.opaque);
-  const bool clear = hn::AllTrue(d, kind.clear);
-  auto c = opaque || clear || hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
+  const bool general = hn::AllFalse(d, hn::Or(kind.opaque, kind.clear));
+  const bool opaque = !general && hn::AllTrue(d, kind.opaque);
+  const bool clear = !general && hn::AllTrue(d, kind.clear);
+  auto c = !general && hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
                ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
                : Coefficients(d, lambda, g, inv_lambda, w);
   if (r.weight != nullptr) WeighInformation(hn::LoadU(d, r.weight + at), c);
