@@ -83,12 +83,13 @@ HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
   if constexpr (sizeof(hn::TFromD<D>) == 8) {
     return hn::Exp(d, x);
   } else {
-    const auto clamped = hn::Max(x, hn::Set(d, -87.0F));
+    // Lanes below -87 are not clamped: whatever the steps make of them (even inf or NaN), the
+    // last one sets them to exactly 0, which opaque lanes need (q s^2 with s near 1e30).
     // Adding 1.5 * 2^23 rounds to an integer held in the low mantissa bits.
     const auto shift = hn::Set(d, 12582912.0F);
-    const auto shifted = hn::MulAdd(clamped, hn::Set(d, 1.44269504088896341F), shift);
+    const auto shifted = hn::MulAdd(x, hn::Set(d, 1.44269504088896341F), shift);
     const auto n = hn::Sub(shifted, shift);
-    const auto r = hn::NegMulAdd(n, hn::Set(d, 0.693147180559945F), clamped);
+    const auto r = hn::NegMulAdd(n, hn::Set(d, 0.693147180559945F), x);
     // Horner's scheme: the kernel is bound by the number of operations, not their latency.
     auto p = hn::Set(d, 8.290297351777554e-3F);
     p = hn::MulAdd(p, r, hn::Set(d, 4.1897911578416824e-2F));
