@@ -28,8 +28,9 @@ struct Lanes3 {
 };
 
 // gamma(3, s) series as in beam_recursion.hpp, times 1 / (q s^3): sum_n 2 s^n / (n + 3)!, used
-// for s < 0.5. In float, a degree-4 polynomial fitted to it on [0, 0.5] (relative error below
-// 8e-8, as the 8-term series rounded in float) takes 3 operations less.
+// for s < 0.5. In float, a degree-4 polynomial fitted to it on [0, 0.5] takes 3 operations less
+// (relative error below 8e-8, as the 8-term series rounded in float; fitted by
+// scripts/fit-kernel-polynomials.py).
 template <class D>
 HWY_INLINE hn::Vec<D> Gamma3SeriesSum(D d, hn::Vec<D> s) {
   using T = hn::TFromD<D>;
@@ -74,10 +75,11 @@ HWY_INLINE hn::Vec<D> TimesPowerOfTwo(D d, hn::Vec<D> p, hn::Vec<D> n, hn::Vec<D
 }
 
 // e^x for x <= 0 in float: e^x = 2^n e^r with |r| <= ln 2 / 2 and a degree-5 polynomial
-// fitted for relative error on that interval (about 2e-7 evaluated in float, the same as a
-// degree-7 Taylor polynomial), 0 below e^-87. Lighter than the general hn::Exp, which handles
-// the whole range. One constant for ln 2 suffices: its rounding error times n (at most 126) stays
-// below 2.4e-7 in r, and only where e^x is below 1e-38; where e^x matters (n above -30) below 6e-8.
+// fitted for relative error on that interval (by scripts/fit-kernel-polynomials.py; about 2e-7
+// evaluated in float, the same as a degree-7 Taylor polynomial), 0 below e^-87. Lighter than the
+// general hn::Exp, which handles the whole range. One constant for ln 2 suffices: its rounding
+// error times n (at most 126) stays below 2.4e-7 in r, and only where e^x is below 1e-38; where e^x
+// matters (n above -30) below 6e-8.
 template <class D>
 HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
   if constexpr (sizeof(hn::TFromD<D>) == 8) {
