@@ -28,7 +28,7 @@ struct Lanes3 {
 };
 
 // gamma(3, s) series as in beam_recursion.hpp, times 1 / (q s^3): sum_n 2 s^n / (n + 3)!, used
-// for s < 0.5. In float, a degree-4 polynomial fitted to it on [0, 0.5] takes 3 operations less
+// for s < 0.5. In float, a degree-4 polynomial fitted to it on [0, 0.5] takes 3 FMAs less
 // (relative error below 8e-8, as the 8-term series rounded in float; fitted by
 // scripts/fit-kernel-polynomials.py).
 template <class D>
@@ -77,9 +77,9 @@ HWY_INLINE hn::Vec<D> TimesPowerOfTwo(D d, hn::Vec<D> p, hn::Vec<D> n, hn::Vec<D
 // e^x for x <= 0 in float: e^x = 2^n e^r with |r| <= ln 2 / 2 and a degree-5 polynomial
 // fitted for relative error on that interval (by scripts/fit-kernel-polynomials.py; about 2e-7
 // evaluated in float, the same as a degree-7 Taylor polynomial), 0 below e^-87. Lighter than the
-// general hn::Exp, which handles the whole range. One constant for ln 2 suffices: its rounding
-// error times n (at most 126) stays below 2.4e-7 in r, and only where e^x is below 1e-38; where e^x
-// matters (n above -30) below 6e-8.
+// general hn::Exp, which handles the whole range. With a fused multiply-add one constant for ln 2
+// suffices: its rounding error times n (at most 126) stays below 2.4e-7 in r, that much only where
+// e^x is about 2e-38, and below 6e-8 where e^x matters (n above -30).
 template <class D>
 HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
   if constexpr (sizeof(hn::TFromD<D>) == 8) {
@@ -91,7 +91,14 @@ HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
     const auto shift = hn::Set(d, 12582912.0F);
     const auto shifted = hn::MulAdd(x, hn::Set(d, 1.44269504088896341F), shift);
     const auto n = hn::Sub(shifted, shift);
+#if HWY_NATIVE_FMA
     const auto r = hn::NegMulAdd(n, hn::Set(d, 0.693147180559945F), x);
+#else
+    // Without a fused multiply-add, n ln 2 is rounded before the subtraction (up to 4e-6 in r):
+    // ln 2 in two parts, the first exact in n times it.
+    auto r = hn::NegMulAdd(n, hn::Set(d, 0.693145751953125F), x);
+    r = hn::NegMulAdd(n, hn::Set(d, 1.428606765330187e-6F), r);
+#endif
     // Estrin's scheme: one operation more than Horner's, measured 5% faster for the shorter
     // chain.
     const auto r2 = hn::Mul(r, r);
