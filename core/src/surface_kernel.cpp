@@ -3,7 +3,9 @@
 #include "surface_kernel.hpp"
 
 #include <algorithm>
+#include <cstddef>
 #include <cstdint>
+#include <span>
 #include <string_view>
 #include <vector>
 
@@ -509,6 +511,19 @@ void SweepF32(const SweepTask<float>& task) { SweepImpl(task); }
 void SweepF64(const SweepTask<double>& task) { SweepImpl(task); }
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
+void ExpNonPositiveF32(const float* x, float* out, std::size_t count) {
+  const hn::ScalableTag<float> d;
+  const std::size_t lanes = hn::Lanes(d);
+  HWY_ALIGN float buffer[hn::MaxLanes(d)];
+  for (std::size_t i = 0; i < count; i += lanes) {
+    const std::size_t n = std::min(lanes, count - i);
+    std::fill_n(buffer, lanes, 0.0F);
+    std::copy_n(x + i, n, buffer);
+    hn::Store(ExpNonPositive(d, hn::Load(d, buffer)), d, buffer);
+    std::copy_n(buffer, n, out + i);
+  }
+}
+
 }  // namespace fcmi::detail::HWY_NAMESPACE
 HWY_AFTER_NAMESPACE();
 
@@ -550,6 +565,7 @@ HWY_EXPORT(SweepF64);
 HWY_EXPORT(TargetName);
 HWY_EXPORT(StraightF32);
 HWY_EXPORT(StraightF64);
+HWY_EXPORT(ExpNonPositiveF32);
 
 namespace {
 // Runs one of the dispatched kernels with subnormals flushed.
@@ -569,6 +585,11 @@ void SweepStraightRays(const StraightSweepTask<double>& task) {
   RunFlushed(HWY_DYNAMIC_DISPATCH(StraightF64), task);
 }
 const char* SweepTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
+
+void KernelExpNonPositive(std::span<const float> x, std::span<float> out) {
+  const FlushSubnormals flush;
+  HWY_DYNAMIC_DISPATCH(ExpNonPositiveF32)(x.data(), out.data(), std::min(x.size(), out.size()));
+}
 
 bool LimitSweepTarget(std::string_view name) {
   // Targets are bits; wider instruction sets have lower bit values. Start from all of them.

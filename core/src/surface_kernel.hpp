@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstddef>
+#include <span>
 #include <string_view>
 
 #include "fcmi/ray_layout.hpp"
@@ -64,6 +65,8 @@ void SweepRays(const SweepTask<double>& task);
 void SweepStraightRays(const StraightSweepTask<float>& task);
 void SweepStraightRays(const StraightSweepTask<double>& task);
 const char* SweepTargetName();
+// The kernel's float e^x for x <= 0 (exactly 0 below -87), as the sweeps run it, for tests.
+void KernelExpNonPositive(std::span<const float> x, std::span<float> out);
 bool LimitSweepTarget(std::string_view name);
 
 }  // namespace fcmi::detail

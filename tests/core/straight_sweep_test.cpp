@@ -13,6 +13,7 @@
 #include "fcmi/grid.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
+#include "surface_kernel.hpp"
 #include "sweep.hpp"
 
 namespace fcmi {
@@ -84,6 +85,37 @@ TEST(StraightSweep, KernelPiecesMatchTheScalarRecursion) {
       CheckStraightSweep<double>(grid, MiParams{}, width);
     }
     CheckStraightSweep<float>(grid, MiParams{.ln_lambda = 10.0, .p_unknown = 0.8}, 0.7);
+  }
+  ASSERT_TRUE(LimitSimdTarget(widest));
+}
+
+// The float e^x of every instruction set against the double one: the coefficients' accuracy
+// rests on it, and the recursion test above would not see an error of 1e-6 in it.
+TEST(StraightSweep, KernelExpIsAccurateOnEveryInstructionSet) {
+  std::vector<float> x;
+  for (int i = 0; i <= 200000; ++i) x.push_back(-87.0F * static_cast<float>(i) / 200000.0F);
+  const std::vector<float> below = {-87.01F, -90.0F, -103.9F, -104.1F, -1e4F, -1.3e30F, -2.7e30F};
+  x.insert(x.end(), below.begin(), below.end());
+  std::vector<float> result(x.size());
+  const std::string widest = ActiveSimdTarget();
+  for (const char* target : {"EMU128", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"}) {
+    if (!LimitSimdTarget(target)) continue;
+    SCOPED_TRACE(target);
+    detail::KernelExpNonPositive(x, result);
+    double worst = 0;
+    float worst_at = 0;
+    for (std::size_t i = 0; i + below.size() < x.size(); ++i) {
+      const double exact = std::exp(static_cast<double>(x[i]));
+      const double error = std::abs(result[i] - exact) / exact;
+      if (error > worst) {
+        worst = error;
+        worst_at = x[i];
+      }
+    }
+    EXPECT_LT(worst, 5e-7) << "at x = " << worst_at;
+    for (std::size_t i = x.size() - below.size(); i < x.size(); ++i) {
+      EXPECT_EQ(result[i], 0.0F) << "x = " << x[i];
+    }
   }
   ASSERT_TRUE(LimitSimdTarget(widest));
 }
