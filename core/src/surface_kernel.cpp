@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <span>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 // This file re-includes itself once per target; the order of these includes matters.
@@ -205,6 +206,20 @@ HWY_INLINE PieceClass<D> Classify(D d, hn::Vec<D> lambda, hn::Vec<D> w) {
   return {hn::Gt(hn::Mul(lambda, w), hn::Set(d, opaque_s)), hn::Le(lambda, hn::Set(d, T(1e-20)))};
 }
 
+// What a whole vector of lanes is: every lane opaque, every lane clear, each lane one or the
+// other (exact coefficients without an exp), or general.
+enum class VectorKind { kOpaque, kClear, kKnown, kGeneral };
+
+template <class D>
+HWY_INLINE VectorKind KindOf(D d, const PieceClass<D>& lanes) {
+  // Uncertain maps have vectors of only general lanes: one test sends them on.
+  const auto known = hn::Or(lanes.opaque, lanes.clear);
+  if (hn::AllFalse(d, known)) return VectorKind::kGeneral;
+  if (hn::AllTrue(d, lanes.opaque)) return VectorKind::kOpaque;
+  if (hn::AllTrue(d, lanes.clear)) return VectorKind::kClear;
+  return hn::AllTrue(d, known) ? VectorKind::kKnown : VectorKind::kGeneral;
+}
+
 // The state behind an opaque piece (q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2), whatever
 // came before it.
 template <class D>
@@ -246,9 +261,8 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
                             hn::Vec<D> w, const hn::TFromD<D>* rho, int times, Lanes3<D>& st,
                             AfterFirst after_first) {
   const PieceClass<D> kind = Classify(d, lambda, w);
-  // Uncertain maps have vectors of only general lanes: one test sends them on.
-  const bool general = hn::AllFalse(d, hn::Or(kind.opaque, kind.clear));
-  if (!general && hn::AllTrue(d, kind.opaque)) {
+  const VectorKind vector = KindOf(d, kind);
+  if (vector == VectorKind::kOpaque) {
     st = OpaqueState(d, g, inv_lambda);
     if (rho != nullptr) {
       const auto weight = hn::LoadU(d, rho);
@@ -258,7 +272,7 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
     after_first();
     return;
   }
-  if (!general && hn::AllTrue(d, kind.clear)) {
+  if (vector == VectorKind::kClear) {
     for (int i = 0; i < times; ++i) {
       st.b1 = hn::Add(w, st.b1);
       st.d1 = hn::MulAdd(w, st.d0, st.d1);
@@ -266,9 +280,8 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
     }
     return;
   }
-  auto c = !general && hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
-               ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
-               : Coefficients(d, lambda, g, inv_lambda, w);
+  auto c = vector == VectorKind::kKnown ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
+                                        : Coefficients(d, lambda, g, inv_lambda, w);
   if (rho != nullptr) WeighInformation(hn::LoadU(d, rho), c);
   for (int i = 0; i < times; ++i) {
     Apply(c, st);
@@ -292,14 +305,11 @@ HWY_INLINE SharedPiece<D> HalfPieceUpdate(D d, const RateLines<hn::TFromD<D>>& r
   const auto g = hn::LoadU(d, r.g + at);
   const auto inv_lambda = Reciprocal(d, lambda);
   const PieceClass<D> kind = Classify(d, lambda, w);
-  const bool general = hn::AllFalse(d, hn::Or(kind.opaque, kind.clear));
-  const bool opaque = !general && hn::AllTrue(d, kind.opaque);
-  const bool clear = !general && hn::AllTrue(d, kind.clear);
-  auto c = !general && hn::AllTrue(d, hn::Or(kind.opaque, kind.clear))
-               ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
-               : Coefficients(d, lambda, g, inv_lambda, w);
+  const VectorKind vector = KindOf(d, kind);
+  auto c = vector == VectorKind::kGeneral ? Coefficients(d, lambda, g, inv_lambda, w)
+                                          : KnownCoefficients(d, kind, lambda, g, inv_lambda, w);
   if (r.weight != nullptr) WeighInformation(hn::LoadU(d, r.weight + at), c);
-  return {c, opaque, clear};
+  return {c, vector == VectorKind::kOpaque, vector == VectorKind::kClear};
 }
 
 // CrossPieces with the update made beforehand. CrossPieces keeps its own copy of these short
@@ -569,10 +579,10 @@ HWY_EXPORT(ExpNonPositiveF32);
 
 namespace {
 // Runs one of the dispatched kernels with subnormals flushed.
-template <class Task>
-void RunFlushed(void (*kernel)(const Task&), const Task& task) {
+template <class... Params, class... Args>
+void RunFlushed(void (*kernel)(Params...), Args&&... args) {
   const FlushSubnormals flush;
-  kernel(task);
+  kernel(std::forward<Args>(args)...);
 }
 }  // namespace
 
@@ -587,8 +597,8 @@ void SweepStraightRays(const StraightSweepTask<double>& task) {
 const char* SweepTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
 
 void KernelExpNonPositive(std::span<const float> x, std::span<float> out) {
-  const FlushSubnormals flush;
-  HWY_DYNAMIC_DISPATCH(ExpNonPositiveF32)(x.data(), out.data(), std::min(x.size(), out.size()));
+  RunFlushed(HWY_DYNAMIC_DISPATCH(ExpNonPositiveF32), x.data(), out.data(),
+             std::min(x.size(), out.size()));
 }
 
 bool LimitSweepTarget(std::string_view name) {
