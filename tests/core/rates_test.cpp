@@ -11,6 +11,7 @@
 #include "fcmi/grid.hpp"
 #include "fcmi/surface.hpp"
 #include "rate_kernel.hpp"
+#include "simd_targets.hpp"
 
 namespace fcmi {
 namespace {
@@ -46,10 +47,7 @@ TEST(CellRates, SimdRatesMatchTheScalarDefinition) {
   std::mt19937 rng(11);
   std::uniform_real_distribution<float> unit(0.0F, 1.0F);
   while (values.size() < 600) values.push_back(unit(rng));
-  const std::string widest = ActiveSimdTarget();
-  for (const char* target : {"EMU128", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"}) {
-    if (!LimitSimdTarget(target)) continue;
-    SCOPED_TRACE(target);
+  testing::ForEachSimdTarget([&](const char* /*target*/) {
     for (const double p_unknown : {0.5, 1.0}) {
       for (const double ln_lambda : {MiParams{}.ln_lambda, 10.0}) {
         MiParams per_cell{.ln_lambda = ln_lambda, .p_unknown = p_unknown};
@@ -61,8 +59,7 @@ TEST(CellRates, SimdRatesMatchTheScalarDefinition) {
         CheckRates<double>(per_metre, 0.05, values);
       }
     }
-  }
-  ASSERT_TRUE(LimitSimdTarget(widest));
+  });
 }
 
 }  // namespace

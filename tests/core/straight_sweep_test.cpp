@@ -13,6 +13,7 @@
 #include "fcmi/grid.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
+#include "simd_targets.hpp"
 #include "surface_kernel.hpp"
 #include "sweep.hpp"
 
@@ -76,17 +77,13 @@ void CheckStraightSweep(const OccupancyGrid& grid, const MiParams& params, doubl
 TEST(StraightSweep, KernelPiecesMatchTheScalarRecursion) {
   // 37 rays: two whole vectors and a partial one at every SIMD width.
   const OccupancyGrid grid = StraightSweepGrid(45, 37);
-  const std::string widest = ActiveSimdTarget();
-  for (const char* target : {"EMU128", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"}) {
-    if (!LimitSimdTarget(target)) continue;
-    SCOPED_TRACE(target);
+  testing::ForEachSimdTarget([&](const char* /*target*/) {
     for (const double width : {1.0, 0.37, 1.41}) {
       CheckStraightSweep<float>(grid, MiParams{}, width);
       CheckStraightSweep<double>(grid, MiParams{}, width);
     }
     CheckStraightSweep<float>(grid, MiParams{.ln_lambda = 10.0, .p_unknown = 0.8}, 0.7);
-  }
-  ASSERT_TRUE(LimitSimdTarget(widest));
+  });
 }
 
 // The float e^x of every instruction set against the double one: the coefficients' accuracy
@@ -97,10 +94,7 @@ TEST(StraightSweep, KernelExpIsAccurateOnEveryInstructionSet) {
   const std::vector<float> below = {-87.01F, -90.0F, -103.9F, -104.1F, -1e4F, -1.3e30F, -2.7e30F};
   x.insert(x.end(), below.begin(), below.end());
   std::vector<float> result(x.size());
-  const std::string widest = ActiveSimdTarget();
-  for (const char* target : {"EMU128", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"}) {
-    if (!LimitSimdTarget(target)) continue;
-    SCOPED_TRACE(target);
+  testing::ForEachSimdTarget([&](const char* /*target*/) {
     detail::KernelExpNonPositive(x, result);
     double worst = 0;
     float worst_at = 0;
@@ -116,8 +110,7 @@ TEST(StraightSweep, KernelExpIsAccurateOnEveryInstructionSet) {
     for (std::size_t i = x.size() - below.size(); i < x.size(); ++i) {
       EXPECT_EQ(result[i], 0.0F) << "x = " << x[i];
     }
-  }
-  ASSERT_TRUE(LimitSimdTarget(widest));
+  });
 }
 
 }  // namespace

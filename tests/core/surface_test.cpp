@@ -11,6 +11,7 @@
 #include "fcmi/reference_fcmi.hpp"
 #include "fcmi/support/process_memory.hpp"
 #include "fcmi/thread_pool.hpp"
+#include "simd_targets.hpp"
 #include "test_maps.hpp"
 
 namespace fcmi {
@@ -197,14 +198,12 @@ TEST(Surface, EveryInstructionSetAgrees) {
   const MiParams params{.beams = 30};
   const Surface<double> f64 = ComputeSurfaceF64(grid, params);
   int tried = 0;
-  for (const char* target : {"EMU128", "SCALAR", "SSSE3", "SSE4", "AVX2", "AVX3", "AVX3_DL"}) {
-    if (!LimitSimdTarget(target)) continue;
+  testing::ForEachSimdTarget([&](const char* target) {
     ++tried;
     EXPECT_STREQ(ActiveSimdTarget(), target);
     const Surface<float> f32 = ComputeSurface(grid, params);
     EXPECT_LT(MaxRelativeError(f32.mi, f64.mi, 0.01), 1e-4) << target;
-  }
-  ASSERT_TRUE(LimitSimdTarget(widest));
+  });
   EXPECT_EQ(ActiveSimdTarget(), widest);
   EXPECT_GE(tried, 2);
   EXPECT_FALSE(LimitSimdTarget("NOT-A-TARGET"));
