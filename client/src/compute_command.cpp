@@ -1,9 +1,6 @@
 #include "compute_command.hpp"
 
-#include <algorithm>
-#include <cctype>
 #include <chrono>
-#include <cmath>
 #include <cstdio>
 #include <optional>
 #include <string>
@@ -15,6 +12,7 @@
 #include "fcmi/io/npy.hpp"
 #include "fcmi/io/output_files.hpp"
 #include "fcmi/map_state.hpp"
+#include "fcmi/oracle.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "fcmi/viewpoints.hpp"
@@ -87,15 +85,13 @@ void CheckCombinations(const ComputeArgs& args, bool heading_given) {
 }
 
 int HeadingIndex(const ComputeArgs& args, const OccupancyGrid& grid) {
-  return NearestHeadingIndex(
-      args.params.beams,
-      AngleDifference(args.heading_deg * kRadiansPerDegree, grid.geometry().origin.yaw));
+  return NearestHeadingIndex(args.params.beams,
+                             GridHeading(grid.geometry(), args.heading_deg * kRadiansPerDegree));
 }
 
 // The world heading (radians) of the beam a fixed-heading surface is computed for.
 double BeamWorldHeading(const ComputeArgs& args, const OccupancyGrid& grid) {
-  const double grid_heading = HeadingIndex(args, grid) * kFullCircle / args.params.beams;
-  return AngleDifference(grid_heading, -grid.geometry().origin.yaw);
+  return WorldHeading(grid.geometry(), BeamHeading(HeadingIndex(args, grid), args.params.beams));
 }
 
 ComputedSurface Compute(const OccupancyGrid& grid, const MiParams& params, const ComputeArgs& args,

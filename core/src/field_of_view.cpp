@@ -112,15 +112,14 @@ int NearestHeadingIndex(int beams, double heading) {
 }
 
 double BestHeadingSurface::HeadingAt(int x, int y) const {
-  return heading_index[geometry.Index(x, y)] * kFullCircle / beams;
+  return BeamHeading(heading_index[geometry.Index(x, y)], beams);
 }
 
 std::vector<float> BestHeadingSurface::WorldHeadings() const {
   std::vector<float> headings(heading_index.size());
   for (int y = 0; y < geometry.height; ++y) {
     for (int x = 0; x < geometry.width; ++x) {
-      headings[geometry.Index(x, y)] =
-          static_cast<float>(AngleDifference(HeadingAt(x, y), -geometry.origin.yaw));
+      headings[geometry.Index(x, y)] = static_cast<float>(WorldHeading(geometry, HeadingAt(x, y)));
     }
   }
   return headings;

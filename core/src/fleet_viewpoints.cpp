@@ -9,6 +9,7 @@
 #include "fcmi/cell_rates.hpp"
 #include "fcmi/field_of_view.hpp"
 #include "fcmi/map_state.hpp"
+#include "fcmi/oracle.hpp"
 #include "fcmi/ray_trace.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "fcmi/viewpoints.hpp"
@@ -151,8 +152,7 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   };
   for (const ClaimedPose& claim : fleet.claimed) {
     report(0);
-    take_in(grid.WorldToGrid(claim.position),
-            AngleDifference(claim.heading.value_or(0.0), geometry.origin.yaw));
+    take_in(grid.WorldToGrid(claim.position), GridHeading(geometry, claim.heading.value_or(0.0)));
     ++units_done;
   }
   // 360 degrees: a private copy of the map state, kept current incrementally. A limited field
@@ -196,8 +196,8 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
       if (!best) break;
       picked.push_back({});
       picked.back().mi = surface.mi[*best];
-      grid_heading = surface.heading_index[*best] * kFullCircle / params.beams;
-      picked.back().heading = detail::WorldHeading(geometry, *grid_heading);
+      grid_heading = BeamHeading(surface.heading_index[*best], params.beams);
+      picked.back().heading = WorldHeading(geometry, *grid_heading);
     }
     Viewpoint& v = picked.back();
     v.cell_x = static_cast<int>(*best % static_cast<std::size_t>(geometry.width));

@@ -71,8 +71,7 @@ double PoseEvaluator::Evaluate(GridPoint start, double heading, double fov, int 
 
 double PoseEvaluator::EvaluateWorld(WorldPoint pose, double heading, double fov) const {
   // Headings are world angles; beams are laid out in the grid frame.
-  return Evaluate(WorldToGrid(geometry_, pose), AngleDifference(heading, geometry_.origin.yaw),
-                  fov);
+  return Evaluate(WorldToGrid(geometry_, pose), GridHeading(geometry_, heading), fov);
 }
 
 double PoseEvaluator::EvaluateCell(int x, int y, int beams) const {

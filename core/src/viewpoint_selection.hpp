@@ -9,9 +9,6 @@
 
 namespace fcmi::detail {
 
-// A grid-frame heading as a world heading in (-pi, pi].
-[[nodiscard]] double WorldHeading(const GridGeometry& geometry, double grid_heading);
-
 // Whether cell (x, y) is at least min_separation_m from every point taken (grid coordinates).
 [[nodiscard]] bool FarEnough(const GridGeometry& geometry, int x, int y,
                              std::span<const GridPoint> taken, double min_separation_m);

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "fcmi/distance_transform.hpp"
+#include "fcmi/oracle.hpp"
 #include "viewpoint_selection.hpp"
 
 namespace fcmi {
@@ -80,10 +81,6 @@ std::vector<std::uint8_t> CandidateMask(const OccupancyGrid& grid,
 
 namespace detail {
 
-double WorldHeading(const GridGeometry& geometry, double grid_heading) {
-  return AngleDifference(grid_heading, -geometry.origin.yaw);
-}
-
 bool FarEnough(const GridGeometry& geometry, int x, int y, std::span<const GridPoint> taken,
                double min_separation_m) {
   const double min_cells = min_separation_m / geometry.resolution;
@@ -149,7 +146,7 @@ std::vector<Viewpoint> SortedTop(std::span<const T> mi, const GridGeometry& surf
     const int y = static_cast<int>(index / static_cast<std::size_t>(geometry.width));
     if (!detail::FarEnough(geometry, x, y, taken, query.min_separation_m)) continue;
     Viewpoint v{x, y, grid.CellCentreWorld(x, y), static_cast<double>(mi[index]), std::nullopt};
-    if (headings != nullptr) v.heading = detail::WorldHeading(geometry, headings->HeadingAt(x, y));
+    if (headings != nullptr) v.heading = WorldHeading(geometry, headings->HeadingAt(x, y));
     picked.push_back(v);
     taken.push_back({x + 0.5, y + 0.5});
   }

@@ -35,6 +35,20 @@ inline constexpr double kFieldOfViewTolerance = 1e-6;
   return std::remainder(ReduceAngle(a) - ReduceAngle(b), kFullCircle);
 }
 
+// A world heading in the map's grid frame, and a grid-frame heading in the world, both in
+// [-pi, pi]: the map's yaw turns one into the other.
+[[nodiscard]] inline double GridHeading(const GridGeometry& geometry, double world_heading) {
+  return AngleDifference(world_heading, geometry.origin.yaw);
+}
+[[nodiscard]] inline double WorldHeading(const GridGeometry& geometry, double grid_heading) {
+  return AngleDifference(grid_heading, -geometry.origin.yaw);
+}
+
+// The grid-frame heading of beam `index` of `beams`, 2 pi index / beams.
+[[nodiscard]] inline double BeamHeading(int index, int beams) {
+  return index * kFullCircle / beams;
+}
+
 // The definition itself: for each beam, a true ray from the exact pose, walked back with the
 // delta recursion in double precision. O(ray length) per beam. It is the test oracle and the
 // exact per-pose query of the public API.

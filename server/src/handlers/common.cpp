@@ -105,8 +105,8 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
         options.progress = AbortWhen(cancelled, entry);
         Computed out;
         if (fov.heading) {
-          const int index = NearestHeadingIndex(config.params.beams,
-                                                AngleDifference(*fov.heading, geometry.origin.yaw));
+          const int index =
+              NearestHeadingIndex(config.params.beams, GridHeading(geometry, *fov.heading));
           out.mi = ComputeHeadingSurface(snapshot.grid, config.params, fov.fov, index, options).mi;
         } else {
           const BestHeadingSurface best =
