@@ -87,7 +87,6 @@ std::vector<float> CellsOf(const OccupancyGrid& grid) {
   return {grid.cells().begin(), grid.cells().end()};
 }
 
-// What the writers did: each accepted update with the version the registry gave it.
 // Holds the scheduler's compute thread with a job of its own until released, so that the
 // work queued meanwhile waits behind it.
 class ComputeThreadHold {
@@ -119,6 +118,7 @@ class ComputeThreadHold {
   std::thread thread_;
 };
 
+// What the writers did: each accepted update with the version the registry gave it.
 class UpdateLog {
  public:
   void Record(std::uint64_t version, MapUpdate update) {

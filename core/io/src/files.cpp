@@ -97,12 +97,17 @@ std::optional<int> DescriptorNamed(const std::string& name) {
   return std::nullopt;
 }
 
+// The directory a path's last name is in.
+fs::path DirectoryOf(const fs::path& path) {
+  return path.has_parent_path() ? path.parent_path() : fs::path(".");
+}
+
 // The kernel's fs.protected_symlinks rule, which following a link by hand would bypass: a link
 // in a sticky, world-writable directory (/tmp) is followed only when it belongs to the caller
 // or to the directory's owner, so that another user's planted link cannot redirect the write.
 void CheckLinkMayBeFollowed(const fs::path& requested, const fs::path& link,
                             const struct stat& link_st) {
-  const fs::path directory = link.has_parent_path() ? link.parent_path() : fs::path(".");
+  const fs::path directory = DirectoryOf(link);
   struct stat dir_st {};
   if (::stat(directory.c_str(), &dir_st) != 0) {
     Fail(requested, "cannot read link's directory " + directory.string() + ": " + ErrnoText(errno));
@@ -291,8 +296,7 @@ OutputTarget ResolveOutput(const fs::path& requested) {
   OutputTarget target;
   target.requested = requested;
   target.path = FollowLinks(requested);
-  const fs::path directory =
-      target.path.has_parent_path() ? target.path.parent_path() : fs::path(".");
+  const fs::path directory = DirectoryOf(target.path);
   struct stat st {};
   if (::stat(target.path.c_str(), &st) == 0) {
     SetInode(target, st);
@@ -346,8 +350,7 @@ void OutputSet::Stage(const OutputTarget& target, std::string bytes) {
     staged_.push_back({target, {}, {}, std::move(bytes)});
     return;
   }
-  const fs::path directory =
-      target.path.has_parent_path() ? target.path.parent_path() : fs::path(".");
+  const fs::path directory = DirectoryOf(target.path);
   Temporary temporary = CreateTemporary(target.requested, directory);
   Descriptor& file = temporary.file();
   // The final permissions before any byte is written, so that no one the final mode shuts out

@@ -73,8 +73,10 @@ class OutputSet {
   struct Staged {
     OutputTarget target;
     std::filesystem::path temporary;  // kFile: empty once renamed into place
-    std::filesystem::path directory;  // kFile: where the temporary is, synced after the rename
-    std::string bytes;                // other kinds: written by Commit
+    // kFile: where the temporary is, synced after the rename. Kept, not derived there, as
+    // nothing may allocate (and so throw) once a file is renamed.
+    std::filesystem::path directory;
+    std::string bytes;  // other kinds: written by Commit
   };
   std::vector<Staged> staged_;
 };
