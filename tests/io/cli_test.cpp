@@ -51,14 +51,7 @@ class CliTest : public ::testing::Test {
   }
 
   // Names in the scratch directory that an interrupted or failed write would leave.
-  std::vector<std::string> Leftovers() const {
-    std::vector<std::string> names;
-    for (const fs::directory_entry& entry : fs::recursive_directory_iterator(dir_.path())) {
-      const std::string name = entry.path().filename().string();
-      if (name.rfind(".fcmi-", 0) == 0 || name.ends_with(".tmp")) names.push_back(name);
-    }
-    return names;
-  }
+  std::vector<std::string> Leftovers() const { return testing::OutputTemporaries(dir_.path()); }
 
   // A small .npy map in the scratch directory.
   fs::path SmallMap(const std::string& name = "in.npy") {

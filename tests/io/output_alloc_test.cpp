@@ -47,15 +47,6 @@ std::size_t OpenDescriptors() {
   return count;
 }
 
-std::vector<std::string> Temporaries(const fs::path& directory) {
-  std::vector<std::string> names;
-  for (const fs::directory_entry& entry : fs::directory_iterator(directory)) {
-    const std::string name = entry.path().filename().string();
-    if (name.rfind(".fcmi-", 0) == 0) names.push_back(name);
-  }
-  return names;
-}
-
 TEST(OutputAllocTest, StageLeavesNothingWhenAnAllocationFails) {
   const testing::TempDir dir;
   const OutputTarget target = ResolveOutput(dir / "out.npy");
@@ -75,7 +66,7 @@ TEST(OutputAllocTest, StageLeavesNothingWhenAnAllocationFails) {
       g_allocations_left = -1;
     }
     EXPECT_EQ(OpenDescriptors(), descriptors);
-    EXPECT_EQ(Temporaries(dir.path()), std::vector<std::string>{});
+    EXPECT_EQ(testing::OutputTemporaries(dir.path()), std::vector<std::string>{});
   }
   EXPECT_TRUE(staged);
   EXPECT_FALSE(fs::exists(dir / "out.npy"));  // staged, never committed

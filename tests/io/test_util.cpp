@@ -45,6 +45,15 @@ std::string ReadFile(const fs::path& path) {
   return out.str();
 }
 
+std::vector<std::string> OutputTemporaries(const fs::path& directory) {
+  std::vector<std::string> names;
+  for (const fs::directory_entry& entry : fs::recursive_directory_iterator(directory)) {
+    const std::string name = entry.path().filename().string();
+    if (name.starts_with(".fcmi-") || name.ends_with(".tmp")) names.push_back(name);
+  }
+  return names;
+}
+
 void WritePng8(const fs::path& path, int width, int height, int channels,
                const std::vector<std::uint8_t>& pixels) {
   if (stbi_write_png(path.c_str(), width, height, channels, pixels.data(), width * channels) == 0) {

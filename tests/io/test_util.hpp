@@ -30,6 +30,8 @@ class TempDir {
 
 void WriteFile(const std::filesystem::path& path, std::string_view bytes);
 [[nodiscard]] std::string ReadFile(const std::filesystem::path& path);
+// The names of output temporaries (".fcmi-*", or "*.tmp") in `directory` and below.
+[[nodiscard]] std::vector<std::string> OutputTemporaries(const std::filesystem::path& directory);
 
 // 8-bit PNG with 1 (grey), 2 (grey + alpha), 3 (RGB) or 4 (RGBA) channels, top row first.
 void WritePng8(const std::filesystem::path& path, int width, int height, int channels,
