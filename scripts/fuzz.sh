@@ -17,9 +17,10 @@ done
 
 CC=clang-14 CXX=clang++-14 cmake -S . -B build-fuzz -G Ninja -DFCMI_FUZZ=ON \
   -DFCMI_BUILD_TESTS=OFF -DFCMI_BUILD_BENCH=OFF -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-cmake --build build-fuzz -j2 --target npy_fuzz map_image_fuzz map_yaml_fuzz requests_fuzz
+cmake --build build-fuzz -j2 --target npy_fuzz map_image_fuzz map_yaml_fuzz requests_fuzz \
+  write_ahead_log_fuzz
 
-for target in npy map_image map_yaml requests; do
+for target in npy map_image map_yaml requests write_ahead_log; do
   # New inputs go to a scratch copy; the checked-in corpus stays small.
   work=$(mktemp -d)
   cp -r "fuzz/corpus/${target}/." "$work/"

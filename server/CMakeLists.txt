@@ -8,6 +8,7 @@ add_library(fcmi_server_lib STATIC
   src/compute_scheduler.cpp
   src/map_registry.cpp
   src/store.cpp
+  src/write_ahead_log.cpp
   src/fcmi_server.cpp
   src/metrics.cpp
   src/access.cpp

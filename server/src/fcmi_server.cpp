@@ -31,7 +31,7 @@ FcmiServer::FcmiServer(ServerOptions options) : options_(std::move(options)) {
 }
 
 void FcmiServer::Open() {
-  if (!options_.in_memory) store_ = Store::Open(options_.data_dir);
+  if (!options_.in_memory) store_ = Store::Open(options_.data_dir, {options_.drop_damaged_log});
   if (store_ && store_->read_only()) {
     spdlog::warn("store {} cannot be written: serving its maps for reading, refusing every change",
                  store_->path());

@@ -43,6 +43,10 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->capture_default_str();
   app.add_flag("--in-memory", o.in_memory, "Keep maps in memory only, without a store")
       ->envname("FCMI_IN_MEMORY");
+  app.add_flag("--drop-damaged-log", o.drop_damaged_log,
+               "Start even if the store's write-ahead log is damaged: drop the updates after "
+               "the damage, keeping the damaged log as fcmi.sqlite3-wal.damaged-<unix ms>")
+      ->envname("FCMI_DROP_DAMAGED_LOG");
   app.add_option("--metrics", o.metrics_address,
                  "host:port to serve Prometheus metrics on (/metrics); empty for none")
       ->envname("FCMI_METRICS")

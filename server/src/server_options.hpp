@@ -37,9 +37,10 @@ inline constexpr std::size_t kMinMessageBytes = 64 * 1024;
 struct ServerOptions {
   std::string listen_address = "127.0.0.1:50051";
   std::string data_dir = "fcmi-data";
-  bool in_memory = false;       // no store: maps live only as long as the process
-  int worker_threads = 0;       // compute threads; 0 means one per core
-  std::string metrics_address;  // host:port for Prometheus metrics; empty for none
+  bool in_memory = false;         // no store: maps live only as long as the process
+  bool drop_damaged_log = false;  // see StoreOptions
+  int worker_threads = 0;         // compute threads; 0 means one per core
+  std::string metrics_address;    // host:port for Prometheus metrics; empty for none
   // TLS: the server's certificate chain and key (PEM files); with a client CA, clients must
   // present certificates it signed (mutual TLS).
   std::string tls_cert;

@@ -1,6 +1,7 @@
 #include "store.hpp"
 
 #include <fcntl.h>
+#include <spdlog/spdlog.h>
 #include <sqlite3.h>
 #include <sys/file.h>
 #include <sys/resource.h>
@@ -9,11 +10,15 @@
 #include <zlib.h>
 
 #include <cerrno>
+#include <chrono>
 #include <cstring>
 #include <filesystem>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 #include <vector>
+
+#include "write_ahead_log.hpp"
 
 namespace fcmi::server {
 
@@ -297,6 +302,23 @@ class DataDirectoryLock {
   int fd_ = -1;
 };
 
+std::int64_t UnixMillis() {
+  return std::chrono::duration_cast<std::chrono::milliseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+
+// fsync of a file just written, so that a kept copy survives a crash as the original would.
+std::error_code SyncFile(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return {errno, std::generic_category()};
+  const int rc = ::fsync(fd);
+  const int reason = errno;
+  ::close(fd);
+  if (rc != 0) return {reason, std::generic_category()};
+  return {};
+}
+
 std::string CreatedDirectory(const std::string& data_dir) {
   std::error_code error;
   std::filesystem::create_directories(data_dir, error);
@@ -308,9 +330,12 @@ std::string CreatedDirectory(const std::string& data_dir) {
 
 class SqliteStore final : public Store {
  public:
-  explicit SqliteStore(const std::string& data_dir)
+  SqliteStore(const std::string& data_dir, const StoreOptions& options)
       : lock_(CreatedDirectory(data_dir)), path_(data_dir + "/fcmi.sqlite3") {
     RefuseEmptyFile();
+    // Before SQLite opens the log: it would drop what follows the damage and, on closing,
+    // fold the rest into the main file and delete the log.
+    CheckLog(options);
     Connect(path_.c_str(), SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
     // SQLite falls back to reading when the file cannot be written. Without a write-ahead log
     // left behind, everything is in the main file: read it as immutable, which needs no shared
@@ -546,6 +571,36 @@ class SqliteStore final : public Store {
                              "start with no maps");
   }
 
+  // A log damaged before committed transactions is refused, or, when asked, kept as a copy
+  // and opened as SQLite reads it.
+  void CheckLog(const StoreOptions& options) const {
+    const std::string log = path_ + "-wal";
+    const std::optional<LogDamage> damage = FindLogDamage(log);
+    if (!damage) return;
+    const std::string what = "store " + path_ + ": its write-ahead log " + log +
+                             " is damaged at frame " + std::to_string(damage->frame) + " of " +
+                             std::to_string(damage->frames) + ", and " +
+                             std::to_string(damage->later_commits) +
+                             " committed transactions follow the damage, which SQLite would "
+                             "drop without an error";
+    if (!options.drop_damaged_log) {
+      throw std::runtime_error(what +
+                               ". Nothing was changed. Restore the data directory from a copy, "
+                               "or start with --drop-damaged-log to keep what precedes the "
+                               "damage (the damaged log is kept beside it)");
+    }
+    const std::string kept = log + ".damaged-" + std::to_string(UnixMillis());
+    std::error_code error;
+    std::filesystem::copy_file(log, kept, error);
+    if (!error) error = SyncFile(kept);
+    if (error) {
+      throw std::runtime_error(what + ", and it cannot be kept as " + kept + ": " +
+                               error.message() + ". Nothing was changed");
+    }
+    spdlog::warn("{}; dropping them as asked (--drop-damaged-log); the damaged log is kept as {}",
+                 what, kept);
+  }
+
   void Exec(const char* sql) {
     const int rc = sqlite3_exec(db_, sql, nullptr, nullptr, nullptr);
     if (rc != SQLITE_OK) ThrowFailure(db_, path_, rc, sql);
@@ -560,8 +615,8 @@ class SqliteStore final : public Store {
 
 }  // namespace
 
-std::unique_ptr<Store> Store::Open(const std::string& data_dir) {
-  return std::make_unique<SqliteStore>(data_dir);
+std::unique_ptr<Store> Store::Open(const std::string& data_dir, const StoreOptions& options) {
+  return std::make_unique<SqliteStore>(data_dir, options);
 }
 
 }  // namespace fcmi::server

@@ -26,13 +26,20 @@ class StoreError : public std::runtime_error {
   StoreFailure failure_;
 };
 
+struct StoreOptions {
+  // Open a store whose write-ahead log is damaged (see FindLogDamage) as SQLite reads it,
+  // dropping the transactions after the damage, once the damaged log is copied beside it.
+  // Without it such a store is refused, and nothing is changed.
+  bool drop_damaged_log = false;
+};
+
 // Durable maps: metadata, a snapshot of the cells, and the updates accepted since, each
 // recorded before the client hears of it. SQLite in WAL mode, one file in the data directory.
 class Store {
  public:
   // Opens (creating) the store in `data_dir`. Throws std::runtime_error naming the file. A
   // store that cannot be written (a read-only directory or file) opens for reading only.
-  static std::unique_ptr<Store> Open(const std::string& data_dir);
+  static std::unique_ptr<Store> Open(const std::string& data_dir, const StoreOptions& options = {});
   virtual ~Store() = default;
 
   // True when every write will fail with StoreFailure::kReadOnly.

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "fcmi/v1/fcmi.grpc.pb.h"
+#include "log_layout.hpp"
 #include "server_process.hpp"
 
 namespace fcmi::server {
@@ -385,6 +386,62 @@ INSTANTIATE_TEST_SUITE_P(TmpfsAndFileSizeLimit, FullDataDirectory,
                            return std::string(info.param == Fullness::kTmpfs ? "Tmpfs"
                                                                              : "FileSizeLimit");
                          });
+
+// A crash leaves the log, and the log is damaged in the middle: SQLite would drop the updates
+// after the damage without an error. The server refuses to start, says where, and changes
+// nothing; with --drop-damaged-log it serves the map as one of the acknowledged versions, keeps
+// the damaged log beside the store, and takes updates again.
+TEST_F(DataDirectory, ADamagedLogStopsTheStartUnlessTheLossIsAccepted) {
+  const int port = FreePort();
+  std::vector<Record> acknowledged(1);  // the map after each version
+  {
+    ServerProcess server(dir_, port);
+    ASSERT_TRUE(server.started());
+    ASSERT_TRUE(CreateMap(server.stub(), "kept", kSide).ok());
+    std::mt19937 rng(11);
+    for (int i = 0; i < 12; ++i) {
+      const v1::UpdateMapRequest update = RandomPatch(rng, "kept");
+      ASSERT_TRUE(Update(server.stub(), update).ok());
+      Record next = acknowledged.back();
+      ApplyPatch(update, next.cells);
+      ++next.version;
+      acknowledged.push_back(std::move(next));
+    }
+    server.Signal(SIGKILL);
+  }
+  const fs::path log = dir_ / "fcmi.sqlite3-wal";
+  std::string bytes = testing::ReadBytes(log);
+  const testing::LogLayout layout = testing::LayoutOf(bytes);
+  ASSERT_GE(layout.frames, 12U);
+  testing::DamageFrame(bytes, layout, layout.frames / 3);
+  testing::WriteBytes(log, bytes);
+
+  const ServerExit refused = RunServerToExit(dir_, FreePort());
+  ASSERT_TRUE(WIFEXITED(refused.status)) << refused.output;
+  EXPECT_NE(WEXITSTATUS(refused.status), 0) << refused.output;
+  EXPECT_NE(WEXITSTATUS(refused.status), 124) << "it ran instead: " << refused.output;
+  EXPECT_NE(refused.output.find("fcmi.sqlite3-wal is damaged at frame"), std::string::npos)
+      << refused.output;
+  EXPECT_NE(refused.output.find("--drop-damaged-log"), std::string::npos) << refused.output;
+  EXPECT_EQ(testing::ReadBytes(log), bytes) << "the refused start changed the log";
+
+  ServerProcess server(dir_, port, {"--drop-damaged-log"});
+  ASSERT_TRUE(server.started());
+  const StoredMap stored = GetMap(server.stub(), "kept");
+  ASSERT_TRUE(stored.status.ok()) << stored.status.error_message();
+  ASSERT_LT(stored.version, 12U) << "nothing was lost: the damage was not where it was meant";
+  ExpectStored(server.stub(), "kept", acknowledged[stored.version]);
+  std::vector<fs::path> kept;
+  for (const auto& entry : fs::directory_iterator(dir_)) {
+    if (entry.path().filename().string().starts_with("fcmi.sqlite3-wal.damaged-")) {
+      kept.push_back(entry.path());
+    }
+  }
+  ASSERT_EQ(kept.size(), 1U);
+  EXPECT_EQ(testing::ReadBytes(kept[0]), bytes);
+  std::mt19937 rng(12);
+  EXPECT_TRUE(Update(server.stub(), RandomPatch(rng, "kept")).ok());
+}
 
 // Makes the data directory read-only for the processes of a mount namespace (a read-only bind
 // mount), or for everyone when the tests do not run as root (permissions). Null if neither
