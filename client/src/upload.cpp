@@ -1,6 +1,5 @@
 #include "upload.hpp"
 
-#include <filesystem>
 #include <limits>
 
 #include "fcmi/io/map_io.hpp"
@@ -16,8 +15,7 @@ void FillOccupancy(std::span<const float> cells, v1::CellValues* out) {
 }
 
 OccupancyGrid LoadPatchFile(const std::string& path) {
-  const std::string ext = std::filesystem::path(path).extension().string();
-  if (ext == ".npy" || ext == ".yaml" || ext == ".yml") return io::LoadMap(path);
+  if (io::IsMapFile(path)) return io::LoadMap(path);
   io::MapYaml meta;
   meta.image = path;
   meta.resolution = 1.0;

@@ -115,6 +115,12 @@ TEST_F(ClientTest, PatchesFromFilesAtCellAndWorldOffsets) {
   ASSERT_EQ(world.status, 0) << world.err;
   EXPECT_EQ(JsonNumbers(world.out, "version"), std::vector<double>{3});
   ExpectError({"update", "m", "--patch", (dir_ / "missing.npy").string()}, 1, "missing.npy");
+  // Extensions in any case, as for every other map file.
+  const fs::path upper = dir_ / "PATCH.NPY";
+  fs::copy_file(patch, upper);
+  const CommandResult upper_case = Fcmi({"update", "m", "--patch", upper.string(), "--json"});
+  ASSERT_EQ(upper_case.status, 0) << upper_case.err;
+  EXPECT_EQ(JsonNumbers(upper_case.out, "version"), std::vector<double>{4});
   ExpectError({"update", "m", "--patch", patch.string(), "--at", "2.7,3.9"}, 2, "whole numbers");
   ExpectError({"update", "m", "--patch", patch.string(), "--at-world", "1e300,0"}, 2,
               "outside the map");
@@ -122,9 +128,9 @@ TEST_F(ClientTest, PatchesFromFilesAtCellAndWorldOffsets) {
   ExpectError({"update", "m", "--patch", patch.string(), "--stream", "--expected-version", "999"},
               1, "version");
   const CommandResult checked = Fcmi(
-      {"update", "m", "--patch", patch.string(), "--stream", "--expected-version", "3", "--json"});
+      {"update", "m", "--patch", patch.string(), "--stream", "--expected-version", "4", "--json"});
   ASSERT_EQ(checked.status, 0) << checked.err;
-  EXPECT_EQ(JsonNumbers(checked.out, "version"), std::vector<double>{4});
+  EXPECT_EQ(JsonNumbers(checked.out, "version"), std::vector<double>{5});
   // A token with a line end (read from a file, say) is refused, not sent.
   ExpectError({"list", "--token", "secret\r"}, 2, "visible ASCII");
   ExpectError({"list", "--timeout", "9.3e15"}, 2, "--timeout");

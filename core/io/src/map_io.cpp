@@ -36,6 +36,8 @@ bool IsMapYaml(const fs::path& path) {
   return extension == ".yaml" || extension == ".yml";
 }
 
+bool IsMapFile(const fs::path& path) { return IsMapYaml(path) || LowerExtension(path) == ".npy"; }
+
 namespace {
 
 // NaN marks unknown cells; anything else must already be a probability.

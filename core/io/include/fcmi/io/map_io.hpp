@@ -51,6 +51,8 @@ struct MapLoadOptions {
 
 // Whether LoadMap reads `path` as a map_server YAML (extension .yaml or .yml, any case).
 [[nodiscard]] bool IsMapYaml(const std::filesystem::path& path);
+// Whether LoadMap reads `path` at all: a map_server YAML or a .npy grid (any case).
+[[nodiscard]] bool IsMapFile(const std::filesystem::path& path);
 
 // Chooses the loader by extension: .yaml/.yml or .npy. Throws MapError.
 [[nodiscard]] OccupancyGrid LoadMap(const std::filesystem::path& path,
