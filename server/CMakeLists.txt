@@ -3,6 +3,7 @@
 find_package(SQLite3 REQUIRED)
 find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
+find_package(OpenSSL REQUIRED)
 add_library(fcmi_server_lib STATIC
   src/convert.cpp
   src/compute_scheduler.cpp
@@ -12,6 +13,7 @@ add_library(fcmi_server_lib STATIC
   src/fcmi_server.cpp
   src/metrics.cpp
   src/access.cpp
+  src/tls_files.cpp
   src/handlers/common.cpp
   src/handlers/apply_update.cpp
   src/handlers/create_map.cpp
@@ -29,7 +31,7 @@ target_include_directories(fcmi_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/sr
   ${CMAKE_CURRENT_SOURCE_DIR}/src/handlers)
 target_link_libraries(fcmi_server_lib PUBLIC fcmi_core fcmi_proto gRPC::grpc++
   gRPC::grpc++_reflection spdlog::spdlog SQLite::SQLite3 prometheus-cpp::pull
-  ZLIB::ZLIB)
+  ZLIB::ZLIB OpenSSL::Crypto)
 
 add_executable(fcmi-server src/main.cpp)
 target_link_libraries(fcmi-server PRIVATE fcmi_server_lib fcmi_support CLI11::CLI11)

@@ -17,6 +17,7 @@
 #include "map_registry.hpp"
 #include "metrics.hpp"
 #include "store.hpp"
+#include "tls_files.hpp"
 
 namespace fcmi::server {
 
@@ -62,15 +63,13 @@ void FcmiServer::Open() {
   builder.RegisterService(service_.get());
   server_ = builder.BuildAndStart();
   if (!server_ || port_ == 0) {
-    // gRPC says only that the port could not be added; with TLS the usual cause is a key that
-    // gRPC cannot load or that does not belong to the certificate.
-    throw std::runtime_error(
-        "cannot listen on " + options_.listen_address +
-        (options_.tls_cert.empty()
-             ? std::string(": is the address in use, or not one of this host's?")
-             : ": is the address in use, or not one of this host's? Or the TLS certificate (" +
-                   options_.tls_cert + ") or key (" + options_.tls_key +
-                   ") is not valid PEM, or the key does not match the certificate"));
+    // gRPC says only that the port could not be added. The TLS files were checked before.
+    throw std::runtime_error("cannot listen on " + options_.listen_address +
+                             ": is the address in use, or not one of this host's?" +
+                             (options_.tls_cert.empty()
+                                  ? std::string()
+                                  : " Or gRPC could not load the TLS certificate " +
+                                        options_.tls_cert + " with its key " + options_.tls_key));
   }
   const bool loopback = options_.listen_address.rfind("127.", 0) == 0 ||
                         options_.listen_address.rfind("localhost:", 0) == 0 ||
@@ -134,11 +133,16 @@ std::shared_ptr<grpc::ServerCredentials> FcmiServer::Credentials() const {
   if (options_.tls_cert.empty() || options_.tls_key.empty()) {
     throw std::runtime_error("TLS needs both --tls-cert and --tls-key");
   }
+  TlsFiles files{options_.tls_cert,      ReadPem(options_.tls_cert, "TLS certificate"),
+                 options_.tls_key,       ReadPem(options_.tls_key, "TLS key"),
+                 options_.tls_client_ca, ""};
+  if (!files.client_ca_path.empty())
+    files.client_ca_pem = ReadPem(files.client_ca_path, "client CA");
+  for (const std::string& warning : CheckTlsFiles(files)) spdlog::warn("{}", warning);
   grpc::SslServerCredentialsOptions ssl;
-  ssl.pem_key_cert_pairs.push_back(
-      {ReadPem(options_.tls_key, "TLS key"), ReadPem(options_.tls_cert, "TLS certificate")});
-  if (!options_.tls_client_ca.empty()) {
-    ssl.pem_root_certs = ReadPem(options_.tls_client_ca, "client CA");
+  ssl.pem_key_cert_pairs.push_back({files.key_pem, files.cert_pem});
+  if (!files.client_ca_path.empty()) {
+    ssl.pem_root_certs = files.client_ca_pem;
     ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
   }
   return grpc::SslServerCredentials(ssl);

@@ -1,11 +1,21 @@
 // TLS, mutual TLS and bearer tokens, on the in-process server, with certificates made by
 // openssl when the test runs.
+#include <openssl/bio.h>
+#include <openssl/evp.h>
+#include <openssl/pem.h>
+#include <openssl/rsa.h>
+#include <openssl/x509.h>
+
 #include <cstdlib>
 #include <fstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "../core/test_maps.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server_fixture.hpp"
+#include "tls_files.hpp"
 
 namespace fcmi::server {
 namespace {
@@ -203,14 +213,90 @@ TEST_F(Security, ABadTokensFileStopsTheServerWithItsLine) {
   EXPECT_NE(message.find("line 2"), std::string::npos) << message;
 }
 
-TEST_F(Security, AKeyThatIsNotTheCertificatesIsNamedAtStartUp) {
+// Each TLS file that cannot serve is named at start, with what is wrong with it.
+TEST_F(Security, TlsFilesThatCannotServeAreNamedAtStartUp) {
   MakeCertificates(dir_);
-  options_.tls_cert = (dir_ / "server.crt").string();
-  options_.tls_key = (dir_ / "client.key").string();
+  ASSERT_EQ(std::system(("openssl genpkey -algorithm RSA -aes-128-cbc -pass pass:secret -out '" +
+                         (dir_ / "encrypted.key").string() + "' >/dev/null 2>&1")
+                            .c_str()),
+            0);
+  std::ofstream(dir_ / "garbage.pem") << "not a PEM file\n";
+  struct Case {
+    const char* cert;
+    const char* key;
+    const char* client_ca;
+    std::string expected;
+  };
+  const Case cases[] = {
+      {"server.crt", "client.key", "", "client.key is not the key of the certificate"},
+      {"garbage.pem", "server.key", "", "garbage.pem holds no PEM certificate"},
+      {"server.key", "server.key", "", "server.key holds no PEM certificate"},
+      {"server.crt", "garbage.pem", "", "garbage.pem holds no unencrypted PEM private key"},
+      {"server.crt", "encrypted.key", "", "encrypted.key holds no unencrypted PEM private key"},
+      {"server.crt", "server.key", "garbage.pem", "the client CA"},
+  };
   options_.listen_address = "127.0.0.1:0";
   options_.in_memory = true;
-  const std::string message = StartUpError(options_);
-  EXPECT_NE(message.find("the key does not match the certificate"), std::string::npos) << message;
+  for (const Case& c : cases) {
+    options_.tls_cert = (dir_ / c.cert).string();
+    options_.tls_key = (dir_ / c.key).string();
+    options_.tls_client_ca = *c.client_ca != 0 ? (dir_ / c.client_ca).string() : "";
+    const std::string message = StartUpError(options_);
+    EXPECT_NE(message.find(c.expected), std::string::npos) << c.expected << ": " << message;
+  }
+  // The same files in their right places serve.
+  options_.tls_cert = (dir_ / "server.crt").string();
+  options_.tls_key = (dir_ / "server.key").string();
+  options_.tls_client_ca = (dir_ / "ca.crt").string();
+  options_.in_memory = true;
+  Start();
+}
+
+// A self-signed certificate valid from `from_days` to `to_days` from now, with its key, as PEM.
+std::pair<std::string, std::string> SelfSigned(long from_days, long to_days) {
+  EVP_PKEY* key = EVP_RSA_gen(2048);
+  X509* cert = X509_new();
+  ASN1_INTEGER_set(X509_get_serialNumber(cert), 1);
+  constexpr long kDay = 24L * 3600;
+  X509_gmtime_adj(X509_getm_notBefore(cert), from_days * kDay);
+  X509_gmtime_adj(X509_getm_notAfter(cert), to_days * kDay);
+  X509_set_pubkey(cert, key);
+  X509_NAME_add_entry_by_txt(X509_get_subject_name(cert), "CN", MBSTRING_ASC,
+                             reinterpret_cast<const unsigned char*>("fcmi-test"), -1, -1, 0);
+  X509_set_issuer_name(cert, X509_get_subject_name(cert));
+  X509_sign(cert, key, EVP_sha256());
+  auto pem = [](auto write) {
+    BIO* bio = BIO_new(BIO_s_mem());
+    write(bio);
+    char* data = nullptr;
+    const long size = BIO_get_mem_data(bio, &data);
+    std::string text(data, static_cast<std::size_t>(size));
+    BIO_free(bio);
+    return text;
+  };
+  std::pair<std::string, std::string> out{
+      pem([&](BIO* bio) { PEM_write_bio_X509(bio, cert); }), pem([&](BIO* bio) {
+        PEM_write_bio_PrivateKey(bio, key, nullptr, nullptr, 0, nullptr, nullptr);
+      })};
+  X509_free(cert);
+  EVP_PKEY_free(key);
+  return out;
+}
+
+// A certificate outside its validity period still serves (the operator may be replacing it),
+// with a warning that says why clients refuse it.
+TEST(CheckTlsFiles, WarnsOfACertificateOutsideItsValidity) {
+  const auto check = [](long from_days, long to_days) {
+    const auto [cert, key] = SelfSigned(from_days, to_days);
+    return CheckTlsFiles({"server.crt", cert, "server.key", key, "", ""});
+  };
+  EXPECT_TRUE(check(-1, 1).empty());
+  const std::vector<std::string> expired = check(-3, -1);
+  ASSERT_EQ(expired.size(), 1U);
+  EXPECT_NE(expired[0].find("server.crt has expired"), std::string::npos) << expired[0];
+  const std::vector<std::string> early = check(1, 3);
+  ASSERT_EQ(early.size(), 1U);
+  EXPECT_NE(early[0].find("server.crt is not valid yet"), std::string::npos) << early[0];
 }
 
 TEST_F(Security, ABusyMetricsPortIsNamedAtStartUp) {
