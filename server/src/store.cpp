@@ -308,7 +308,8 @@ std::int64_t UnixMillis() {
       .count();
 }
 
-// fsync of a file just written, so that a kept copy survives a crash as the original would.
+// fsync of a file just written (or of a directory, for the entries in it), so that a kept
+// copy survives a crash as the original would.
 std::error_code SyncFile(const std::string& path) {
   const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
   if (fd < 0) return {errno, std::generic_category()};
@@ -358,6 +359,7 @@ class SqliteStore final : public Store {
       Exec(
           "CREATE TABLE IF NOT EXISTS updates (id TEXT NOT NULL, version INTEGER NOT NULL, "
           "data BLOB NOT NULL, PRIMARY KEY (id, version))");
+      EmptyLog();
     } catch (...) {
       // A refused store must not keep its handle: the destructor does not run for it.
       sqlite3_close(db_);
@@ -593,12 +595,28 @@ class SqliteStore final : public Store {
     std::error_code error;
     std::filesystem::copy_file(log, kept, error);
     if (!error) error = SyncFile(kept);
+    if (!error) error = SyncFile(std::filesystem::path(path_).parent_path().string());
     if (error) {
+      std::error_code ignored;
+      std::filesystem::remove(kept, ignored);
       throw std::runtime_error(what + ", and it cannot be kept as " + kept + ": " +
                                error.message() + ". Nothing was changed");
     }
     spdlog::warn("{}; dropping them as asked (--drop-damaged-log); the damaged log is kept as {}",
                  what, kept);
+  }
+
+  // Folds the log into the main file and empties it once SQLite has read it at start. What its
+  // recovery passed over (a write torn by a crash, or damage dropped as asked) would otherwise
+  // stay behind the frames written next, and a later start would take it for damage. A
+  // failure (a full disk) leaves the log as it was, to be folded in later.
+  void EmptyLog() {
+    const int rc =
+        sqlite3_wal_checkpoint_v2(db_, nullptr, SQLITE_CHECKPOINT_TRUNCATE, nullptr, nullptr);
+    if (rc != SQLITE_OK) {
+      spdlog::warn("store {}: the write-ahead log could not be folded into it at start: {}", path_,
+                   sqlite3_errmsg(db_));
+    }
   }
 
   void Exec(const char* sql) {

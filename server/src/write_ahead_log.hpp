@@ -20,8 +20,12 @@ struct LogDamage {
 // synced transactions follow it: at least two intact commit frames of the log's generation
 // after the bad frame. With full sync SQLite writes a transaction only once the one before is
 // on disk, so an earlier commit frame followed by another was acknowledged. A bad frame in the
-// last transaction (a write torn by a crash, never acknowledged) is no damage. A missing,
-// unreadable or foreign file, or one whose header fails its checksum, gives nullopt.
+// last transaction (a write torn by a crash, never acknowledged) is no damage, and neither is
+// damage to the commit frame of the one before it, which cannot be told from that. A missing,
+// unreadable or foreign file gives nullopt, and so does a header that fails its checksum: the
+// header is rewritten when the log starts afresh, so a torn header over frames already folded
+// into the main file looks the same. Each commit is taken for one transaction, as SQLite writes
+// them with its default powersafe overwrite (no padding frames).
 [[nodiscard]] std::optional<LogDamage> FindLogDamage(const std::string& path);
 
 }  // namespace fcmi::server

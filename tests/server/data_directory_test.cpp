@@ -24,6 +24,7 @@
 #include "fcmi/v1/fcmi.grpc.pb.h"
 #include "log_layout.hpp"
 #include "server_process.hpp"
+#include "test_files.hpp"
 
 namespace fcmi::server {
 namespace {

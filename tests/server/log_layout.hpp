@@ -4,9 +4,6 @@
 // (sqlite.org/fileformat2.html), for tests that damage a log on purpose.
 
 #include <cstddef>
-#include <filesystem>
-#include <fstream>
-#include <iterator>
 #include <string>
 
 namespace fcmi::server::testing {
@@ -33,18 +30,15 @@ inline LogLayout LayoutOf(const std::string& log) {
   return layout;
 }
 
+// Whether frame `frame` ends a transaction (its header holds the database size after it).
+inline bool IsCommit(const std::string& log, const LogLayout& layout, std::size_t frame) {
+  const std::size_t at = layout.FrameOffset(frame) + 4;
+  return log[at] != 0 || log[at + 1] != 0 || log[at + 2] != 0 || log[at + 3] != 0;
+}
+
 // Flips one bit of frame `frame`'s page in `log`.
 inline void DamageFrame(std::string& log, const LogLayout& layout, std::size_t frame) {
   log[layout.FrameOffset(frame) + LogLayout::kFrameHeaderBytes + 100] ^= 0x10;
-}
-
-inline std::string ReadBytes(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  return {std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>()};
-}
-
-inline void WriteBytes(const std::filesystem::path& path, const std::string& bytes) {
-  std::ofstream(path, std::ios::binary | std::ios::trunc) << bytes;
 }
 
 }  // namespace fcmi::server::testing

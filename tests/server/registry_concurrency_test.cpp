@@ -25,11 +25,13 @@
 #include "fcmi/surface.hpp"
 #include "map_registry.hpp"
 #include "store.hpp"
+#include "test_files.hpp"
 
 namespace fcmi::server {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::TempDir;
 
 constexpr int kWidth = 40;
 constexpr int kHeight = 32;
@@ -63,15 +65,6 @@ MapUpdate RandomPatch(std::mt19937& rng) {
   update.patches.push_back(std::move(patch));
   return update;
 }
-
-struct TempDir {
-  fs::path path =
-      fs::temp_directory_path() / ("fcmi-registry-" + std::to_string(std::random_device{}()));
-  TempDir() { fs::create_directories(path); }
-  ~TempDir() { fs::remove_all(path); }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-};
 
 // Waits until the map's published snapshot reaches `version` (version >= 1).
 std::shared_ptr<const MapSnapshot> AwaitVersion(MapEntry& entry, std::uint64_t version) {
@@ -230,7 +223,7 @@ TEST(RegistryConcurrency, WritersReadersAndDeletionsKeepEveryUpdateInOrder) {
     EXPECT_EQ(CellsOf(snapshot->grid), CellsOf(expected));
     // The incrementally kept surface is the surface of the final grid.
     const Surface<double> full = ComputeSurfaceF64(expected, SmallConfig().params);
-    EXPECT_LT(testing::MaxErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
+    EXPECT_LT(fcmi::testing::MaxErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
   }
   // Everything accepted is in the store, and nothing of the deleted maps.
   auto store = Store::Open(dir.path.string());
@@ -373,7 +366,7 @@ TEST(RegistryConcurrency, UpdatesQueuedBehindALongPassConvergeToTheFinalGrid) {
   ASSERT_NE(snapshot, nullptr);
   EXPECT_EQ(CellsOf(snapshot->grid), CellsOf(expected));
   const Surface<double> full = ComputeSurfaceF64(expected, SmallConfig().params);
-  EXPECT_LT(testing::MaxErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
+  EXPECT_LT(fcmi::testing::MaxErrorOverMax(snapshot->surface.mi, full.mi), 1e-4);
 }
 
 // The real store, whose writes of one map ID can be held at a gate: a slow disk, on demand.

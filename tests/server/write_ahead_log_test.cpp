@@ -18,6 +18,7 @@
 
 #include "log_layout.hpp"
 #include "store.hpp"
+#include "test_files.hpp"
 
 namespace fcmi::server {
 namespace {
@@ -26,19 +27,11 @@ namespace fs = std::filesystem;
 using testing::LayoutOf;
 using testing::LogLayout;
 using testing::ReadBytes;
+using testing::TempDir;
 using testing::WriteBytes;
 
 constexpr int kSide = 24;
 constexpr std::uint64_t kUpdates = 12;
-
-struct TempDir {
-  fs::path path =
-      fs::temp_directory_path() / ("fcmi-log-" + std::to_string(std::random_device{}()));
-  TempDir() { fs::create_directories(path); }
-  ~TempDir() { fs::remove_all(path); }
-  TempDir(const TempDir&) = delete;
-  TempDir& operator=(const TempDir&) = delete;
-};
 
 MapUpdate Patch(std::uint64_t version) {
   CellPatch patch;
@@ -50,6 +43,13 @@ MapUpdate Patch(std::uint64_t version) {
   MapUpdate update;
   update.patches.push_back(patch);
   return update;
+}
+
+// The store's files as a crash would leave them, when `from` is open.
+void CopyStoreFiles(const fs::path& from, const fs::path& to) {
+  fs::create_directories(to);
+  for (const char* name : {"fcmi.sqlite3", "fcmi.sqlite3-wal"})
+    fs::copy_file(from / name, to / name);
 }
 
 // A store with one map and kUpdates updates, copied into `crash` while it is open: its main
@@ -64,10 +64,7 @@ void WriteCrashImage(const fs::path& live, const fs::path& crash) {
         "m", config,
         OccupancyGrid(config.geometry, std::vector<float>(std::size_t{kSide} * kSide, 0.5F)), 0);
     for (std::uint64_t v = 1; v <= kUpdates; ++v) store->AppendUpdate("m", v, Patch(v));
-    fs::create_directories(crash);
-    for (const char* name : {"fcmi.sqlite3", "fcmi.sqlite3-wal"}) {
-      fs::copy_file(live / name, crash / name);
-    }
+    CopyStoreFiles(live, crash);
   }
   fs::remove_all(live);
 }
@@ -76,9 +73,7 @@ void WriteCrashImage(const fs::path& live, const fs::path& crash) {
 // of them is opened, so that SQLite's recovery leaves the originals as they are.
 std::int64_t VersionSqliteSees(const fs::path& dir) {
   TempDir copy;
-  for (const char* name : {"fcmi.sqlite3", "fcmi.sqlite3-wal"}) {
-    fs::copy_file(dir / name, copy.path / name);
-  }
+  CopyStoreFiles(dir, copy.path);
   sqlite3* db = nullptr;
   const std::string path = (copy.path / "fcmi.sqlite3").string();
   std::int64_t version = -1;
@@ -120,6 +115,14 @@ class WriteAheadLog : public ::testing::Test {
     layout_ = LayoutOf(log_);
     ASSERT_GE(layout_.frames, kUpdates) << "each update commits at least one frame";
     ASSERT_EQ(VersionSqliteSees(crash_), static_cast<std::int64_t>(kUpdates));
+  }
+  // The frames that end a transaction, in order.
+  [[nodiscard]] std::vector<std::size_t> Commits() const {
+    std::vector<std::size_t> commits;
+    for (std::size_t f = 1; f <= layout_.frames; ++f) {
+      if (testing::IsCommit(log_, layout_, f)) commits.push_back(f);
+    }
+    return commits;
   }
   // Flips one byte of a frame's page.
   void DamageFrame(std::size_t frame) {
@@ -175,14 +178,42 @@ TEST_F(WriteAheadLog, DroppingTheDamagedPartKeepsTheLogAndWhatPrecedesIt) {
   {
     auto store = Store::Open(crash_.string(), {.drop_damaged_log = true});
     EXPECT_EQ(static_cast<std::int64_t>(LoadedVersion(*store)), kept_by_sqlite);
-    // The store takes writes again.
+    // The store takes writes again, and a crash now leaves no trace of the damage behind the
+    // new frames: the next start needs no flag.
     store->AppendUpdate("m", static_cast<std::uint64_t>(kept_by_sqlite) + 1, Patch(99));
+    CopyStoreFiles(crash_, root_.path / "second-crash");
   }
   const std::vector<fs::path> kept = KeptLogs(crash_);
   ASSERT_EQ(kept.size(), 1U);
   EXPECT_EQ(ReadBytes(kept[0]), log_);
-  auto reopened = Store::Open(crash_.string());
+  auto reopened = Store::Open((root_.path / "second-crash").string());
   EXPECT_EQ(static_cast<std::int64_t>(LoadedVersion(*reopened)), kept_by_sqlite + 1);
+}
+
+// The bounds of what is told from a torn write: damage before one commit only may be the last
+// transaction torn by a crash; damage before two is not.
+TEST_F(WriteAheadLog, DamageIsToldFromATornWriteByTheCommitsAfterIt) {
+  const std::vector<std::size_t> commits = Commits();
+  ASSERT_GE(commits.size(), 4U);
+  const std::size_t last = commits[commits.size() - 1];
+  const std::size_t before_last = commits[commits.size() - 2];
+  ASSERT_GE(last - before_last, 2U) << "the last update should write more than one frame";
+  const std::string whole = log_;
+  // In the last transaction, before its intact commit: a torn write, no damage.
+  DamageFrame(before_last + 1);
+  EXPECT_FALSE(FindLogDamage((crash_ / "fcmi.sqlite3-wal").string()).has_value());
+  auto store = Store::Open(crash_.string());
+  EXPECT_EQ(LoadedVersion(*store), kUpdates - 1);
+  store.reset();
+  // The commit of the third transaction from the end: the two after it were acknowledged.
+  fs::remove_all(crash_);
+  WriteCrashImage(root_.path / "live", crash_);
+  log_ = ReadBytes(crash_ / "fcmi.sqlite3-wal");
+  ASSERT_EQ(log_.size(), whole.size());
+  DamageFrame(commits[commits.size() - 3]);
+  const auto damage = FindLogDamage((crash_ / "fcmi.sqlite3-wal").string());
+  ASSERT_TRUE(damage.has_value());
+  EXPECT_EQ(damage->later_commits, 2);
 }
 
 // What a crash leaves at the end of the log is no damage: the last transaction was never
