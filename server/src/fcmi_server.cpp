@@ -32,6 +32,8 @@ FcmiServer::FcmiServer(ServerOptions options) : options_(std::move(options)) {
 }
 
 void FcmiServer::Open() {
+  // Bad TLS files are named before a long load of the store, not after it.
+  const std::shared_ptr<grpc::ServerCredentials> credentials = Credentials();
   if (!options_.in_memory) store_ = Store::Open(options_.data_dir, {options_.drop_damaged_log});
   if (store_ && store_->read_only()) {
     spdlog::warn("store {} cannot be written: serving its maps for reading, refusing every change",
@@ -57,7 +59,7 @@ void FcmiServer::Open() {
   // gRPC shares ports by default (SO_REUSEPORT): a second server on the same address would
   // start and take half the connections instead of failing.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
-  builder.AddListeningPort(options_.listen_address, Credentials(), &port_);
+  builder.AddListeningPort(options_.listen_address, credentials, &port_);
   builder.SetMaxReceiveMessageSize(static_cast<int>(options_.limits.max_message_bytes));
   builder.SetMaxSendMessageSize(static_cast<int>(options_.limits.max_message_bytes));
   builder.RegisterService(service_.get());
@@ -136,8 +138,9 @@ std::shared_ptr<grpc::ServerCredentials> FcmiServer::Credentials() const {
   TlsFiles files{options_.tls_cert,      ReadPem(options_.tls_cert, "TLS certificate"),
                  options_.tls_key,       ReadPem(options_.tls_key, "TLS key"),
                  options_.tls_client_ca, ""};
-  if (!files.client_ca_path.empty())
+  if (!files.client_ca_path.empty()) {
     files.client_ca_pem = ReadPem(files.client_ca_path, "client CA");
+  }
   for (const std::string& warning : CheckTlsFiles(files)) spdlog::warn("{}", warning);
   grpc::SslServerCredentialsOptions ssl;
   ssl.pem_key_cert_pairs.push_back({files.key_pem, files.cert_pem});

@@ -29,16 +29,16 @@ std::unique_ptr<BIO, BioFree> MemoryOf(const std::string& pem) {
   return std::unique_ptr<BIO, BioFree>(BIO_new_mem_buf(pem.data(), static_cast<int>(pem.size())));
 }
 
-// The first certificate of a PEM text, or null.
+// The first certificate of a PEM text, or null. Read as gRPC reads the server's own (the AUX
+// form also takes a TRUSTED CERTIFICATE block).
 Certificate FirstCertificate(const std::string& pem) {
   const auto bio = MemoryOf(pem);
-  return Certificate(PEM_read_bio_X509(bio.get(), nullptr, nullptr, nullptr));
+  return Certificate(PEM_read_bio_X509_AUX(bio.get(), nullptr, nullptr, nullptr));
 }
 
-// A key with a passphrase fails here, as in gRPC, which has no way to ask for one.
+// An encrypted key is refused, never prompted for: gRPC has no way to ask for a passphrase.
 PrivateKey KeyOf(const std::string& pem) {
   const auto bio = MemoryOf(pem);
-  // An empty passphrase callback: an encrypted key is refused, never prompted for.
   auto no_passphrase = [](char*, int, int, void*) { return 0; };
   return PrivateKey(PEM_read_bio_PrivateKey(bio.get(), nullptr, no_passphrase, nullptr));
 }

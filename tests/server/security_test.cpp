@@ -1,5 +1,5 @@
-// TLS, mutual TLS and bearer tokens, on the in-process server, with certificates made by
-// openssl when the test runs.
+// TLS, mutual TLS and bearer tokens, on the in-process server, with certificates made when the
+// test runs (by the openssl tool, and with OpenSSL for validity periods it cannot set).
 #include <openssl/bio.h>
 #include <openssl/evp.h>
 #include <openssl/pem.h>
@@ -8,6 +8,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <memory>
 #include <string>
 #include <utility>
 #include <vector>
@@ -15,6 +16,7 @@
 #include "../core/test_maps.hpp"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "server_fixture.hpp"
+#include "test_files.hpp"
 #include "tls_files.hpp"
 
 namespace fcmi::server {
@@ -22,11 +24,6 @@ namespace {
 
 using grpc::StatusCode;
 namespace fs = std::filesystem;
-
-std::string Read(const fs::path& path) {
-  std::ifstream file(path);
-  return {std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
-}
 
 // A CA, a server certificate for 127.0.0.1 and a client certificate, all signed by the CA.
 void MakeCertificates(const fs::path& dir) {
@@ -98,7 +95,7 @@ TEST_F(Security, TlsAndMutualTls) {
   options_.tls_key = (dir_ / "server.key").string();
   Start();
   grpc::SslCredentialsOptions trusting;
-  trusting.pem_root_certs = Read(dir_ / "ca.crt");
+  trusting.pem_root_certs = testing::ReadBytes(dir_ / "ca.crt");
   EXPECT_TRUE(List(*Stub(grpc::SslCredentials(trusting))).ok());
   // A plaintext client cannot talk to a TLS server.
   EXPECT_EQ(List(*Stub(grpc::InsecureChannelCredentials())).error_code(), StatusCode::UNAVAILABLE);
@@ -107,8 +104,8 @@ TEST_F(Security, TlsAndMutualTls) {
   Start();
   EXPECT_EQ(List(*Stub(grpc::SslCredentials(trusting))).error_code(), StatusCode::UNAVAILABLE);
   grpc::SslCredentialsOptions with_certificate = trusting;
-  with_certificate.pem_cert_chain = Read(dir_ / "client.crt");
-  with_certificate.pem_private_key = Read(dir_ / "client.key");
+  with_certificate.pem_cert_chain = testing::ReadBytes(dir_ / "client.crt");
+  with_certificate.pem_private_key = testing::ReadBytes(dir_ / "client.key");
   EXPECT_TRUE(List(*Stub(grpc::SslCredentials(with_certificate))).ok());
 }
 
@@ -240,7 +237,7 @@ TEST_F(Security, TlsFilesThatCannotServeAreNamedAtStartUp) {
   for (const Case& c : cases) {
     options_.tls_cert = (dir_ / c.cert).string();
     options_.tls_key = (dir_ / c.key).string();
-    options_.tls_client_ca = *c.client_ca != 0 ? (dir_ / c.client_ca).string() : "";
+    options_.tls_client_ca = c.client_ca[0] != '\0' ? (dir_ / c.client_ca).string() : "";
     const std::string message = StartUpError(options_);
     EXPECT_NE(message.find(c.expected), std::string::npos) << c.expected << ": " << message;
   }
@@ -248,39 +245,37 @@ TEST_F(Security, TlsFilesThatCannotServeAreNamedAtStartUp) {
   options_.tls_cert = (dir_ / "server.crt").string();
   options_.tls_key = (dir_ / "server.key").string();
   options_.tls_client_ca = (dir_ / "ca.crt").string();
-  options_.in_memory = true;
   Start();
 }
 
-// A self-signed certificate valid from `from_days` to `to_days` from now, with its key, as PEM.
+// A self-signed certificate valid from `from_days` to `to_days` from now, with its key, as PEM;
+// empty if OpenSSL fails.
 std::pair<std::string, std::string> SelfSigned(long from_days, long to_days) {
-  EVP_PKEY* key = EVP_RSA_gen(2048);
-  X509* cert = X509_new();
-  ASN1_INTEGER_set(X509_get_serialNumber(cert), 1);
+  const std::unique_ptr<EVP_PKEY, decltype(&EVP_PKEY_free)> key(EVP_RSA_gen(2048), EVP_PKEY_free);
+  const std::unique_ptr<X509, decltype(&X509_free)> cert(X509_new(), X509_free);
+  if (!key || !cert) return {};
   constexpr long kDay = 24L * 3600;
-  X509_gmtime_adj(X509_getm_notBefore(cert), from_days * kDay);
-  X509_gmtime_adj(X509_getm_notAfter(cert), to_days * kDay);
-  X509_set_pubkey(cert, key);
-  X509_NAME_add_entry_by_txt(X509_get_subject_name(cert), "CN", MBSTRING_ASC,
-                             reinterpret_cast<const unsigned char*>("fcmi-test"), -1, -1, 0);
-  X509_set_issuer_name(cert, X509_get_subject_name(cert));
-  X509_sign(cert, key, EVP_sha256());
-  auto pem = [](auto write) {
-    BIO* bio = BIO_new(BIO_s_mem());
-    write(bio);
+  X509_NAME* name = X509_get_subject_name(cert.get());
+  const bool made = ASN1_INTEGER_set(X509_get_serialNumber(cert.get()), 1) == 1 &&
+                    X509_gmtime_adj(X509_getm_notBefore(cert.get()), from_days * kDay) != nullptr &&
+                    X509_gmtime_adj(X509_getm_notAfter(cert.get()), to_days * kDay) != nullptr &&
+                    X509_set_pubkey(cert.get(), key.get()) == 1 &&
+                    X509_NAME_add_entry_by_txt(name, "CN", MBSTRING_ASC,
+                                               reinterpret_cast<const unsigned char*>("fcmi-test"),
+                                               -1, -1, 0) == 1 &&
+                    X509_set_issuer_name(cert.get(), name) == 1 &&
+                    X509_sign(cert.get(), key.get(), EVP_sha256()) > 0;
+  if (!made) return {};
+  const auto pem = [](auto write) {
+    const std::unique_ptr<BIO, decltype(&BIO_free)> bio(BIO_new(BIO_s_mem()), BIO_free);
+    if (!bio || write(bio.get()) != 1) return std::string();
     char* data = nullptr;
-    const long size = BIO_get_mem_data(bio, &data);
-    std::string text(data, static_cast<std::size_t>(size));
-    BIO_free(bio);
-    return text;
+    const long size = BIO_get_mem_data(bio.get(), &data);
+    return std::string(data, static_cast<std::size_t>(size));
   };
-  std::pair<std::string, std::string> out{
-      pem([&](BIO* bio) { PEM_write_bio_X509(bio, cert); }), pem([&](BIO* bio) {
-        PEM_write_bio_PrivateKey(bio, key, nullptr, nullptr, 0, nullptr, nullptr);
-      })};
-  X509_free(cert);
-  EVP_PKEY_free(key);
-  return out;
+  return {pem([&](BIO* bio) { return PEM_write_bio_X509(bio, cert.get()); }), pem([&](BIO* bio) {
+            return PEM_write_bio_PrivateKey(bio, key.get(), nullptr, nullptr, 0, nullptr, nullptr);
+          })};
 }
 
 // A certificate outside its validity period still serves (the operator may be replacing it),
@@ -288,6 +283,7 @@ std::pair<std::string, std::string> SelfSigned(long from_days, long to_days) {
 TEST(CheckTlsFiles, WarnsOfACertificateOutsideItsValidity) {
   const auto check = [](long from_days, long to_days) {
     const auto [cert, key] = SelfSigned(from_days, to_days);
+    EXPECT_FALSE(cert.empty() || key.empty()) << "OpenSSL made no certificate";
     return CheckTlsFiles({"server.crt", cert, "server.key", key, "", ""});
   };
   EXPECT_TRUE(check(-1, 1).empty());
