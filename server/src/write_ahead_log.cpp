@@ -22,7 +22,9 @@ std::uint32_t BigEndian(std::span<const unsigned char> bytes, std::size_t at) {
          (std::uint32_t{bytes[at + 2]} << 8) | std::uint32_t{bytes[at + 3]};
 }
 
-std::uint32_t LittleEndian(std::span<const unsigned char> bytes, std::size_t at) {
+// A checksum word, in the byte order the log's magic number names.
+std::uint32_t Word(std::span<const unsigned char> bytes, std::size_t at, bool big_endian) {
+  if (big_endian) return BigEndian(bytes, at);
   return (std::uint32_t{bytes[at + 3]} << 24) | (std::uint32_t{bytes[at + 2]} << 16) |
          (std::uint32_t{bytes[at + 1]} << 8) | std::uint32_t{bytes[at]};
 }
@@ -35,11 +37,8 @@ struct Checksum {
 
   void Add(std::span<const unsigned char> bytes, bool big_endian) {
     for (std::size_t i = 0; i + 8 <= bytes.size(); i += 8) {
-      const std::uint32_t first = big_endian ? BigEndian(bytes, i) : LittleEndian(bytes, i);
-      const std::uint32_t second =
-          big_endian ? BigEndian(bytes, i + 4) : LittleEndian(bytes, i + 4);
-      s0 += first + s1;
-      s1 += second + s0;
+      s0 += Word(bytes, i, big_endian) + s1;
+      s1 += Word(bytes, i + 4, big_endian) + s0;
     }
   }
 };

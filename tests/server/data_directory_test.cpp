@@ -177,6 +177,27 @@ void ExpectStored(v1::Fcmi::Stub& stub, const std::string& id, const Record& rec
   EXPECT_EQ(stored.cells, record.cells) << id << ": the map differs from what was acknowledged";
 }
 
+// Starts a server on `dir`, creates map "kept", sends it `updates` random patches (seeded)
+// and stops it with `stop_signal`. `acknowledged` gets the map after each version, indexed by
+// version.
+void WriteKeptMap(const fs::path& dir, int port, int updates, unsigned seed, int stop_signal,
+                  std::vector<Record>& acknowledged) {
+  acknowledged.assign(1, Record{});
+  ServerProcess server(dir, port);
+  ASSERT_TRUE(server.started());
+  ASSERT_TRUE(CreateMap(server.stub(), "kept", kSide).ok());
+  std::mt19937 rng(seed);
+  for (int i = 0; i < updates; ++i) {
+    const v1::UpdateMapRequest update = RandomPatch(rng, "kept");
+    ASSERT_TRUE(Update(server.stub(), update).ok());
+    Record next = acknowledged.back();
+    ApplyPatch(update, next.cells);
+    ++next.version;
+    acknowledged.push_back(std::move(next));
+  }
+  server.Signal(stop_signal);
+}
+
 // How the disk is made full and given space again.
 class FullDisk {
  public:
@@ -251,6 +272,15 @@ ServerExit RunServerToExit(const fs::path& data_dir, int port, const std::string
   return run;
 }
 
+// A start refused with `message`, not one that ran until the timeout.
+void ExpectRefusedToStart(const ServerExit& run, const std::string& message,
+                          const std::string& context = "") {
+  ASSERT_TRUE(WIFEXITED(run.status)) << context << run.output;
+  EXPECT_NE(WEXITSTATUS(run.status), 0) << context << run.output;
+  EXPECT_NE(WEXITSTATUS(run.status), 124) << context << "it ran instead: " << run.output;
+  EXPECT_NE(run.output.find(message), std::string::npos) << context << run.output;
+}
+
 // A second server on a data directory in use, or on an address in use, refuses to start: two
 // servers would split the clients and take each other's updates for damage.
 TEST_F(DataDirectory, ASecondServerOnTheSameDirectoryOrPortRefusesToStart) {
@@ -260,19 +290,12 @@ TEST_F(DataDirectory, ASecondServerOnTheSameDirectoryOrPortRefusesToStart) {
   ASSERT_TRUE(CreateMap(first.stub(), "kept", kSide).ok());
 
   const ServerExit same_dir = RunServerToExit(dir_, FreePort());
-  ASSERT_TRUE(WIFEXITED(same_dir.status)) << same_dir.output;
-  EXPECT_NE(WEXITSTATUS(same_dir.status), 0) << same_dir.output;
-  EXPECT_NE(WEXITSTATUS(same_dir.status), 124) << "it ran instead: " << same_dir.output;
-  EXPECT_NE(same_dir.output.find("is in use by another fcmi-server"), std::string::npos)
-      << same_dir.output;
+  ASSERT_NO_FATAL_FAILURE(ExpectRefusedToStart(same_dir, "is in use by another fcmi-server"));
 
   const fs::path other = dir_.string() + "-other";
   const ServerExit same_port = RunServerToExit(other, port);
   fs::remove_all(other);
-  ASSERT_TRUE(WIFEXITED(same_port.status)) << same_port.output;
-  EXPECT_NE(WEXITSTATUS(same_port.status), 0) << same_port.output;
-  EXPECT_NE(WEXITSTATUS(same_port.status), 124) << "it ran instead: " << same_port.output;
-  EXPECT_NE(same_port.output.find("cannot listen"), std::string::npos) << same_port.output;
+  ASSERT_NO_FATAL_FAILURE(ExpectRefusedToStart(same_port, "cannot listen"));
 
   // The first is untouched, and once it is gone the directory opens again.
   grpc::ClientContext context;
@@ -299,10 +322,7 @@ TEST_F(DataDirectory, BadFlagsAreRefusedAtTheCommandLine) {
   };
   for (const auto& [extra, message] : cases) {
     const ServerExit run = RunServerToExit(dir_, FreePort(), extra);
-    ASSERT_TRUE(WIFEXITED(run.status)) << extra << ": " << run.output;
-    EXPECT_NE(WEXITSTATUS(run.status), 0) << extra << ": " << run.output;
-    EXPECT_NE(WEXITSTATUS(run.status), 124) << extra << " ran instead: " << run.output;
-    EXPECT_NE(run.output.find(message), std::string::npos) << extra << ": " << run.output;
+    ASSERT_NO_FATAL_FAILURE(ExpectRefusedToStart(run, message, std::string(extra) + ": "));
   }
 }
 
@@ -394,22 +414,8 @@ INSTANTIATE_TEST_SUITE_P(TmpfsAndFileSizeLimit, FullDataDirectory,
 // the damaged log beside the store, and takes updates again.
 TEST_F(DataDirectory, ADamagedLogStopsTheStartUnlessTheLossIsAccepted) {
   const int port = FreePort();
-  std::vector<Record> acknowledged(1);  // the map after each version
-  {
-    ServerProcess server(dir_, port);
-    ASSERT_TRUE(server.started());
-    ASSERT_TRUE(CreateMap(server.stub(), "kept", kSide).ok());
-    std::mt19937 rng(11);
-    for (int i = 0; i < 12; ++i) {
-      const v1::UpdateMapRequest update = RandomPatch(rng, "kept");
-      ASSERT_TRUE(Update(server.stub(), update).ok());
-      Record next = acknowledged.back();
-      ApplyPatch(update, next.cells);
-      ++next.version;
-      acknowledged.push_back(std::move(next));
-    }
-    server.Signal(SIGKILL);
-  }
+  std::vector<Record> acknowledged;
+  ASSERT_NO_FATAL_FAILURE(WriteKeptMap(dir_, port, 12, 11, SIGKILL, acknowledged));
   const fs::path log = dir_ / "fcmi.sqlite3-wal";
   std::string bytes = testing::ReadBytes(log);
   const testing::LogLayout layout = testing::LayoutOf(bytes);
@@ -418,11 +424,7 @@ TEST_F(DataDirectory, ADamagedLogStopsTheStartUnlessTheLossIsAccepted) {
   testing::WriteBytes(log, bytes);
 
   const ServerExit refused = RunServerToExit(dir_, FreePort());
-  ASSERT_TRUE(WIFEXITED(refused.status)) << refused.output;
-  EXPECT_NE(WEXITSTATUS(refused.status), 0) << refused.output;
-  EXPECT_NE(WEXITSTATUS(refused.status), 124) << "it ran instead: " << refused.output;
-  EXPECT_NE(refused.output.find("fcmi.sqlite3-wal is damaged at frame"), std::string::npos)
-      << refused.output;
+  ASSERT_NO_FATAL_FAILURE(ExpectRefusedToStart(refused, "fcmi.sqlite3-wal is damaged at frame"));
   EXPECT_NE(refused.output.find("--drop-damaged-log"), std::string::npos) << refused.output;
   EXPECT_EQ(testing::ReadBytes(log), bytes) << "the refused start changed the log";
 
@@ -432,12 +434,7 @@ TEST_F(DataDirectory, ADamagedLogStopsTheStartUnlessTheLossIsAccepted) {
   ASSERT_TRUE(stored.status.ok()) << stored.status.error_message();
   ASSERT_LT(stored.version, 12U) << "nothing was lost: the damage was not where it was meant";
   ExpectStored(server.stub(), "kept", acknowledged[stored.version]);
-  std::vector<fs::path> kept;
-  for (const auto& entry : fs::directory_iterator(dir_)) {
-    if (entry.path().filename().string().starts_with("fcmi.sqlite3-wal.damaged-")) {
-      kept.push_back(entry.path());
-    }
-  }
+  const std::vector<fs::path> kept = testing::DamagedLogCopies(dir_);
   ASSERT_EQ(kept.size(), 1U);
   EXPECT_EQ(testing::ReadBytes(kept[0]), bytes);
   std::mt19937 rng(12);
@@ -483,20 +480,9 @@ class ReadOnlyDataDirectory : public DataDirectory, public ::testing::WithParamI
 TEST_P(ReadOnlyDataDirectory, ServesStoredMapsAndRefusesChanges) {
   const int stop_signal = GetParam();
   const int port = FreePort();
-  Record record;
-  {
-    ServerProcess server(dir_, port);
-    ASSERT_TRUE(server.started());
-    ASSERT_TRUE(CreateMap(server.stub(), "kept", kSide).ok());
-    std::mt19937 rng(3);
-    for (int i = 0; i < 20; ++i) {
-      const v1::UpdateMapRequest update = RandomPatch(rng, "kept");
-      ASSERT_TRUE(Update(server.stub(), update).ok());
-      ApplyPatch(update, record.cells);
-      ++record.version;
-    }
-    server.Signal(stop_signal);
-  }
+  std::vector<Record> acknowledged;
+  ASSERT_NO_FATAL_FAILURE(WriteKeptMap(dir_, port, 20, 3, stop_signal, acknowledged));
+  const Record& record = acknowledged.back();
   EXPECT_EQ(fs::exists(dir_ / "fcmi.sqlite3-wal"), stop_signal == SIGKILL);
   bool read_only = false;
   const std::unique_ptr<MountNamespace> mount = ReadOnly(dir_, read_only);

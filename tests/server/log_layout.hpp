@@ -4,7 +4,9 @@
 // (sqlite.org/fileformat2.html), for tests that damage a log on purpose.
 
 #include <cstddef>
+#include <filesystem>
 #include <string>
+#include <vector>
 
 namespace fcmi::server::testing {
 
@@ -39,6 +41,17 @@ inline bool IsCommit(const std::string& log, const LogLayout& layout, std::size_
 // Flips one bit of frame `frame`'s page in `log`.
 inline void DamageFrame(std::string& log, const LogLayout& layout, std::size_t frame) {
   log[layout.FrameOffset(frame) + LogLayout::kFrameHeaderBytes + 100] ^= 0x10;
+}
+
+// The copies of a damaged log the store keeps in `dir` (fcmi.sqlite3-wal.damaged-<unix ms>).
+inline std::vector<std::filesystem::path> DamagedLogCopies(const std::filesystem::path& dir) {
+  std::vector<std::filesystem::path> copies;
+  for (const auto& entry : std::filesystem::directory_iterator(dir)) {
+    if (entry.path().filename().string().starts_with("fcmi.sqlite3-wal.damaged-")) {
+      copies.push_back(entry.path());
+    }
+  }
+  return copies;
 }
 
 }  // namespace fcmi::server::testing

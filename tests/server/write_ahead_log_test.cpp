@@ -97,16 +97,6 @@ std::uint64_t LoadedVersion(Store& store) {
   return loaded;
 }
 
-std::vector<fs::path> KeptLogs(const fs::path& dir) {
-  std::vector<fs::path> kept;
-  for (const auto& entry : fs::directory_iterator(dir)) {
-    if (entry.path().filename().string().starts_with("fcmi.sqlite3-wal.damaged-")) {
-      kept.push_back(entry.path());
-    }
-  }
-  return kept;
-}
-
 class WriteAheadLog : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -169,7 +159,7 @@ TEST_F(WriteAheadLog, DamageBeforeCommittedUpdatesIsRefusedAndNothingChanges) {
   }
   EXPECT_EQ(ReadBytes(crash_ / "fcmi.sqlite3-wal"), log_);
   EXPECT_EQ(ReadBytes(crash_ / "fcmi.sqlite3"), main_file);
-  EXPECT_TRUE(KeptLogs(crash_).empty());
+  EXPECT_TRUE(testing::DamagedLogCopies(crash_).empty());
 }
 
 TEST_F(WriteAheadLog, DroppingTheDamagedPartKeepsTheLogAndWhatPrecedesIt) {
@@ -183,7 +173,7 @@ TEST_F(WriteAheadLog, DroppingTheDamagedPartKeepsTheLogAndWhatPrecedesIt) {
     store->AppendUpdate("m", static_cast<std::uint64_t>(kept_by_sqlite) + 1, Patch(99));
     CopyStoreFiles(crash_, root_.path / "second-crash");
   }
-  const std::vector<fs::path> kept = KeptLogs(crash_);
+  const std::vector<fs::path> kept = testing::DamagedLogCopies(crash_);
   ASSERT_EQ(kept.size(), 1U);
   EXPECT_EQ(ReadBytes(kept[0]), log_);
   auto reopened = Store::Open((root_.path / "second-crash").string());
