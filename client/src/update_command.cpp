@@ -1,6 +1,11 @@
 #include <cmath>
 #include <cstdio>
+#include <optional>
 
+#include "fcmi/io/error.hpp"
+#include "fcmi/io/map_io.hpp"
+#include "fcmi/number_text.hpp"
+#include "fcmi/oracle.hpp"
 #include "remote.hpp"
 #include "remote_commands.hpp"
 #include "remote_format.hpp"
@@ -34,10 +39,14 @@ class UpdateCommand final : public RemoteCommand {
     if (!at_.empty() && !at_world_.empty()) throw UsageError("give --at or --at-world, not both");
     if (stream_ && !cells_.empty()) throw UsageError("--stream sends patch files only");
     Remote remote(remote_);
-    const auto [x, y] = Corner(remote);
     std::vector<v1::UpdateMapRequest> updates;
     for (const std::string& file : patches_) {
       const OccupancyGrid patch = LoadPatchFile(file);
+      const bool placed_by_file = io::IsMapYaml(file);
+      if (placed_by_file) CheckPatchFrame(MapGeometry(remote), patch, file);
+      const auto [x, y] = !at_.empty() || !at_world_.empty() || !placed_by_file
+                              ? Corner(remote)
+                              : CornerOfPatch(MapGeometry(remote), patch, file);
       v1::UpdateMapRequest update = NewRequest();
       AddPatch(update, patch, x, y);
       updates.push_back(std::move(update));
@@ -98,29 +107,82 @@ class UpdateCommand final : public RemoteCommand {
   }
 
   // The patches' corner in cells: --at, or --at-world through the map's geometry.
-  std::pair<int, int> Corner(Remote& remote) const {
+  std::pair<int, int> Corner(Remote& remote) {
     if (!at_.empty()) {
       const std::vector<double> v = ParseNumbers(at_, 2, 2, "--at");
       return {static_cast<int>(CellIndex(v[0], "--at")), static_cast<int>(CellIndex(v[1], "--at"))};
     }
     if (at_world_.empty()) return {0, 0};
     const std::vector<double> v = ParseNumbers(at_world_, 2, 2, "--at-world");
+    const GridGeometry& map = MapGeometry(remote);
+    const GridPoint p = OnGridLines(WorldToGrid(map, {v[0], v[1]}));
+    if (!(p.x >= 0.0 && p.y >= 0.0 && p.x < map.width && p.y < map.height)) {
+      throw UsageError("--at-world " + at_world_ + " lies outside the map (cell " +
+                       NumberText(p.x) + ", " + NumberText(p.y) + " of " +
+                       std::to_string(map.width) + " x " + std::to_string(map.height) + ")");
+    }
+    return {static_cast<int>(std::floor(p.x)), static_cast<int>(std::floor(p.y))};
+  }
+
+  // The map's geometry, fetched once (without its cells).
+  const GridGeometry& MapGeometry(Remote& remote) {
+    if (map_geometry_) return *map_geometry_;
     v1::GetMapRequest request;
     request.set_map_id(id_);
     v1::GetMapResponse reply;
     auto context = remote.Context();
     remote.Check(remote.stub().GetMap(context.get(), request, &reply), "get " + id_);
     const auto& g = reply.info().geometry();
-    const GridPoint p = WorldToGrid({static_cast<int>(g.width()),
-                                     static_cast<int>(g.height()),
-                                     g.resolution(),
-                                     {g.origin().x(), g.origin().y(), g.origin().yaw()}},
-                                    {v[0], v[1]});
-    if (p.x < 0 || p.y < 0) throw UsageError("--at-world lies outside the map");
-    if (!(p.x >= 0.0 && p.y >= 0.0 && p.x < g.width() && p.y < g.height())) {
-      throw UsageError("--at-world " + at_world_ + " lies outside the map");
+    return map_geometry_.emplace(GridGeometry{static_cast<int>(g.width()),
+                                              static_cast<int>(g.height()),
+                                              g.resolution(),
+                                              {g.origin().x(), g.origin().y(), g.origin().yaw()}});
+  }
+
+  // A world point's grid coordinates, those within a millionth of a cell of a grid line moved
+  // onto it: 0.3 m at 0.1 m per cell is the corner of cell 3, not 2.9999999999999996.
+  static GridPoint OnGridLines(GridPoint p) {
+    auto snap = [](double v) {
+      const double line = std::round(v);
+      return std::abs(v - line) <= kOnGridLine ? line : v;
+    };
+    return {snap(p.x), snap(p.y)};
+  }
+  static constexpr double kOnGridLine = 1e-6;
+
+  // A map_server patch states its resolution and yaw: they must be the map's, as the server
+  // takes a patch cell for a map cell.
+  static void CheckPatchFrame(const GridGeometry& map, const OccupancyGrid& patch,
+                              const std::string& file) {
+    const GridGeometry& own = patch.geometry();
+    if (std::abs(own.resolution - map.resolution) > 1e-9 * map.resolution) {
+      throw io::MapError(file + ": resolution " + NumberText(own.resolution) +
+                         " m/cell is not the map's " + NumberText(map.resolution) +
+                         " m/cell; resample the patch to the map's resolution");
     }
-    return {static_cast<int>(std::floor(p.x)), static_cast<int>(std::floor(p.y))};
+    if (std::abs(AngleDifference(own.origin.yaw, map.origin.yaw)) > 1e-9) {
+      throw io::MapError(file + ": origin yaw " + NumberText(own.origin.yaw) +
+                         " rad is not the map's " + NumberText(map.origin.yaw) + " rad");
+    }
+  }
+
+  // Where a map_server patch's origin puts it: on a cell corner of the map, inside it.
+  static std::pair<int, int> CornerOfPatch(const GridGeometry& map, const OccupancyGrid& patch,
+                                           const std::string& file) {
+    const Origin& origin = patch.geometry().origin;
+    const GridPoint p = OnGridLines(WorldToGrid(map, {origin.x, origin.y}));
+    const std::string where = "its origin (" + NumberText(origin.x) + ", " + NumberText(origin.y) +
+                              ") is at cell " + NumberText(p.x) + ", " + NumberText(p.y) +
+                              " of the map";
+    if (p.x != std::floor(p.x) || p.y != std::floor(p.y)) {
+      throw io::MapError(file + ": " + where +
+                         ", not on a cell corner; give --at or --at-world to place it");
+    }
+    if (!(p.x >= 0.0 && p.y >= 0.0 && p.x < map.width && p.y < map.height)) {
+      throw io::MapError(file + ": " + where + ", outside its " + std::to_string(map.width) +
+                         " x " + std::to_string(map.height) + " cells");
+    }
+    return {static_cast<int>(p.x), static_cast<int>(p.y)};
   }
 
   std::uint64_t Send(Remote& remote, const v1::UpdateMapRequest& request) const {
@@ -152,6 +214,7 @@ class UpdateCommand final : public RemoteCommand {
   std::string at_world_;
   bool stream_ = false;
   std::uint64_t expected_version_ = 0;
+  std::optional<GridGeometry> map_geometry_;
 };
 
 }  // namespace

@@ -136,6 +136,95 @@ TEST_F(ClientTest, PatchesFromFilesAtCellAndWorldOffsets) {
   ExpectError({"list", "--timeout", "9.3e15"}, 2, "--timeout");
 }
 
+// The map's cells as the server holds them, row-major, -1 for unknown.
+std::vector<float> CellsOf(v1::Fcmi::Stub& stub, const std::string& id) {
+  grpc::ClientContext context;
+  v1::GetMapRequest request;
+  request.set_map_id(id);
+  request.set_include_cells(true);
+  v1::GetMapResponse reply;
+  EXPECT_TRUE(stub.GetMap(&context, request, &reply).ok());
+  const auto& values = reply.cells().values();
+  return {values.begin(), values.end()};
+}
+
+// A 2 x 2 map_server patch of occupied cells with the given resolution and origin.
+fs::path WriteYamlPatch(const fs::path& dir, const std::string& name, double resolution,
+                        const std::string& origin) {
+  io::testing::WritePgm(dir / (name + ".pgm"), 2, 2, 255, {0, 0, 0, 0});
+  const fs::path yaml = dir / (name + ".yaml");
+  io::testing::WriteFile(
+      yaml, "image: " + name + ".pgm\nresolution: " + std::to_string(resolution) +
+                "\norigin: " + origin + "\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n");
+  return yaml;
+}
+
+TEST_F(ClientTest, PatchesLandWhereTheirWorldCoordinatesSay) {
+  constexpr int kSide = 10;
+  const fs::path map = dir_ / "free.npy";
+  io::testing::WriteFile(
+      map,
+      io::testing::NpyBytes(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (10, 10), }\n",
+                            io::testing::FloatBytes(std::vector<float>(kSide * kSide, 0.0F))));
+  ASSERT_EQ(Fcmi({"create", "m", map.string(), "--resolution", "0.1", "--beams", "8"}).status, 0);
+  const fs::path one = dir_ / "one.npy";
+  io::testing::WriteFile(
+      one, io::testing::NpyBytes(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 1), }\n",
+                                 io::testing::FloatBytes({1.0F})));
+  // 0.3 / 0.1 rounds to 2.9999999999999996: a corner on a grid line is that line's cell.
+  const CommandResult at_world =
+      Fcmi({"update", "m", "--patch", one.string(), "--at-world", "0.3,0.7"});
+  ASSERT_EQ(at_world.status, 0) << at_world.err;
+  std::vector<float> expected(kSide * kSide, 0.0F);
+  expected[7 * kSide + 3] = 1.0F;
+  EXPECT_EQ(CellsOf(server_->stub(), "m"), expected);
+  // A map_server patch goes where its origin says, unless --at or --at-world place it.
+  const fs::path placed = WriteYamlPatch(dir_.path(), "placed", 0.1, "[0.5, 0.3, 0]");
+  const CommandResult by_origin = Fcmi({"update", "m", "--patch", placed.string()});
+  ASSERT_EQ(by_origin.status, 0) << by_origin.err;
+  for (const int cell : {3 * kSide + 5, 3 * kSide + 6, 4 * kSide + 5, 4 * kSide + 6}) {
+    expected[static_cast<std::size_t>(cell)] = 1.0F;
+  }
+  EXPECT_EQ(CellsOf(server_->stub(), "m"), expected);
+  ASSERT_EQ(Fcmi({"update", "m", "--patch", placed.string(), "--at", "0,0"}).status, 0);
+  for (const int cell : {0, 1, kSide, kSide + 1}) expected[static_cast<std::size_t>(cell)] = 1.0F;
+  EXPECT_EQ(CellsOf(server_->stub(), "m"), expected);
+  ExpectError(
+      {"update", "m", "--patch", WriteYamlPatch(dir_.path(), "fine", 0.05, "[0.5, 0.3, 0]").string()}, 1,
+      "resolution 0.05 m/cell is not the map's 0.1");
+  ExpectError(
+      {"update", "m", "--patch", WriteYamlPatch(dir_.path(), "off", 0.1, "[0.55, 0.3, 0]").string()}, 1,
+      "not on a cell corner");
+  ExpectError(
+      {"update", "m", "--patch", WriteYamlPatch(dir_.path(), "out", 0.1, "[-0.5, 0.3, 0]").string()}, 1,
+      "outside");
+  ExpectError(
+      {"update", "m", "--patch", WriteYamlPatch(dir_.path(), "turned", 0.1, "[0.5, 0.3, 1.0]").string()},
+      1, "yaw");
+  EXPECT_EQ(CellsOf(server_->stub(), "m"), expected);
+}
+
+TEST_F(ClientTest, AWorldCornerOnARotatedMapsEdgeIsInside) {
+  // 40 x 20 cells of 0.1 m turned a quarter: cell (0, 3)'s corner is at (0.7, 2.0), where
+  // cos(pi / 2) = 6e-17 would put it a hair outside.
+  io::testing::WritePgm(dir_ / "turned.pgm", 40, 20, 255, std::vector<std::uint16_t>(800, 254));
+  io::testing::WriteFile(
+      dir_ / "turned.yaml",
+      "image: turned.pgm\nresolution: 0.1\norigin: [1.0, 2.0, 1.5707963267948966]"
+      "\nnegate: 0\noccupied_thresh: 0.65\nfree_thresh: 0.196\n");
+  ASSERT_EQ(Fcmi({"create", "r", (dir_ / "turned.yaml").string(), "--beams", "8"}).status, 0);
+  const fs::path one = dir_ / "one.npy";
+  io::testing::WriteFile(
+      one, io::testing::NpyBytes(1, "{'descr': '<f4', 'fortran_order': False, 'shape': (1, 1), }\n",
+                                 io::testing::FloatBytes({1.0F})));
+  const CommandResult run = Fcmi({"update", "r", "--patch", one.string(), "--at-world", "0.7,2.0"});
+  ASSERT_EQ(run.status, 0) << run.err;
+  const std::vector<float> cells = CellsOf(server_->stub(), "r");
+  ASSERT_EQ(cells.size(), 800U);
+  EXPECT_EQ(cells[3 * 40 + 0], 1.0F);
+  EXPECT_EQ(std::count(cells.begin(), cells.end(), 1.0F), 1);
+}
+
 TEST_F(ClientTest, SurfaceToNpyAndAPictureWithTheVersion) {
   ASSERT_EQ(Fcmi({"create", "m", (kMaps / "classroom_incomplete_small.yaml").string()}).status, 0);
   const fs::path npy = dir_ / "s.npy";

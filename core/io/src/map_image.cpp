@@ -131,10 +131,13 @@ void CheckNotPlainPnm(const fs::path& image) {
 
 // Always 16 bits per channel: stb_image widens 8-bit images by repeating the byte, so the
 // high byte is the 8-bit value either way, as map_server reads 16-bit images.
-DecodedImage Decode(const fs::path& image) {
+DecodedImage Decode(const MapYaml& meta) {
+  const fs::path& image = meta.image;
   if (const std::optional<std::string> problem = detail::UnreadableFileProblem(image)) {
     const std::string what = *problem == "file not found" ? "not found" : *problem;
-    Fail(image, "map image " + what + " (check the 'image' key of the YAML file)");
+    Fail(image, "map image " + what +
+                    (meta.yaml.empty() ? std::string()
+                                       : " (check the 'image' key of " + meta.yaml.string() + ")"));
   }
   CheckNotPlainPnm(image);
   const std::optional<detail::PnmHeader> pnm = detail::ReadPnmHeader(image);
@@ -214,7 +217,7 @@ std::vector<float> ToCells(const DecodedImage& image, const MapYaml& meta) {
 }  // namespace
 
 OccupancyGrid LoadMapImage(const MapYaml& meta) {
-  const DecodedImage image = Decode(meta.image);
+  const DecodedImage image = Decode(meta);
   GridGeometry geometry;
   geometry.width = image.width;
   geometry.height = image.height;

@@ -128,6 +128,7 @@ MapMode ParseMode(const YAML::Node& root, const fs::path& path) {
 MapYaml Parse(const YAML::Node& root, const fs::path& path) {
   MapYaml meta;
   meta.image = ImagePath(root, path);
+  meta.yaml = path;
   meta.resolution = Number(Require(root, "resolution", path), "resolution", path);
   if (meta.resolution <= 0.0) {
     Fail(path, "'resolution' must be positive (metres per cell)");

@@ -18,6 +18,7 @@ enum class MapMode {
 // The fields of a map_server YAML file.
 struct MapYaml {
   std::filesystem::path image;  // resolved against the YAML file's directory
+  std::filesystem::path yaml;   // the file that named the image; empty for an image read alone
   double resolution = 0.0;      // metres per cell
   Origin origin;
   bool negate = false;
