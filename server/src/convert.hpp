@@ -5,6 +5,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <span>
 #include <string>
 #include <vector>
 
@@ -64,6 +65,9 @@ void FillGeometry(const GridGeometry& geometry, v1::GridGeometry* out);
 // RESOURCE_EXHAUSTED for a patch above the limit.
 [[nodiscard]] MapUpdate ToUpdate(const v1::UpdateMapRequest& request, const GridGeometry& geometry,
                                  const ServerLimits& limits);
+
+// The values of a region of a row-major grid `width` wide, row-major.
+[[nodiscard]] std::vector<float> Crop(std::span<const float> full, int width, const CellRect& r);
 
 // A region inside the map; unset means the whole map.
 [[nodiscard]] CellRect ToRegion(const v1::Region& region, bool present,

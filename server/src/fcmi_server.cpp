@@ -172,7 +172,7 @@ void FcmiServer::StopParts() {
 void FcmiServer::Shutdown(std::chrono::milliseconds grace) {
   if (shut_down_) return;
   shut_down_ = true;
-  // Computation stops first: calls waiting on it end as cancelled, waits end as unavailable,
+  // Computation stops first: calls waiting on it or on a surface end as unavailable,
   // new calls are refused, and probes see NOT_SERVING. The rest get until the deadline.
   scheduler_->Stop();
   if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService()) {

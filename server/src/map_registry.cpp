@@ -74,13 +74,65 @@ std::string MapEntry::failure() const {
   return failed_version_ == version_ ? failure_ : std::string();
 }
 
-std::pair<OccupancyGrid, std::uint64_t> MapEntry::LatestGrid() const {
+std::pair<std::vector<float>, std::uint64_t> MapEntry::LatestCells(const CellRect& region) const {
   const std::scoped_lock lock(mutex_);
-  return {latest_, version_};
+  Require(!deleted_, StatusCode::NOT_FOUND, "map " + id_ + " was deleted");
+  return {Crop(latest_.cells(), latest_.width(), region), version_};
+}
+
+std::unique_ptr<StreamRegistration> MapEntry::OpenStream(std::function<void()> cancel) {
+  const std::scoped_lock lock(streams_mutex_);
+  const std::uint64_t key = next_stream_++;
+  streams_.emplace(key, std::move(cancel));
+  return std::make_unique<StreamRegistration>(*this, key);
+}
+
+void MapEntry::CancelStreams() {
+  // Under the lock, so that no call can end (and its context go) while it is cancelled.
+  const std::scoped_lock lock(streams_mutex_);
+  for (const auto& [key, cancel] : streams_) cancel();
+}
+
+StreamRegistration::~StreamRegistration() {
+  const std::scoped_lock lock(entry_->streams_mutex_);
+  entry_->streams_.erase(key_);
+}
+
+StuckStreamReaper::StuckStreamReaper(std::chrono::milliseconds grace)
+    : grace_(grace), thread_([this](const std::stop_token& stop) { Loop(stop); }) {}
+
+StuckStreamReaper::~StuckStreamReaper() {
+  thread_.request_stop();
+  thread_.join();
+}
+
+void StuckStreamReaper::Schedule(std::shared_ptr<MapEntry> entry) {
+  {
+    const std::scoped_lock lock(mutex_);
+    due_.emplace_back(Clock::now() + grace_, std::move(entry));
+  }
+  wake_.notify_one();
+}
+
+void StuckStreamReaper::Loop(const std::stop_token& stop) {
+  std::unique_lock lock(mutex_);
+  while (!stop.stop_requested()) {
+    if (due_.empty()) {
+      wake_.wait(lock, stop, [&] { return !due_.empty(); });
+      continue;
+    }
+    if (wake_.wait_until(lock, stop, due_.front().first, [] { return false; })) continue;
+    if (stop.stop_requested() || Clock::now() < due_.front().first) continue;
+    const std::shared_ptr<MapEntry> entry = std::move(due_.front().second);
+    due_.pop_front();
+    lock.unlock();
+    entry->CancelStreams();
+    lock.lock();
+  }
 }
 
 MapRegistry::MapRegistry(const ServerLimits& limits, ComputeScheduler& scheduler, Store* store)
-    : limits_(limits), scheduler_(scheduler), store_(store) {}
+    : limits_(limits), scheduler_(scheduler), store_(store), reaper_(limits.stuck_stream_grace) {}
 
 std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapConfig& config,
                                               OccupancyGrid grid) {
@@ -150,7 +202,17 @@ void MapRegistry::Delete(const std::string& id) {
     Require(!entry->deleted_, StatusCode::NOT_FOUND, "no map " + id);
     if (store_ != nullptr) Stored([&] { store_->DeleteMap(id); });
     entry->deleted_ = true;
+    // What the map holds goes now, whoever still holds the entry: a call's own snapshot is all
+    // that stays until the call ends.
+    entry->snapshot_.reset();
+    entry->latest_ = OccupancyGrid();
+    entry->pending_.clear();
+    entry->pending_.shrink_to_fit();
   }
+  // The map state is the compute thread's: a task there drops it once the task running now
+  // (perhaps this map's refresh, which stops at its next check) is done.
+  scheduler_.Post([entry] { entry->state_.reset(); });
+  reaper_.Schedule(entry);
   {
     // Until here the ID stays taken, so a new map of it cannot start before the old is gone.
     const std::scoped_lock lock(mutex_);

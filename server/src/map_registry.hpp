@@ -1,14 +1,19 @@
 #pragma once
 
+#include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <deque>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <set>
+#include <stop_token>
 #include <string>
+#include <thread>
+#include <utility>
 #include <vector>
 
 #include "compute_scheduler.hpp"
@@ -25,6 +30,21 @@ struct MapSnapshot {
   std::uint64_t version = 0;
   OccupancyGrid grid;
   Surface<float> surface;  // 360 degrees
+};
+
+class MapEntry;
+
+// A streaming call registered with its map, until destroyed (see MapEntry::OpenStream).
+class StreamRegistration {
+ public:
+  StreamRegistration(MapEntry& entry, std::uint64_t key) : entry_(&entry), key_(key) {}
+  ~StreamRegistration();
+  StreamRegistration(const StreamRegistration&) = delete;
+  StreamRegistration& operator=(const StreamRegistration&) = delete;
+
+ private:
+  MapEntry* entry_;
+  std::uint64_t key_;
 };
 
 // One map. Handlers append accepted updates; the compute thread folds them into the map state
@@ -48,13 +68,20 @@ class MapEntry {
   // Why the surface of the current version could not be computed (the server ran out of
   // memory, say); empty when it was, or when an update since has queued another try.
   [[nodiscard]] std::string failure() const;
-  // The grid at version(), copied under the lock, with that version.
-  [[nodiscard]] std::pair<OccupancyGrid, std::uint64_t> LatestGrid() const;
+  // The cells of `region` at version(), row-major, copied under the lock, with that version.
+  // Throws RpcError NOT_FOUND once the map is deleted.
+  [[nodiscard]] std::pair<std::vector<float>, std::uint64_t> LatestCells(
+      const CellRect& region) const;
+  // Registers a streaming call of this map by the way to cancel it, until the registration is
+  // destroyed: calls still open a while after the map's deletion are cancelled then.
+  [[nodiscard]] std::unique_ptr<StreamRegistration> OpenStream(std::function<void()> cancel);
+  void CancelStreams();
   // The map state behind the latest snapshot. Only tasks on the compute thread may use it.
   [[nodiscard]] const MapState* StateForCompute() const { return state_.get(); }
 
  private:
   friend class MapRegistry;
+  friend class StreamRegistration;
 
   const std::string id_;
   const MapConfig config_;
@@ -75,6 +102,34 @@ class MapEntry {
   std::string failure_;
   std::uint64_t failed_version_ = 0;  // the version failure_ is about
   std::unique_ptr<MapState> state_;   // the compute thread's alone
+
+  std::mutex streams_mutex_;  // not mutex_: a cancel must not wait for a store write
+  std::uint64_t next_stream_ = 0;
+  std::map<std::uint64_t, std::function<void()>> streams_;
+};
+
+// Cancels the streaming calls of deleted maps that are still open a grace period after the
+// deletion. A client that stops reading leaves its call blocked in a write, which no check of
+// the deletion reaches; the call would keep the map's entry (and the snapshot it sends) for
+// as long as the connection lives.
+class StuckStreamReaper {
+ public:
+  explicit StuckStreamReaper(std::chrono::milliseconds grace);
+  ~StuckStreamReaper();
+  StuckStreamReaper(const StuckStreamReaper&) = delete;
+  StuckStreamReaper& operator=(const StuckStreamReaper&) = delete;
+
+  void Schedule(std::shared_ptr<MapEntry> entry);
+
+ private:
+  void Loop(const std::stop_token& stop);
+
+  using Clock = std::chrono::steady_clock;
+  const std::chrono::milliseconds grace_;
+  std::mutex mutex_;
+  std::condition_variable_any wake_;
+  std::deque<std::pair<Clock::time_point, std::shared_ptr<MapEntry>>> due_;  // in time order
+  std::jthread thread_;  // last: it uses the members above
 };
 
 // Maps by ID, their updates in order, and the refreshes that keep their surfaces current.
@@ -121,6 +176,7 @@ class MapRegistry {
   // IDs whose creation is writing to the store: taken, but not yet served.
   std::set<std::string> creating_;
   std::uint64_t total_cells_ = 0;  // of the maps served and being created
+  StuckStreamReaper reaper_;
 };
 
 }  // namespace fcmi::server

@@ -1,13 +1,14 @@
 #pragma once
 
 #include <algorithm>
+#include <chrono>
 #include <cstddef>
 #include <cstdint>
 #include <string>
 
 namespace fcmi::server {
 
-// Limits on what clients may ask for; every one is a flag of fcmi-server.
+// Limits on what clients may ask for; every one but stuck_stream_grace is a flag of fcmi-server.
 struct ServerLimits {
   std::size_t max_maps = 64;
   std::uint64_t max_cells_per_map = std::uint64_t{4096} * 4096;
@@ -17,6 +18,8 @@ struct ServerLimits {
   std::size_t max_message_bytes = std::size_t{64} << 20;
   std::uint32_t max_viewpoints = 1000;
   std::size_t max_poses = 10000;
+  // How long a streaming call of a deleted map may stay open before it is cancelled.
+  std::chrono::milliseconds stuck_stream_grace{10000};
 
   // Room in a reply for the fields beside its bulk values (cells or surface rows).
   static constexpr std::size_t kReplyOverheadBytes = 4096;

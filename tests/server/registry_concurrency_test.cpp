@@ -170,8 +170,9 @@ TEST(RegistryConcurrency, WritersReadersAndDeletionsKeepEveryUpdateInOrder) {
         while (writing.load()) {
           // As GetMap reads a map: the latest grid and version, never behind the surface.
           const std::uint64_t before = shared->version();
-          const auto [grid, version] = shared->LatestGrid();
-          if (grid.cells().size() != initial.cells().size() || version < before ||
+          const auto [cells, version] =
+              shared->LatestCells({0, 0, initial.width(), initial.height()});
+          if (cells.size() != initial.cells().size() || version < before ||
               (seen && version < *seen)) {
             ++failures;
           }

@@ -698,6 +698,97 @@ TEST_F(Server, WatchesASurfaceRegionAndEndsWhenTheMapGoes) {
   EXPECT_EQ(reader->Finish().error_code(), StatusCode::NOT_FOUND);
 }
 
+// A client that stops reading leaves the call blocked in a write, where no check of the
+// deletion reaches it: the call, and what it holds of the map, ends only by being cancelled.
+TEST_F(Server, StreamsOfADeletedMapThatNobodyReadsAreCancelled) {
+  options_.limits.stuck_stream_grace = std::chrono::milliseconds(300);
+  Start();
+  constexpr int kSide = 2048;  // a 16 MiB surface: more than the transport takes unread
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(kSide, kSide, 5), 8)).ok());
+  AwaitSurface("m", 0);
+  grpc::ClientContext surface_context;
+  auto surface = stub_->GetSurface(&surface_context, SurfaceOf("m"));
+  v1::SurfaceChunk chunk;
+  ASSERT_TRUE(surface->Read(&chunk));
+  grpc::ClientContext watch_context;
+  v1::WatchRequest watch_request;
+  watch_request.mutable_surface()->set_map_id("m");
+  auto watch = stub_->Watch(&watch_context, watch_request);
+  v1::WatchEvent event;
+  ASSERT_TRUE(watch->Read(&event));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
+  ASSERT_TRUE(Delete("m").ok());
+  std::this_thread::sleep_for(std::chrono::seconds(1));
+  auto rows = static_cast<int>(chunk.rows());
+  while (surface->Read(&chunk)) rows += static_cast<int>(chunk.rows());
+  EXPECT_EQ(surface->Finish().error_code(), StatusCode::CANCELLED);
+  EXPECT_LT(rows, kSide);
+  while (watch->Read(&event)) {
+  }
+  EXPECT_EQ(watch->Finish().error_code(), StatusCode::CANCELLED);
+}
+
+// A malformed request is refused before any wait for the map's first surface, which here
+// takes many seconds.
+TEST_F(Server, BadRequestsAreRefusedBeforeTheFirstSurface) {
+  ASSERT_TRUE(
+      Create(MapRequest("m", fcmi::testing::RandomMap(kSlowMapSide, kSlowMapSide, 10), 3600)).ok());
+  const auto deadline = std::chrono::seconds(5);
+  v1::GetSurfaceRequest far = SurfaceOf("m");
+  far.mutable_region()->set_x(10000);
+  far.mutable_region()->set_width(1);
+  far.mutable_region()->set_height(1);
+  const SurfaceRead region = ReadSurface(*stub_, far, deadline);
+  EXPECT_EQ(region.status.error_code(), StatusCode::INVALID_ARGUMENT)
+      << region.status.error_message();
+  {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + deadline);
+    v1::GetViewpointsRequest request;
+    request.set_map_id("m");
+    request.set_k(1);
+    request.mutable_field_of_view()->set_fov(1.0);
+    request.add_claimed()->set_x(1.0);
+    v1::GetViewpointsResponse reply;
+    const grpc::Status status = stub_->GetViewpoints(&context, request, &reply);
+    EXPECT_EQ(status.error_code(), StatusCode::INVALID_ARGUMENT) << status.error_message();
+    EXPECT_NE(status.error_message().find("claimed[0] needs a heading"), std::string::npos)
+        << status.error_message();
+  }
+  {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + deadline);
+    v1::WatchRequest request;
+    request.mutable_surface()->set_map_id("m");
+    request.mutable_surface()->set_encoding(static_cast<v1::SurfaceEncoding>(77));
+    auto reader = stub_->Watch(&context, request);
+    v1::WatchEvent event;
+    EXPECT_FALSE(reader->Read(&event));
+    EXPECT_EQ(reader->Finish().error_code(), StatusCode::INVALID_ARGUMENT);
+  }
+  EXPECT_FALSE(Info("m").surface_ready());
+  ASSERT_TRUE(Delete("m").ok());
+}
+
+// Work cut short by a shutdown is UNAVAILABLE, which a client retries, not CANCELLED, which
+// says the client itself gave up.
+TEST_F(Server, WorkStoppedByAShutdownIsUnavailable) {
+  ASSERT_TRUE(
+      Create(MapRequest("m", fcmi::testing::RandomMap(kSlowMapSide, kSlowMapSide, 10), 400)).ok());
+  AwaitSurface("m", 0);
+  v1::GetSurfaceRequest request = SurfaceOf("m");
+  request.mutable_field_of_view()->set_fov(1.0);
+  SurfaceRead read;
+  std::thread reader([&] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
+  for (int i = 0; i < 60000 && server_->active_calls() == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  }
+  ASSERT_EQ(server_->active_calls(), 1);
+  server_->Shutdown();
+  reader.join();
+  EXPECT_EQ(read.status.error_code(), StatusCode::UNAVAILABLE) << read.status.error_message();
+}
+
 TEST_F(Server, ADeadlineStopsASlowSurface) {
   ASSERT_TRUE(
       Create(MapRequest("m", fcmi::testing::RandomMap(kSlowMapSide, kSlowMapSide, 10), 400)).ok());

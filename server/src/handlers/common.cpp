@@ -40,21 +40,30 @@ void ThrowIfNoSurfaceIsComing(const MapEntry& entry) {
   Require(failure.empty(), StatusCode::RESOURCE_EXHAUSTED, failure);
 }
 
-std::vector<float> Crop(std::span<const float> full, int width, const CellRect& r) {
-  std::vector<float> out;
-  out.reserve(static_cast<std::size_t>(r.width) * r.height);
-  for (int y = r.y; y < r.y + r.height; ++y) {
-    const auto row = full.begin() + static_cast<std::ptrdiff_t>(y) * width;
-    out.insert(out.end(), row + r.x, row + r.x + r.width);
-  }
-  return out;
-}
-
 void ThrowIfStopping(const ServiceContext& service) {
   if (!service.scheduler.stopping()) return;
   const grpc::Status refusal = ShuttingDownStatus();
   throw RpcError(refusal.error_code(), refusal.error_message());
 }
+
+namespace {
+
+// Runs a call's job on the compute thread. A job stopped early says why: the server shutting
+// down is UNAVAILABLE (worth a retry elsewhere), a passed deadline DEADLINE_EXCEEDED, and
+// only the caller's own cancellation CANCELLED.
+template <typename R>
+R RunForCall(const ServiceContext& service, grpc::ServerContext& context,
+             std::function<R(const std::atomic<bool>&)> job) {
+  try {
+    return service.scheduler.Run<R>(std::move(job), [&] { return Ended(context); });
+  } catch (const TaskCancelled&) {
+    ThrowIfStopping(service);
+    ThrowIfEnded(context);
+    throw;
+  }
+}
+
+}  // namespace
 
 std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, MapEntry& entry,
                                                  grpc::ServerContext& context) {
@@ -77,18 +86,26 @@ void FillInfo(const MapEntry& entry, v1::MapInfo* info) {
   info->set_created_unix_ms(entry.config().created_unix_ms);
 }
 
+SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request, const MapConfig& config) {
+  SurfaceQuery query;
+  query.region = ToRegion(request.region(), request.has_region(), config.geometry, "region");
+  Require(v1::SurfaceEncoding_IsValid(request.encoding()), StatusCode::INVALID_ARGUMENT,
+          "encoding is not a known value");
+  query.encoding = request.encoding();
+  query.fov =
+      ToFieldOfView(request.field_of_view(), request.has_field_of_view(), config, "field_of_view");
+  return query;
+}
+
 SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext& context,
                                    MapEntry& entry, const MapSnapshot& snapshot,
-                                   const v1::GetSurfaceRequest& request) {
+                                   const SurfaceQuery& query) {
   const MapConfig& config = entry.config();
   const GridGeometry& geometry = config.geometry;
   SurfaceResult result;
   result.version = snapshot.version;
-  result.region = ToRegion(request.region(), request.has_region(), geometry, "region");
-  Require(v1::SurfaceEncoding_IsValid(request.encoding()), StatusCode::INVALID_ARGUMENT,
-          "encoding is not a known value");
-  const FieldOfViewRequest fov =
-      ToFieldOfView(request.field_of_view(), request.has_field_of_view(), config, "field_of_view");
+  result.region = query.region;
+  const FieldOfViewRequest& fov = query.fov;
   if (fov.fov >= kFullCircle) {
     result.mi = Crop(snapshot.surface.mi, geometry.width, result.region);
     return result;
@@ -98,8 +115,8 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
     std::vector<float> mi;
     std::vector<float> headings;
   };
-  const auto computed = service.scheduler.Run<Computed>(
-      [&](const std::atomic<bool>& cancelled) {
+  const auto computed =
+      RunForCall<Computed>(service, context, [&](const std::atomic<bool>& cancelled) {
         SurfaceOptions options;
         options.pool = &service.scheduler.pool();
         options.progress = AbortWhen(cancelled, entry);
@@ -115,8 +132,7 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
           out.headings = best.WorldHeadings();
         }
         return out;
-      },
-      [&] { return Ended(context); });
+      });
   ThrowIfDeleted(entry);  // during the last stretch, after the last progress report
   result.mi = Crop(computed.mi, geometry.width, result.region);
   if (!computed.headings.empty()) {
@@ -125,47 +141,59 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
   return result;
 }
 
-void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, MapEntry& entry,
-                       const MapSnapshot& snapshot, const v1::GetViewpointsRequest& request,
-                       v1::GetViewpointsResponse* reply) {
-  const MapConfig& config = entry.config();
-  const ViewpointQuery query = ToViewpointQuery(request, config.geometry, service.limits);
+ViewpointsQuery ToViewpointsQuery(const v1::GetViewpointsRequest& request, const MapConfig& config,
+                                  const ServerLimits& limits) {
+  ViewpointsQuery query;
+  query.picks = ToViewpointQuery(request, config.geometry, limits);
   const FieldOfViewRequest fov =
       ToFieldOfView(request.field_of_view(), request.has_field_of_view(), config, "field_of_view");
   Require(!fov.heading, StatusCode::INVALID_ARGUMENT,
           "field_of_view.heading_rad: viewpoints choose their headings; ask for best_heading");
-  FleetOptions fleet;
-  fleet.claimed = ToClaims(request, service.limits);
-  fleet.fov = fov.fov;
+  query.fleet.claimed = ToClaims(request, limits);
+  query.fleet.fov = fov.fov;
+  for (std::size_t i = 0; i < query.fleet.claimed.size(); ++i) {
+    Require(fov.fov >= kFullCircle || query.fleet.claimed[i].heading.has_value(),
+            StatusCode::INVALID_ARGUMENT,
+            "claimed[" + std::to_string(i) + "] needs a heading with a limited field of view");
+  }
+  query.plain = !request.conditioned() && query.fleet.claimed.empty();
+  return query;
+}
+
+void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, MapEntry& entry,
+                       const MapSnapshot& snapshot, const ViewpointsQuery& query,
+                       v1::GetViewpointsResponse* reply) {
+  const MapConfig& config = entry.config();
+  FleetOptions fleet = query.fleet;
   fleet.pool = &service.scheduler.pool();
-  const bool plain = !request.conditioned() && fleet.claimed.empty();
   std::vector<Viewpoint> picks;
   std::uint64_t version = snapshot.version;
-  if (plain && fov.fov >= kFullCircle) {
-    picks = TopViewpoints(snapshot.surface, snapshot.grid, query);
+  if (query.plain && fleet.fov >= kFullCircle) {
+    picks = TopViewpoints(snapshot.surface, snapshot.grid, query.picks);
   } else {
     using Result = std::pair<std::vector<Viewpoint>, std::uint64_t>;
-    std::tie(picks, version) = service.scheduler.Run<Result>(
-        [&](const std::atomic<bool>& cancelled) -> Result {
+    std::tie(picks, version) =
+        RunForCall<Result>(service, context, [&](const std::atomic<bool>& cancelled) -> Result {
           if (cancelled.load()) throw TaskCancelled();
           ThrowIfDeleted(entry);
-          if (plain) {
+          if (query.plain) {
             SurfaceOptions options;
             options.pool = &service.scheduler.pool();
             options.progress = AbortWhen(cancelled, entry);
             const BestHeadingSurface best =
-                ComputeBestHeading(snapshot.grid, config.params, fov.fov, 1, options);
-            return {TopViewpoints(best, snapshot.grid, query), snapshot.version};
+                ComputeBestHeading(snapshot.grid, config.params, fleet.fov, 1, options);
+            return {TopViewpoints(best, snapshot.grid, query.picks), snapshot.version};
           }
           fleet.progress = AbortWhen(cancelled, entry);
           // The map state behind the latest snapshot: conditioned picks start from it.
           const MapState* state = entry.StateForCompute();
           const auto current = entry.Snapshot();
-          Require(state != nullptr && current != nullptr, StatusCode::UNAVAILABLE,
-                  "the map's first surface is not ready");
-          return {ConditionedViewpoints(*state, query, fleet), current->version};
-        },
-        [&] { return Ended(context); });
+          if (state == nullptr || current == nullptr) {
+            ThrowIfNoSurfaceIsComing(entry);  // deleted, or its last pass failed
+            Fail(StatusCode::UNAVAILABLE, "the map's first surface is not ready");
+          }
+          return {ConditionedViewpoints(*state, query.picks, fleet), current->version};
+        });
     ThrowIfDeleted(entry);
   }
   reply->set_version(version);

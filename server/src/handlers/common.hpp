@@ -49,9 +49,6 @@ std::shared_ptr<const MapSnapshot> AwaitSnapshot(const ServiceContext& service, 
 // the grace period.
 void ThrowIfStopping(const ServiceContext& service);
 
-// The values of a region of a row-major grid `width` wide, row-major.
-[[nodiscard]] std::vector<float> Crop(std::span<const float> full, int width, const CellRect& r);
-
 // Fills MapInfo from an entry.
 void FillInfo(const MapEntry& entry, v1::MapInfo* info);
 
@@ -65,16 +62,34 @@ struct SurfaceResult {
   std::vector<float> mi;            // region, row-major
   std::vector<float> best_heading;  // region, row-major; empty unless best-heading
 };
+// A surface request checked against its map, before any wait for the map's surface: a
+// malformed request is refused at once, not after the first pass.
+struct SurfaceQuery {
+  CellRect region;
+  v1::SurfaceEncoding encoding = v1::SURFACE_ENCODING_FLOAT32;
+  FieldOfViewRequest fov;
+};
+[[nodiscard]] SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request,
+                                          const MapConfig& config);
 SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext& context,
                                    MapEntry& entry, const MapSnapshot& snapshot,
-                                   const v1::GetSurfaceRequest& request);
+                                   const SurfaceQuery& query);
 // Sends a result as chunks of at most 1 MiB; false if the stream broke.
 template <typename Send>
 bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding,
                        const ServerLimits& limits, Send&& send);
 
+// A viewpoints request checked against its map, as SurfaceQuery.
+struct ViewpointsQuery {
+  ViewpointQuery picks;
+  FleetOptions fleet;  // claimed poses and field of view; pool and progress unset
+  bool plain = true;   // neither conditioned nor with claimed poses
+};
+[[nodiscard]] ViewpointsQuery ToViewpointsQuery(const v1::GetViewpointsRequest& request,
+                                                const MapConfig& config,
+                                                const ServerLimits& limits);
 void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, MapEntry& entry,
-                       const MapSnapshot& snapshot, const v1::GetViewpointsRequest& request,
+                       const MapSnapshot& snapshot, const ViewpointsQuery& query,
                        v1::GetViewpointsResponse* reply);
 
 }  // namespace fcmi::server

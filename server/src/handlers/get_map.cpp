@@ -20,11 +20,12 @@ grpc::Status GetMap(ServiceContext& service, const v1::GetMapRequest& request,
                 std::to_string(cells * sizeof(float)) + " bytes, over this server's message " +
                 "limit of " + std::to_string(service.limits.max_message_bytes) +
                 " bytes: ask for a smaller region");
-    auto [grid, version] = entry->LatestGrid();
+    // Only the region is copied under the map's lock, which its updates wait for.
+    const auto [region_cells, version] = entry->LatestCells(region);
     reply->mutable_info()->set_version(version);
     auto* values = reply->mutable_cells()->mutable_values();
     values->Reserve(static_cast<int>(cells));
-    for (const float v : Crop(grid.cells(), grid.width(), region)) {
+    for (const float v : region_cells) {
       values->Add(OccupancyGrid::IsUnknown(v) ? -1.0F : v);
     }
   });

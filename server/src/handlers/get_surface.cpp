@@ -8,10 +8,12 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
   return Guarded([&] {
     ValidateMapId(request.map_id());
     const auto entry = service.registry.Find(request.map_id());
+    const SurfaceQuery query = ToSurfaceQuery(request, entry->config());
+    const auto registration = entry->OpenStream([&context] { context.TryCancel(); });
     const auto snapshot = AwaitSnapshot(service, *entry, context);
-    const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, request);
+    const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, query);
     const bool sent = SendSurfaceChunks(
-        result, request.encoding(), service.limits,
+        result, query.encoding, service.limits,
         [&](const v1::SurfaceChunk& chunk) { return !Ended(context) && writer.Write(chunk); });
     Require(sent, grpc::StatusCode::CANCELLED, "the call ended while the surface was sent");
   });

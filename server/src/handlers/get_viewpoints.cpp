@@ -8,8 +8,9 @@ grpc::Status GetViewpoints(ServiceContext& service, grpc::ServerContext& context
   return Guarded([&] {
     ValidateMapId(request.map_id());
     const auto entry = service.registry.Find(request.map_id());
+    const ViewpointsQuery query = ToViewpointsQuery(request, entry->config(), service.limits);
     const auto snapshot = AwaitSnapshot(service, *entry, context);
-    ComputeViewpoints(service, context, *entry, *snapshot, request, reply);
+    ComputeViewpoints(service, context, *entry, *snapshot, query, reply);
   });
 }
 

@@ -17,6 +17,15 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
     const std::string& id = viewpoints ? request.viewpoints().map_id() : request.surface().map_id();
     ValidateMapId(id);
     const auto entry = service.registry.Find(id);
+    // Checked once, before the first wait: a malformed request is refused at once.
+    std::optional<ViewpointsQuery> viewpoints_query;
+    std::optional<SurfaceQuery> surface_query;
+    if (viewpoints) {
+      viewpoints_query = ToViewpointsQuery(request.viewpoints(), entry->config(), service.limits);
+    } else {
+      surface_query = ToSurfaceQuery(request.surface(), entry->config());
+    }
+    const auto registration = entry->OpenStream([&context] { context.TryCancel(); });
     std::optional<std::uint64_t> sent;
     while (!Ended(context)) {
       ThrowIfStopping(service);
@@ -29,7 +38,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
       std::uint64_t version = snapshot->version;
       if (viewpoints) {
         v1::WatchEvent event;
-        ComputeViewpoints(service, context, *entry, *snapshot, request.viewpoints(),
+        ComputeViewpoints(service, context, *entry, *snapshot, *viewpoints_query,
                           event.mutable_viewpoints());
         // Conditioned picks start from the newest state, which may be newer still.
         version = std::max(version, event.viewpoints().version());
@@ -37,8 +46,8 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
         ok = writer.Write(event);
       } else {
         const SurfaceResult result =
-            ComputeSurfaceResult(service, context, *entry, *snapshot, request.surface());
-        ok = SendSurfaceChunks(result, request.surface().encoding(), service.limits,
+            ComputeSurfaceResult(service, context, *entry, *snapshot, *surface_query);
+        ok = SendSurfaceChunks(result, surface_query->encoding, service.limits,
                                [&](v1::SurfaceChunk chunk) {
                                  v1::WatchEvent event;
                                  event.set_version(chunk.version());
