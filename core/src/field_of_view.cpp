@@ -92,7 +92,7 @@ BeamWindow FieldOfViewWindow(int beams, double fov) {
     throw std::invalid_argument("field of view must be in (0, 2 pi] radians, got " +
                                 NumberText(fov));
   }
-  if (fov >= kFullCircle - kFieldOfViewTolerance) return {0, beams};
+  if (IsFullCircle(fov)) return {0, beams};
   // Offsets t with -half <= t < half, in beams.
   const double dtheta = kFullCircle / beams;
   const double half = fov / 2.0 / dtheta;
@@ -108,7 +108,8 @@ int NearestHeadingIndex(int beams, double heading) {
   if (!std::isfinite(heading)) throw std::invalid_argument("heading must be finite");
   // Within one turn first: the heading in beam spacings could be past any int.
   const double turn = ReduceAngle(heading);
-  return Wrap(static_cast<int>(std::lround(turn / (kFullCircle / beams))), beams);
+  // Halves round up, not away from zero: +pi and -pi are one direction, and pick one beam.
+  return Wrap(static_cast<int>(std::floor(turn / (kFullCircle / beams) + 0.5)), beams);
 }
 
 double BestHeadingSurface::HeadingAt(int x, int y) const {

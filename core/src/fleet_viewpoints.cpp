@@ -76,7 +76,7 @@ class MeasurementBelief {
 std::vector<double> ScanAngles(int beams, double fov, double grid_heading) {
   const double dtheta = kFullCircle / beams;
   const BeamWindow window = FieldOfViewWindow(beams, fov);
-  const int heading = fov >= kFullCircle ? 0 : NearestHeadingIndex(beams, grid_heading);
+  const int heading = IsFullCircle(fov) ? 0 : NearestHeadingIndex(beams, grid_heading);
   std::vector<double> thetas;
   for (int t = 0; t < window.count; ++t) {
     const int j = ((heading + window.first + t) % beams + beams) % beams;
@@ -112,7 +112,7 @@ void ValidateFleet(const FleetOptions& fleet, const MiParams& params) {
         (c.heading && !std::isfinite(*c.heading))) {
       throw std::invalid_argument("claimed pose " + std::to_string(i) + " is not finite");
     }
-    if (fleet.fov < kFullCircle && !c.heading) {
+    if (!IsFullCircle(fleet.fov) && !c.heading) {
       throw std::invalid_argument("claimed pose " + std::to_string(i) +
                                   " needs a heading when the field of view is limited");
     }
@@ -132,7 +132,7 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   detail::ValidateQuery(grid, query);
   ValidateFleet(fleet, params);
   const std::vector<std::uint8_t> mask = CandidateMask(grid, query.candidates);
-  const bool limited = fleet.fov < kFullCircle;
+  const bool limited = !IsFullCircle(fleet.fov);
   const std::span<const float> prior_weights =
       state != nullptr ? state->information_weights() : std::span<const float>{};
   MeasurementBelief belief(grid, params, prior_weights);

@@ -123,12 +123,30 @@ struct MapState::Engine {
   double full_work = 0.0;            // WindowWork of a full pass
 };
 
+namespace {
+
+// A NaN would turn the comparisons that choose full passes and re-anchoring off in silence.
+void ValidateOptions(const MapStateOptions& options) {
+  if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
+    throw std::invalid_argument("rays_per_cell must be in 1..8");
+  }
+  if (options.max_incremental_passes < 0) {
+    throw std::invalid_argument("max_incremental_passes must not be negative");
+  }
+  if (!(options.max_relative_drift >= 0.0)) {
+    throw std::invalid_argument("max_relative_drift must be a non-negative number");
+  }
+  if (!(options.max_work_fraction >= 0.0)) {
+    throw std::invalid_argument("max_work_fraction must be a non-negative number");
+  }
+}
+
+}  // namespace
+
 MapState::MapState(OccupancyGrid grid, const MiParams& params, MapStateOptions options)
     : grid_(std::move(grid)), params_(params), options_(std::move(options)) {
   Validate(params_);
-  if (options_.rays_per_cell < 1 || options_.rays_per_cell > 8) {
-    throw std::invalid_argument("rays_per_cell must be in 1..8");
-  }
+  ValidateOptions(options_);
   engine_ = std::make_unique<Engine>(grid_, params_, options_);
   surface_ = {grid_.geometry(), std::vector<double>(grid_.geometry().CellCount(), 0.0)};
   Recompute();
@@ -339,9 +357,6 @@ RefreshStats MapState::Refresh() {
   auto sweep = [&](double weight) {
     std::vector<detail::SweepJob<double>> jobs;
     for (std::size_t i = 0; i < loops; ++i) {
-      if (options_.progress) {
-        options_.progress(0.5 * static_cast<double>(swept++) / static_cast<double>(loops));
-      }
       jobs.clear();
       for (const std::vector<const BeamPlan*>& plans_of_class : by_class) {
         if (i >= plans_of_class.size()) continue;
@@ -350,6 +365,9 @@ RefreshStats MapState::Refresh() {
             {std::span(plan.layout, 1), plan.windows, &engine_->Buffers(plan.layout->x_major), {}});
       }
       detail::SweepJobs<double>(jobs, weight, blocked_b1, *engine_->pool);
+      if (options_.progress) {
+        options_.progress(0.5 * static_cast<double>(++swept) / static_cast<double>(loops));
+      }
     }
   };
   sweep(-dtheta);  // the old samples, with the old rates

@@ -45,7 +45,7 @@ double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
 
 bool InFieldOfView(double theta, double heading, double fov) {
   // Bounds that fall on a beam within rounding count as on it, as in FieldOfViewWindow.
-  if (fov >= kFullCircle - kFieldOfViewTolerance) return true;
+  if (IsFullCircle(fov)) return true;
   // However narrow the field, the beam along the heading is in it.
   const double from_heading = AngleDifference(theta, heading);
   if (std::abs(from_heading) <= kFieldOfViewTolerance) return true;
@@ -60,6 +60,11 @@ double PoseEvaluator::Evaluate(GridPoint start, double heading, double fov, int 
   }
   (void)FieldOfViewWindow(1, fov);  // the range check every field of view gets
   const int n = beams > 0 ? beams : params_.beams;
+  // As for MiParams: the field-of-view tolerance is far below the spacing of this many beams.
+  if (n > kMaxBeams) {
+    throw std::invalid_argument("beams must be in 1.." + std::to_string(kMaxBeams) + ", got " +
+                                std::to_string(n));
+  }
   const double dtheta = kFullCircle / n;
   double sum = 0.0;
   for (int j = 0; j < n; ++j) {

@@ -8,8 +8,9 @@
 namespace fcmi {
 
 void Validate(const MiParams& params, const ParamNames& names) {
-  if (params.beams < 1 || params.beams > 100000) {
-    throw std::invalid_argument(std::string(names.beams) + " must be in 1..100000, got " +
+  if (params.beams < 1 || params.beams > kMaxBeams) {
+    throw std::invalid_argument(std::string(names.beams) + " must be in 1.." +
+                                std::to_string(kMaxBeams) + ", got " +
                                 std::to_string(params.beams));
   }
   if (!(params.ln_lambda > 0.0 && params.ln_lambda <= 700.0)) {

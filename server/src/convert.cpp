@@ -238,7 +238,7 @@ double ToFieldOfViewAngle(double fov, const MapConfig& config, const std::string
   if (fov == 0.0) return config.fov;
   Require(fov > 0.0 && fov <= kFullCircle + kFieldOfViewTolerance, StatusCode::INVALID_ARGUMENT,
           field + " must be in (0, 2 pi] radians");
-  return std::min(fov, kFullCircle);
+  return IsFullCircle(fov) ? kFullCircle : fov;
 }
 
 FieldOfViewRequest ToFieldOfView(const v1::FieldOfView& fov, bool present, const MapConfig& config,
@@ -316,6 +316,16 @@ void FillViewpoint(const Viewpoint& v, v1::Viewpoint* out) {
   out->set_mi(v.mi);
   out->set_cell_x(static_cast<std::uint32_t>(v.cell_x));
   out->set_cell_y(static_cast<std::uint32_t>(v.cell_y));
+}
+
+std::vector<float> Crop(std::span<const float> full, int width, const CellRect& r) {
+  std::vector<float> out;
+  out.reserve(static_cast<std::size_t>(r.width) * r.height);
+  for (int y = r.y; y < r.y + r.height; ++y) {
+    const auto row = full.begin() + static_cast<std::ptrdiff_t>(y) * width;
+    out.insert(out.end(), row + r.x, row + r.x + r.width);
+  }
+  return out;
 }
 
 }  // namespace fcmi::server

@@ -64,6 +64,8 @@ TEST(NearestHeadingIndex, AnyFiniteHeadingWithinOneTurn) {
   EXPECT_EQ(NearestHeadingIndex(200, 0.0), 0);
   EXPECT_EQ(NearestHeadingIndex(200, -kFullCircle / 200), 199);
   EXPECT_EQ(NearestHeadingIndex(200, 5 * kFullCircle + kPi), 100);
+  // pi / dtheta is 100.5 with 201 beams: +pi and -pi are one direction and pick one beam.
+  EXPECT_EQ(NearestHeadingIndex(201, kPi), NearestHeadingIndex(201, -kPi));
   for (const double far : {1e308, -1e308, 6e305, 1e20}) {
     const int index = NearestHeadingIndex(200, far);
     EXPECT_GE(index, 0) << far;

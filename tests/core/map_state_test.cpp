@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <atomic>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <random>
 #include <thread>
@@ -96,6 +97,44 @@ TEST(MapState, ProgressReportsEveryBeamAndCanAbandonAPass) {
   };
   EXPECT_THROW(MapState(grid, params, options), Stop);
   EXPECT_EQ(calls, 3);
+}
+
+// An incremental pass reports after each of its beams, in order, ending at 1.
+TEST(MapState, AnIncrementalPassReportsUpToOne) {
+  MiParams params;
+  params.beams = 24;
+  std::vector<double> reports;
+  bool first_pass_done = false;
+  MapStateOptions options = NeverReanchor();
+  options.progress = [&](double done) {
+    if (first_pass_done) reports.push_back(done);
+  };
+  MapState state(testing::RandomRooms(60, 40, 3), params, options);
+  first_pass_done = true;
+  std::mt19937_64 rng(5);
+  MapUpdate update;
+  update.patches.push_back(RandomPatch(rng, state.grid().geometry(), 4));
+  state.Submit(update);
+  ASSERT_FALSE(state.Refresh().full);
+  ASSERT_FALSE(reports.empty());
+  EXPECT_GT(reports.front(), 0.0);
+  EXPECT_DOUBLE_EQ(reports.back(), 1.0);
+  EXPECT_TRUE(std::is_sorted(reports.begin(), reports.end()));
+}
+
+TEST(MapState, OptionsThatWouldTurnItsChecksOffAreRefused) {
+  const OccupancyGrid grid = testing::RandomRooms(20, 20, 3);
+  const double nan = std::nan("");
+  for (const auto& spoil : std::vector<std::function<void(MapStateOptions&)>>{
+           [&](MapStateOptions& o) { o.max_work_fraction = nan; },
+           [&](MapStateOptions& o) { o.max_relative_drift = nan; },
+           [](MapStateOptions& o) { o.max_work_fraction = -0.1; },
+           [](MapStateOptions& o) { o.max_incremental_passes = -1; },
+           [](MapStateOptions& o) { o.rays_per_cell = 0; }}) {
+    MapStateOptions options;
+    spoil(options);
+    EXPECT_THROW(MapState(grid, MiParams{.beams = 8}, options), std::invalid_argument);
+  }
 }
 
 TEST(MapState, ThousandRandomPatchesAndCellsOnARandomMap) {

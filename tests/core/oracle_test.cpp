@@ -84,6 +84,13 @@ TEST(TraceRay, ACornerIsNotACrossing) {
 
 // The same pose, given in world coordinates (whose round trip moves it by about 1e-16), gives
 // the same MI, 45 degree beams included.
+TEST(PoseEvaluator, BeamsAreHeldToTheLimitOfTheParameters) {
+  const PoseEvaluator oracle(testing::RandomRooms(10, 10, 1), MiParams{.beams = 16});
+  EXPECT_THROW((void)oracle.Evaluate({5, 5}, 0.0, kFullCircle, kMaxBeams + 1),
+               std::invalid_argument);
+  EXPECT_GT(oracle.Evaluate({5, 5}, 0.0, kFullCircle, 64), 0.0);
+}
+
 TEST(PoseEvaluator, ACellCentreInWorldCoordinatesGivesTheCellsMi) {
   // Free space scattered with single occupied cells, which 45 degree beams pass corner to corner.
   std::vector<float> cells(40 * 40, 0.2F);

@@ -298,6 +298,10 @@ TEST(ConditionedViewpoints, ClaimedPosesConditionTheFirstPick) {
   // With a limited field of view, every pick has a heading, and claims need one.
   fleet.fov = std::numbers::pi / 2;
   EXPECT_THROW((void)ConditionedViewpoints(state, query, fleet), std::invalid_argument);
+  // Within the field-of-view tolerance of 2 pi is the whole circle, as for the surfaces.
+  fleet.fov = kFullCircle - 5e-7;
+  EXPECT_EQ(ConditionedViewpoints(state, query, fleet).at(0).cell_x, next.cell_x);
+  fleet.fov = std::numbers::pi / 2;
   fleet.claimed[0].heading = 0.0;
   query.k = 2;
   const std::vector<Viewpoint> limited = ConditionedViewpoints(state, query, fleet);

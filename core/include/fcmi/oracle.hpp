@@ -19,6 +19,11 @@ inline constexpr double kFullCircle = 2.0 * std::numbers::pi;
 // beams allowed (2 pi / 100000).
 inline constexpr double kFieldOfViewTolerance = 1e-6;
 
+// Whether a field of view is the whole circle, by the same tolerance.
+[[nodiscard]] inline bool IsFullCircle(double fov) {
+  return fov >= kFullCircle - kFieldOfViewTolerance;
+}
+
 // The angle in [-pi, pi] of the direction (cos a, sin a). Beyond one half turn it is taken
 // from cos and sin themselves, whose argument reduction is exact, so that a heading many turns
 // out points where the map's own rotation (the cos and sin of its yaw) says. std::remainder

@@ -11,6 +11,9 @@ enum class Semantics {
   kPerMetre,  // v = (1 - p) ^ resolution: p is per metre, so results do not depend on resolution
 };
 
+// The most beams a scan may have.
+inline constexpr int kMaxBeams = 100000;
+
 // Parameters of the mutual-information quantity (see docs/definition.md).
 struct MiParams {
   // Beams of a 360 degree scan, at angles 2 pi j / beams.
