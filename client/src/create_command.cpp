@@ -56,7 +56,7 @@ class CreateCommand final : public RemoteCommand {
     v1::MapInfo info;
     auto context = remote.Context();
     remote.Check(remote.stub().CreateMap(context.get(), request, &info), "create " + id_);
-    if (streamed) info.set_version(Upload(remote, grid));
+    if (streamed) info.set_version(UploadOrDelete(remote, grid));
     if (remote_.json) {
       JsonWriter json;
       json.BeginObject();
@@ -87,6 +87,27 @@ class CreateCommand final : public RemoteCommand {
     s->mutable_sensor()->set_ln_lambda(ln_lambda_);
     s->mutable_sensor()->set_fov(fov_deg_ * kRadiansPerDegree);
     return request;
+  }
+
+  // Upload, and if it fails, the map it was filling deleted: a map with only some of its cells
+  // would otherwise stay behind, and a second try would find its ID taken.
+  std::uint64_t UploadOrDelete(Remote& remote, const OccupancyGrid& grid) const {
+    try {
+      return Upload(remote, grid);
+    } catch (const RemoteError& e) {
+      v1::DeleteMapRequest request;
+      request.set_map_id(id_);
+      v1::DeleteMapResponse reply;
+      auto context = remote.Context();
+      const bool deleted = remote.stub().DeleteMap(context.get(), request, &reply).ok();
+      throw RemoteError(
+          std::string(e.what()) + (deleted ? "; the partly uploaded map was deleted"
+                                           : "; map " + id_ +
+                                                 " holds only part of its cells: delete "
+                                                 "it with 'fcmi delete " +
+                                                 id_ + "'"),
+          e.status());
+    }
   }
 
   // Streams the cells in bands of rows; returns the version after the last band.

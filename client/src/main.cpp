@@ -1,7 +1,10 @@
 // fcmi: mutual-information surfaces over occupancy grids, from the command line.
 
+#include <grpc/support/log.h>
+
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <cstdlib>
 #include <exception>
 #include <new>
 #include <string>
@@ -42,6 +45,13 @@ void PrintError(const std::string& message) {
   std::fprintf(stderr, "fcmi: error: %s\n", line.c_str());
 }
 
+// gRPC logs what it sees (a failed TLS handshake, say) on stderr in its own format, beside
+// the one line that says what failed. Set GRPC_VERBOSITY to see those lines again.
+void QuietGrpcLog() {
+  if (std::getenv("GRPC_VERBOSITY") != nullptr || std::getenv("GRPC_TRACE") != nullptr) return;
+  gpr_set_log_function([](gpr_log_func_args* /*args*/) {});
+}
+
 int Parse(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);
@@ -59,6 +69,7 @@ int Parse(CLI::App& app, int argc, char** argv) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  QuietGrpcLog();
   try {
     CLI::App app{"Mutual-information surfaces over occupancy grids for robot exploration.", "fcmi"};
     app.set_version_flag("--version", FCMI_VERSION);

@@ -8,6 +8,7 @@
 #include <limits>
 
 #include "angles.hpp"
+#include "fcmi/viewpoints.hpp"
 #include "json_writer.hpp"
 
 namespace fcmi::cli {
@@ -39,15 +40,15 @@ void AppendShortfall(std::string& out, const ComputeReport& report) {
       report.candidates == "free" ? "known free cell (occupancy below 0.25)" : "cell";
   if (report.top.empty()) {
     Append(out,
-           "\nno viewpoint: no %s with positive MI is at least %g m (--clearance) from every "
-           "occupied or unknown cell and the map's edge\n",
-           cells.c_str(), report.clearance_m);
+           "\nno viewpoint: no %s expects information (MI of at least %g) and is at least "
+           "%g m (--clearance) from every occupied or unknown cell and the map's edge\n",
+           cells.c_str(), kLeastViewpointMi, report.clearance_m);
   } else {
     Append(out,
-           "only %zu of %d viewpoints: no other %s with positive MI and %g m clearance is at "
+           "only %zu of %d viewpoints: no other %s with MI of at least %g and %g m clearance is at "
            "least %g m (--min-separation) from those listed\n",
-           report.top.size(), report.top_requested, cells.c_str(), report.clearance_m,
-           report.min_separation_m);
+           report.top.size(), report.top_requested, cells.c_str(), kLeastViewpointMi,
+           report.clearance_m, report.min_separation_m);
   }
 }
 

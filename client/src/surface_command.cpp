@@ -31,6 +31,10 @@ class SurfaceCommand final : public RemoteCommand {
     heading_->check(ClosedRange(-360, 360));
     best_ = app_->add_flag("--best-heading", best_heading_, "Each cell's best heading");
     heading_->excludes(best_);
+    best_out_ = app_->add_option("--best-heading-out", best_heading_out_,
+                                 "Write each cell's best heading (float32 radians, world frame) "
+                                 "as .npy; needs a field of view below 360 degrees");
+    heading_->excludes(best_out_);
     app_->add_option("--encoding", encoding_, "float32 or uint16 on the wire")
         ->check(CLI::IsMember({"float32", "uint16"}))
         ->capture_default_str();
@@ -43,31 +47,31 @@ class SurfaceCommand final : public RemoteCommand {
     request.set_map_id(id_);
     if (!roi_.empty()) {
       const std::vector<double> r = ParseNumbers(roi_, 4, 4, "--roi");
-      for (const double v : r) {
-        if (v < 0) throw UsageError("--roi must not be negative");
-      }
-      *request.mutable_region() = RegionMessage({static_cast<int>(r[0]), static_cast<int>(r[1]),
-                                                 static_cast<int>(r[2]), static_cast<int>(r[3])});
+      const std::string what = "--roi " + roi_;
+      *request.mutable_region() = RegionMessage(
+          {static_cast<int>(CellIndex(r[0], what)), static_cast<int>(CellIndex(r[1], what)),
+           static_cast<int>(CellIndex(r[2], what)), static_cast<int>(CellIndex(r[3], what))});
     }
     request.set_encoding(encoding_ == "uint16" ? v1::SURFACE_ENCODING_UINT16
                                                : v1::SURFACE_ENCODING_FLOAT32);
     if (fov_deg_ > 0) request.mutable_field_of_view()->set_fov(fov_deg_ * kRadiansPerDegree);
     if (heading_->count() > 0) {
       request.mutable_field_of_view()->set_heading_rad(heading_deg_ * kRadiansPerDegree);
-    } else if (best_heading_) {
+    } else if (best_heading_ || !best_heading_out_.empty()) {
       request.mutable_field_of_view()->set_best_heading(true);
     }
     // Checked before the fetch; written all or none.
-    const std::vector<NamedOutput> outputs =
-        ResolveNamedOutputs({{"--out", &out_}, {"--png", &png_}});
+    const std::vector<NamedOutput> outputs = ResolveNamedOutputs(
+        {{"--out", &out_}, {"--png", &png_}, {"--best-heading-out", &best_heading_out_}});
     const FetchedSurface surface = FetchSurface(remote, request);
+    if (!best_heading_out_.empty() && surface.best_heading.empty()) {
+      throw UsageError(
+          "--best-heading-out: the surface of " + id_ +
+          " is a 360 degree one, without headings; give --fov below 360 (nothing was written)");
+    }
     io::OutputSet staged;
     for (const NamedOutput& output : outputs) {
-      staged.Stage(output.target,
-                   output.option == std::string_view("--out")
-                       ? io::EncodeNpy(surface.mi, surface.region.height, surface.region.width)
-                       : io::EncodePng(RenderSurfaceHeatmap(
-                             surface, FetchRegionGrid(remote, id_, surface.region), {})));
+      staged.Stage(output.target, Encode(remote, surface, output.option));
     }
     staged.Commit();
     float peak = 0.0F;
@@ -85,7 +89,7 @@ class SurfaceCommand final : public RemoteCommand {
                    id_.c_str(), static_cast<unsigned long long>(surface.version),
                    surface.region.width, surface.region.height, surface.region.x, surface.region.y,
                    peak);
-      for (const std::string* path : {&out_, &png_}) {
+      for (const std::string* path : {&out_, &png_, &best_heading_out_}) {
         if (!path->empty()) std::fprintf(summary, "wrote %s\n", path->c_str());
       }
     }
@@ -93,8 +97,20 @@ class SurfaceCommand final : public RemoteCommand {
   }
 
  private:
+  // What the output named by `option` gets.
+  std::string Encode(Remote& remote, const FetchedSurface& surface, std::string_view option) const {
+    const CellRect& region = surface.region;
+    if (option == "--out") return io::EncodeNpy(surface.mi, region.height, region.width);
+    if (option == "--best-heading-out") {
+      return io::EncodeNpy(surface.best_heading, region.height, region.width);
+    }
+    return io::EncodePng(RenderSurfaceHeatmap(surface, FetchRegionGrid(remote, id_, region), {}));
+  }
+
   CLI::Option* heading_ = nullptr;
   CLI::Option* best_ = nullptr;
+  CLI::Option* best_out_ = nullptr;
+  std::string best_heading_out_;
   std::string out_;
   std::string png_;
   std::string roi_;

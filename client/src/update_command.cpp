@@ -86,17 +86,6 @@ class UpdateCommand final : public RemoteCommand {
     return request;
   }
 
-  // A cell index as given on the command line: a whole number that fits the protocol, never
-  // wrapped onto another cell. The server says whether it lies in the map.
-  static std::uint32_t CellIndex(double value, const std::string& what) {
-    if (!(value >= 0.0 && value <= kMaxIndex) || value != std::floor(value)) {
-      throw UsageError(what + ": x and y must be whole numbers in 0.." + std::to_string(kMaxIndex));
-    }
-    return static_cast<std::uint32_t>(value);
-  }
-  // Far past the longest side a map may have (65536), and within an int.
-  static constexpr std::uint32_t kMaxIndex = 1U << 30;
-
   static void AddPatch(v1::UpdateMapRequest& request, const OccupancyGrid& patch, int x, int y) {
     v1::Patch* p = request.add_patches();
     p->set_x(static_cast<std::uint32_t>(x));

@@ -80,7 +80,6 @@ class WatchCommand final : public RemoteCommand {
 
   int Run() override {
     Remote remote(remote_);
-    if (!png_dir_.empty()) std::filesystem::create_directories(png_dir_);
     v1::WatchRequest request;
     *request.mutable_viewpoints() = ViewpointsRequest(id_, args_);
     // A watch runs until stopped: no deadline.
@@ -92,7 +91,7 @@ class WatchCommand final : public RemoteCommand {
       LatestEvent events(context, *reader);
       while (const std::optional<v1::WatchEvent> event = events.Take()) {
         Print(event->viewpoints());
-        if (!png_dir_.empty()) Picture(remote, event->viewpoints());
+        if (!png_dir_.empty()) Picture(remote, request, event->viewpoints());
         std::fflush(stdout);
         if (count_ > 0 && ++seen >= count_) break;
       }
@@ -115,9 +114,15 @@ class WatchCommand final : public RemoteCommand {
     }
   }
 
-  void Picture(Remote& remote, const v1::GetViewpointsResponse& reply) const {
+  void Picture(Remote& remote, const v1::WatchRequest& watch,
+               const v1::GetViewpointsResponse& reply) const {
     v1::GetSurfaceRequest request;
     request.set_map_id(id_);
+    // The surface the viewpoints were picked on: with a limited field of view, the best
+    // heading's.
+    if (watch.viewpoints().has_field_of_view()) {
+      *request.mutable_field_of_view() = watch.viewpoints().field_of_view();
+    }
     const FetchedSurface surface = FetchSurface(remote, request);
     // The server serves only its newest surface: when this reader has fallen behind, that is
     // not the surface these viewpoints were picked on, and a picture would mix two versions.
@@ -135,6 +140,8 @@ class WatchCommand final : public RemoteCommand {
                        v.mi(),
                        std::nullopt});
     }
+    // Made only now: a watch that fails before its first picture leaves no directory behind.
+    std::filesystem::create_directories(png_dir_);
     const std::string path = png_dir_ + "/" + id_ + "-v" + std::to_string(reply.version()) + ".png";
     WriteSurfacePng(path, surface, FetchRegionGrid(remote, id_, surface.region), marks);
   }

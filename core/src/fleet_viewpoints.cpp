@@ -93,7 +93,9 @@ std::optional<std::size_t> BestCandidate(std::span<const T> mi,
                                          std::span<const GridPoint> taken, double separation) {
   std::optional<std::size_t> best;
   for (std::size_t i = 0; i < mi.size(); ++i) {
-    if (mask[i] == 0 || !(mi[i] > T(0)) || (best && mi[i] <= mi[*best])) continue;
+    if (mask[i] == 0 || !(mi[i] >= T(kLeastViewpointMi)) || (best && mi[i] <= mi[*best])) {
+      continue;
+    }
     const int x = static_cast<int>(i % static_cast<std::size_t>(geometry.width));
     const int y = static_cast<int>(i / static_cast<std::size_t>(geometry.width));
     if (detail::FarEnough(geometry, x, y, taken, separation)) best = i;

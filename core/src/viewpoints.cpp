@@ -125,7 +125,7 @@ std::vector<Viewpoint> SortedTop(std::span<const T> mi, const GridGeometry& surf
   const std::vector<std::uint8_t> mask = CandidateMask(grid, query.candidates);
   std::vector<std::size_t> order;
   for (std::size_t i = 0; i < mi.size(); ++i) {
-    if (mask[i] != 0 && mi[i] > T(0)) order.push_back(i);
+    if (mask[i] != 0 && mi[i] >= T(kLeastViewpointMi)) order.push_back(i);
   }
   // Best first, ties by lower index. The picks nearly always come from the top few thousand
   // candidates, so those are sorted first and the rest only if they run out.

@@ -142,6 +142,26 @@ TEST(TopViewpoints, GreedyBestFirstWithSeparation) {
   EXPECT_THROW((void)TopViewpoints(surface, grid, ViewpointQuery{.k = -1}), std::invalid_argument);
 }
 
+// A fully known map has nothing to tell: no viewpoint, by either selection, though the rate
+// clip leaves a tiny positive MI everywhere.
+TEST(TopViewpoints, NoneOnAFullyKnownMap) {
+  std::vector<float> cells(40 * 30, 0.0F);
+  for (int x = 0; x < 40; ++x) cells[static_cast<std::size_t>(15 * 40 + x)] = 1.0F;
+  const OccupancyGrid grid(GridGeometry{40, 30, 0.05, {}}, cells);
+  const MiParams params{.beams = 32};
+  const Surface<float> surface = ComputeSurface(grid, params);
+  EXPECT_GT(*std::max_element(surface.mi.begin(), surface.mi.end()), 0.0F);
+  ViewpointQuery query;
+  query.k = 3;
+  query.candidates.require_known_free = false;
+  EXPECT_TRUE(TopViewpoints(surface, grid, query).empty());
+  EXPECT_TRUE(ConditionedViewpoints(MapState(grid, params), query).empty());
+  // One uncertain cell is enough to be worth a look.
+  cells[0] = 0.5F;
+  const OccupancyGrid one_unknown(grid.geometry(), cells);
+  EXPECT_FALSE(TopViewpoints(ComputeSurface(one_unknown, params), one_unknown, query).empty());
+}
+
 // A surface of another shape is refused, even one with the same number of cells.
 TEST(TopViewpoints, RefuseASurfaceOfAnotherShape) {
   const OccupancyGrid grid = testing::RandomMap(50, 40, 3);

@@ -334,10 +334,6 @@ TEST_F(CliTest, BadInputFilesFailWithOneLine) {
   ExpectError(
       {"compute", Npy("short.npy", testing::NpyBytes(1, header, std::string(4, '\0'))).string()}, 1,
       "truncated");
-  ExpectError({"compute", Npy("f.npy", testing::NpyBytes(1, Dict("<f4", "(2, 2)", true),
-                                                         testing::FloatBytes({0, 0, 0, 0})))
-                              .string()},
-              1, "Fortran");
   ExpectError(
       {"compute",
        Npy("i.npy", testing::NpyBytes(1, Dict("<i8", "(1, 1)"), std::string(8, '\0'))).string()},

@@ -223,11 +223,19 @@ TEST_F(NpyTest, CorruptHeaderText) {
   }
 }
 
-TEST_F(NpyTest, FortranOrderIsRejected) {
-  const std::string message =
-      GridError(NpyBytes(1, Dict("<f4", "(1, 2)", true), FloatBytes({0.0F, 1.0F})));
-  EXPECT_NE(message.find("Fortran order"), std::string::npos) << message;
-  EXPECT_NE(message.find("ascontiguousarray"), std::string::npos) << message;
+// np.save of a transposed array writes it column-major: element [y][x] comes x * height + y
+// into the data.
+TEST_F(NpyTest, FortranOrderIsReadAsTheArrayItIs) {
+  const fs::path path = Write(
+      "fortran.npy",
+      NpyBytes(1, Dict("<f4", "(2, 3)", true), FloatBytes({0.0F, 0.1F, 0.2F, 0.3F, 0.4F, 0.5F})));
+  const NpyArray array = ReadNpy(path);
+  ASSERT_EQ(array.height, 2);
+  ASSERT_EQ(array.width, 3);
+  EXPECT_EQ(array.at(0, 0), 0.0F);
+  EXPECT_EQ(array.at(1, 0), 0.1F);
+  EXPECT_EQ(array.at(0, 1), 0.2F);
+  EXPECT_EQ(array.at(1, 2), 0.5F);
 }
 
 TEST_F(NpyTest, UnsupportedDtypes) {

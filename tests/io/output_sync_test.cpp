@@ -2,6 +2,7 @@
 // directory after the rename. A separate binary: it replaces fsync to watch and fail it.
 
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <sys/stat.h>
 #include <sys/syscall.h>
 #include <unistd.h>
@@ -10,8 +11,6 @@
 #include <cerrno>
 #include <filesystem>
 #include <string>
-
-#include <gtest/gtest.h>
 
 #include "fcmi/io/error.hpp"
 #include "fcmi/io/output_files.hpp"
@@ -78,8 +77,7 @@ TEST_F(OutputSyncTest, AFileThatCannotBeSyncedReplacesNothing) {
     outputs.Stage(target, "new");
     ADD_FAILURE() << "staged although the data could not be synced";
   } catch (const IoError& error) {
-    EXPECT_NE(std::string(error.what()).find("write failed: Input/output error"),
-              std::string::npos)
+    EXPECT_NE(std::string(error.what()).find("write failed: Input/output error"), std::string::npos)
         << error.what();
   }
   EXPECT_EQ(testing::ReadFile(dir_ / "a.npy"), "old");

@@ -189,18 +189,18 @@ TEST_F(ClientTest, PatchesLandWhereTheirWorldCoordinatesSay) {
   ASSERT_EQ(Fcmi({"update", "m", "--patch", placed.string(), "--at", "0,0"}).status, 0);
   for (const int cell : {0, 1, kSide, kSide + 1}) expected[static_cast<std::size_t>(cell)] = 1.0F;
   EXPECT_EQ(CellsOf(server_->stub(), "m"), expected);
-  ExpectError(
-      {"update", "m", "--patch", WriteYamlPatch(dir_.path(), "fine", 0.05, "[0.5, 0.3, 0]").string()}, 1,
-      "resolution 0.05 m/cell is not the map's 0.1");
-  ExpectError(
-      {"update", "m", "--patch", WriteYamlPatch(dir_.path(), "off", 0.1, "[0.55, 0.3, 0]").string()}, 1,
-      "not on a cell corner");
-  ExpectError(
-      {"update", "m", "--patch", WriteYamlPatch(dir_.path(), "out", 0.1, "[-0.5, 0.3, 0]").string()}, 1,
-      "outside");
-  ExpectError(
-      {"update", "m", "--patch", WriteYamlPatch(dir_.path(), "turned", 0.1, "[0.5, 0.3, 1.0]").string()},
-      1, "yaw");
+  ExpectError({"update", "m", "--patch",
+               WriteYamlPatch(dir_.path(), "fine", 0.05, "[0.5, 0.3, 0]").string()},
+              1, "resolution 0.05 m/cell is not the map's 0.1");
+  ExpectError({"update", "m", "--patch",
+               WriteYamlPatch(dir_.path(), "off", 0.1, "[0.55, 0.3, 0]").string()},
+              1, "not on a cell corner");
+  ExpectError({"update", "m", "--patch",
+               WriteYamlPatch(dir_.path(), "out", 0.1, "[-0.5, 0.3, 0]").string()},
+              1, "outside");
+  ExpectError({"update", "m", "--patch",
+               WriteYamlPatch(dir_.path(), "turned", 0.1, "[0.5, 0.3, 1.0]").string()},
+              1, "yaw");
   EXPECT_EQ(CellsOf(server_->stub(), "m"), expected);
 }
 
@@ -324,6 +324,89 @@ TEST_F(ClientTest, ViewpointsEvalAndWatch) {
   }
   stbi_image_free(pixels);
   ExpectError({"watch", "nope", "--count", "1"}, 1, "no map nope");
+}
+
+// Pixels that differ between two PNG files of one size (-1 if they cannot be compared).
+int DifferingPixels(const fs::path& a, const fs::path& b) {
+  int w[2] = {0, 0};
+  int h[2] = {0, 0};
+  int channels = 0;
+  unsigned char* pa = stbi_load(a.c_str(), &w[0], &h[0], &channels, 3);
+  unsigned char* pb = stbi_load(b.c_str(), &w[1], &h[1], &channels, 3);
+  int differing = -1;
+  if (pa != nullptr && pb != nullptr && w[0] == w[1] && h[0] == h[1]) {
+    differing = 0;
+    for (std::size_t i = 0; i < static_cast<std::size_t>(w[0]) * h[0]; ++i) {
+      differing += std::equal(pa + 3 * i, pa + 3 * i + 3, pb + 3 * i) ? 0 : 1;
+    }
+  }
+  stbi_image_free(pa);
+  stbi_image_free(pb);
+  return differing;
+}
+
+TEST_F(ClientTest, PicturesAndHeadingsFollowTheFieldOfView) {
+  ASSERT_EQ(
+      Fcmi({"create", "m", (kMaps / "classroom_incomplete_small.yaml").string(), "--beams", "36"})
+          .status,
+      0);
+  const fs::path mi = dir_ / "mi.npy";
+  const fs::path headings = dir_ / "headings.npy";
+  const CommandResult best = Fcmi({"surface", "m", "--fov", "90", "--out", mi.string(),
+                                   "--best-heading-out", headings.string()});
+  ASSERT_EQ(best.status, 0) << best.err;
+  const io::testing::SimpleNpy read = io::testing::ParseNpyFloat32(io::testing::ReadFile(headings));
+  EXPECT_EQ(read.shape, (std::vector<std::size_t>{90, 90}));
+  for (const float heading : read.values) {
+    ASSERT_LE(std::abs(heading), 3.1416F);
+  }
+  const fs::path unused = dir_ / "unused.npy";
+  ExpectError({"surface", "m", "--best-heading-out", unused.string()}, 2, "360 degree");
+  EXPECT_FALSE(fs::exists(unused));
+  ExpectError({"surface", "m", "--roi", "1.7,2,5,3"}, 2, "whole numbers");
+  ExpectError({"surface", "m", "--roi", "0,0,5e9,3"}, 2, "whole numbers");
+
+  // A watch's picture shows the surface its viewpoints were picked on: here the best heading's.
+  const fs::path pictures = dir_ / "pictures";
+  const CommandResult watch = Fcmi(
+      {"watch", "m", "-k", "2", "--fov", "90", "--count", "1", "--png-dir", pictures.string()});
+  ASSERT_EQ(watch.status, 0) << watch.err;
+  const fs::path narrow = dir_ / "narrow.png";
+  const fs::path full = dir_ / "full.png";
+  ASSERT_EQ(Fcmi({"surface", "m", "--fov", "90", "--png", narrow.string()}).status, 0);
+  ASSERT_EQ(Fcmi({"surface", "m", "--png", full.string()}).status, 0);
+  const int from_narrow = DifferingPixels(pictures / "m-v0.png", narrow);
+  const int from_full = DifferingPixels(pictures / "m-v0.png", full);
+  ASSERT_GE(from_narrow, 0);
+  EXPECT_LT(10 * from_narrow, from_full) << from_narrow << " " << from_full;
+  // A watch that fails makes no directory.
+  ExpectError({"watch", "nope", "--count", "1", "--png-dir", (dir_ / "made").string()}, 1,
+              "no map nope");
+  EXPECT_FALSE(fs::exists(dir_ / "made"));
+}
+
+// A large map goes up in bands after its creation: when a band is refused, the map it was
+// filling is deleted, so that nothing half-made stays behind under its ID.
+TEST(ClientCreate, AFailedUploadLeavesNoMapBehind) {
+  io::testing::TempDir dir;
+  const int port = testing::FreePort();
+  testing::ServerProcess server(dir / "data", port, {"--max-patch-cells", "100000"});
+  ASSERT_TRUE(server.started());
+  const fs::path map = dir / "big.npy";
+  io::testing::WriteFile(
+      map, io::testing::NpyBytes(
+               1, "{'descr': '<f4', 'fortran_order': False, 'shape': (1100, 1000), }\n",
+               io::testing::FloatBytes(std::vector<float>(1100 * 1000, 0.0F))));
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  const CommandResult run = io::testing::RunCommand(
+      kFcmi, {"create", "big", map.string(), "--beams", "8", "--server", address}, dir.path());
+  EXPECT_EQ(run.status, 1) << run.err;
+  EXPECT_NE(run.err.find("patch limit"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("the partly uploaded map was deleted"), std::string::npos) << run.err;
+  const CommandResult list =
+      io::testing::RunCommand(kFcmi, {"list", "--server", address}, dir.path());
+  EXPECT_EQ(list.status, 0);
+  EXPECT_EQ(list.out.find("big"), std::string::npos) << list.out;
 }
 
 TEST(ClientTokens, TokenFlagAndEnvironment) {

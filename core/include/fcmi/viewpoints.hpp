@@ -44,6 +44,12 @@ struct CandidateOptions {
 [[nodiscard]] std::vector<std::uint8_t> CandidateMask(const OccupancyGrid& grid,
                                                       const CandidateOptions& options);
 
+// The least MI (nat-cells) a viewpoint must expect. Below it a cell has nothing to tell: the
+// rate clip leaves about 1e-25 everywhere on a fully known map, and incremental passes about
+// 1e-12 on occupied cells. A planner must see that nothing is left to explore, not be sent to
+// such cells.
+inline constexpr double kLeastViewpointMi = 1e-9;
+
 struct Viewpoint {
   int cell_x = 0;
   int cell_y = 0;

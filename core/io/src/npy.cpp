@@ -233,9 +233,6 @@ std::string ShapeText(const std::vector<std::uint64_t>& shape) {
 }
 
 void CheckShape(const fs::path& path, const NpyHeader& header) {
-  if (header.fortran_order) {
-    Fail(path, "array is in Fortran order; save it with np.save(f, np.ascontiguousarray(a))");
-  }
   if (header.shape.size() != 2) {
     Fail(path, "expected a 2-D array (height, width), got shape " + ShapeText(header.shape));
   }
@@ -309,6 +306,16 @@ std::vector<double> DecodeData(std::ifstream& in, const fs::path& path, const Dt
   return values;
 }
 
+std::vector<double> RowMajor(const std::vector<double>& column_major, int height, int width) {
+  std::vector<double> out(column_major.size());
+  const auto h = static_cast<std::size_t>(height);
+  const auto w = static_cast<std::size_t>(width);
+  for (std::size_t x = 0; x < w; ++x) {
+    for (std::size_t y = 0; y < h; ++y) out[y * w + x] = column_major[x * h + y];
+  }
+  return out;
+}
+
 template <typename T>
 void AppendLittle(std::string& out, T value) {
   using U = UIntOfSize<sizeof(T)>;
@@ -369,6 +376,8 @@ NpyArray ReadNpy(const fs::path& path) {
   array.width = static_cast<int>(header.shape[1]);
   array.values =
       DecodeData(in, path, dtype, header.shape[0] * header.shape[1], file_size - data_offset);
+  // Column-major data (np.save of a transposed array): element [y][x] is at x * height + y.
+  if (header.fortran_order) array.values = RowMajor(array.values, array.height, array.width);
   return array;
 }
 
