@@ -103,6 +103,12 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->envname("FCMI_MAX_POSES")
       ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
+  app.add_option("--max-pose-work", l.max_pose_work,
+                 "Most cell steps one evaluation request may trace (poses x beams in view x "
+                 "(width + height))")
+      ->envname("FCMI_MAX_POSE_WORK")
+      ->check(fcmi::support::AtLeast(1))
+      ->capture_default_str();
 }
 
 int Run(int argc, char** argv) {

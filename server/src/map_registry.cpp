@@ -195,6 +195,7 @@ std::shared_ptr<MapEntry> MapRegistry::Find(const std::string& id) const {
 void MapRegistry::Delete(const std::string& id) {
   const std::shared_ptr<MapEntry> entry = Find(id);
   {
+    const std::scoped_lock compaction_lock(entry->compaction_mutex_);
     // Under the map's lock an update is either stored before the deletion (and deleted with
     // the map) or refused after it: none may land in the store for a map that is gone. The
     // registry's lock is not held here, so the store write holds up only this map.
@@ -245,6 +246,7 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
                                   std::optional<std::uint64_t> expected_version) {
   MapEntry& entry = *entry_ptr;
   std::uint64_t version = 0;
+  std::optional<std::pair<OccupancyGrid, std::uint64_t>> compaction;  // the grid and its version
   {
     const std::scoped_lock lock(entry.mutex_);
     Require(!entry.deleted_, StatusCode::NOT_FOUND, "no map " + entry.id());
@@ -258,10 +260,15 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
     ApplyUpdate(update, entry.latest_);
     entry.version_ = version;
     QueueForRefresh(entry, std::move(update));
-    if (store_ != nullptr && version >= entry.compacted_version_ + kCompactEvery) {
-      CompactStored(entry);
+    if (store_ != nullptr && !entry.compacting_ &&
+        version >= entry.compacted_version_ + kCompactEvery) {
+      entry.compacting_ = true;
+      compaction.emplace(entry.latest_, version);
     }
   }
+  // Written without the map's lock: its readers, its listing and the compute thread's checks
+  // do not wait for a whole grid to reach the disk.
+  if (compaction) CompactStored(entry, compaction->first, compaction->second);
   ScheduleRefresh(entry_ptr);
   return version;
 }
@@ -280,15 +287,24 @@ void MapRegistry::QueueForRefresh(MapEntry& entry, MapUpdate update) {
   entry.pending_.push_back(std::move(update));
 }
 
-void MapRegistry::CompactStored(MapEntry& entry) {
-  // The update is already recorded: a failed compaction only leaves a longer log to replay,
-  // and is tried again with the next update.
-  try {
-    store_->Compact(entry.id(), entry.latest_, entry.version_);
-    entry.compacted_version_ = entry.version_;
-  } catch (const std::exception& e) {
-    spdlog::warn("map {}: compaction deferred: {}", entry.id(), e.what());
+void MapRegistry::CompactStored(MapEntry& entry, const OccupancyGrid& grid, std::uint64_t version) {
+  // Deletion waits for this lock, so no compaction can land after the map's rows are gone and
+  // overwrite a new map of the same ID.
+  const std::scoped_lock compaction_lock(entry.compaction_mutex_);
+  bool done = false;
+  if (!entry.deleted()) {
+    // The update is already recorded: a failed compaction only leaves a longer log to replay,
+    // and is tried again with a later update.
+    try {
+      store_->Compact(entry.id(), grid, version);
+      done = true;
+    } catch (const std::exception& e) {
+      spdlog::warn("map {}: compaction deferred: {}", entry.id(), e.what());
+    }
   }
+  const std::scoped_lock lock(entry.mutex_);
+  entry.compacting_ = false;
+  if (done) entry.compacted_version_ = std::max(entry.compacted_version_, version);
 }
 
 void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {

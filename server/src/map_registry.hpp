@@ -89,6 +89,8 @@ class MapEntry {
   std::condition_variable changed_;
   std::uint64_t version_ = 0;
   std::uint64_t compacted_version_ = 0;  // of the store's snapshot, as far as known
+  bool compacting_ = false;              // a compaction is being written
+  std::mutex compaction_mutex_;          // held while one is, and by the deletion
   OccupancyGrid latest_;
   std::vector<MapUpdate> pending_;
   std::uint64_t pending_cells_ = 0;
@@ -165,8 +167,8 @@ class MapRegistry {
   void Refresh(MapEntry& entry);
   // Keeps an accepted update for the next refresh; entry.mutex_ held.
   static void QueueForRefresh(MapEntry& entry, MapUpdate update);
-  // Replaces the map's stored snapshot with its latest grid; entry.mutex_ held.
-  void CompactStored(MapEntry& entry);
+  // Replaces the map's stored snapshot with `grid` at `version`; entry.mutex_ not held.
+  void CompactStored(MapEntry& entry, const OccupancyGrid& grid, std::uint64_t version);
 
   ServerLimits limits_;
   ComputeScheduler& scheduler_;

@@ -18,6 +18,10 @@ struct ServerLimits {
   std::size_t max_message_bytes = std::size_t{64} << 20;
   std::uint32_t max_viewpoints = 1000;
   std::size_t max_poses = 10000;
+  // Most cell steps one evaluation request may trace: poses x beams in view x (width + height),
+  // the longest a ray can be. Exact evaluation runs on the call's own thread, outside the
+  // compute pool, so one request must not take a core for hours.
+  std::uint64_t max_pose_work = std::uint64_t{1} << 32;
   // How long a streaming call of a deleted map may stay open before it is cancelled.
   std::chrono::milliseconds stuck_stream_grace{10000};
 

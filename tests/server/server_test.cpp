@@ -10,6 +10,7 @@
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <numbers>
 #include <thread>
 
 #include "../core/test_maps.hpp"
@@ -612,6 +613,35 @@ TEST_F(Server, EvaluatesPosesExactly) {
   request.set_fov(1.0);  // needs headings
   EXPECT_EQ(stub_->EvaluatePoses(&context2, request, &reply).error_code(),
             StatusCode::INVALID_ARGUMENT);
+}
+
+// A request is held to its work bound, poses x beams in view x (width + height), up front.
+TEST_F(Server, PoseEvaluationsAreHeldToTheirWorkLimit) {
+  options_.limits.max_pose_work = 50000;
+  Start();
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(60, 40, 8))).ok());
+  auto evaluate = [&](int poses, double fov) {
+    grpc::ClientContext context;
+    v1::EvaluatePosesRequest request;
+    request.set_map_id("m");
+    request.set_fov(fov);
+    for (int i = 0; i < poses; ++i) {
+      v1::Pose* pose = request.add_poses();
+      pose->set_x(0.5);
+      pose->set_y(0.5);
+      pose->set_heading(0.0);
+    }
+    v1::EvaluatePosesResponse reply;
+    return stub_->EvaluatePoses(&context, request, &reply);
+  };
+  // 64 beams, rays of at most 100 cells: 7 poses are 44800 cells, 8 are 51200.
+  EXPECT_TRUE(evaluate(7, 0.0).ok());
+  const grpc::Status over = evaluate(8, 0.0);
+  EXPECT_EQ(over.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(over.error_message().find("--max-pose-work"), std::string::npos)
+      << over.error_message();
+  // Half the circle in view is half the beams.
+  EXPECT_TRUE(evaluate(14, std::numbers::pi).ok());
 }
 
 // Exact evaluations run on the handler thread, one pose after another: deleting the map ends
