@@ -177,10 +177,25 @@ void MapRegistry::Restore(const std::string& id, const MapConfig& config, Occupa
   auto entry = std::make_shared<MapEntry>(id, config, std::move(grid));
   entry->version_ = version;
   entry->compacted_version_ = snapshot_version;
+  const GridGeometry& g = config.geometry;
+  bool past_limits = false;
   {
     const std::scoped_lock lock(mutex_);
+    past_limits = g.CellCount() > limits_.max_cells_per_map ||
+                  static_cast<std::uint64_t>(std::max(g.width, g.height)) > limits_.MaxSide() ||
+                  total_cells_ + g.CellCount() > limits_.max_total_cells ||
+                  maps_.size() >= limits_.max_maps;
     maps_.emplace(id, entry);
-    total_cells_ += config.geometry.CellCount();
+    total_cells_ += g.CellCount();
+  }
+  // Kept maps are served whatever the limits are now: refusing one would hide data the store
+  // holds. The operator hears of it, and requests that cannot be answered say why.
+  if (past_limits) {
+    spdlog::warn(
+        "map {} ({} x {} cells) is past this server's limits (--max-cells-per-map, "
+        "--max-total-cells, --max-maps, or the side --max-message-bytes allows); it is served, "
+        "and what it can no longer answer is refused with the reason",
+        id, g.width, g.height);
   }
   ScheduleRefresh(entry);
 }

@@ -904,6 +904,29 @@ TEST_F(Server, ReadersSeeConsistentSnapshotsWhileWritersUpdate) {
   }
 }
 
+// A kept map wider than a lowered message limit allows is still served; a surface whose rows
+// no longer fit in a message is refused with the reason, not with gRPC's own words.
+TEST_F(Server, AKeptMapPastLoweredLimitsIsServedAndSaysWhatNoLongerFits) {
+  UseStore();
+  constexpr int kWide = 8200;
+  ASSERT_TRUE(Create(MapRequest("wide", fcmi::testing::RandomMap(kWide, 2, 4), 8)).ok());
+  options_.limits.max_message_bytes = kMinMessageBytes;
+  Start();
+  AwaitSurface("wide", 0);
+  EXPECT_EQ(ReadSurface(*stub_, SurfaceOf("wide")).values.size(), 2U * kWide);
+  v1::GetSurfaceRequest narrow_view = SurfaceOf("wide");
+  narrow_view.mutable_field_of_view()->set_fov(1.0);
+  const SurfaceRead refused = ReadSurface(*stub_, narrow_view);
+  EXPECT_EQ(refused.status.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(refused.status.error_message().find("narrower region"), std::string::npos)
+      << refused.status.error_message();
+  narrow_view.mutable_region()->set_width(kWide / 2);
+  narrow_view.mutable_region()->set_height(2);
+  const SurfaceRead half = ReadSurface(*stub_, narrow_view);
+  EXPECT_TRUE(half.status.ok()) << half.status.error_message();
+  EXPECT_EQ(half.values.size(), static_cast<std::size_t>(kWide));
+}
+
 TEST_F(Server, StoreBringsMapsBackAtTheirVersion) {
   UseStore();
   const OccupancyGrid grid = fcmi::testing::RandomRooms(50, 30, 12);

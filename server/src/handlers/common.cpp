@@ -86,7 +86,8 @@ void FillInfo(const MapEntry& entry, v1::MapInfo* info) {
   info->set_created_unix_ms(entry.config().created_unix_ms);
 }
 
-SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request, const MapConfig& config) {
+SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request, const MapConfig& config,
+                            const ServerLimits& limits) {
   SurfaceQuery query;
   query.region = ToRegion(request.region(), request.has_region(), config.geometry, "region");
   Require(v1::SurfaceEncoding_IsValid(request.encoding()), StatusCode::INVALID_ARGUMENT,
@@ -94,6 +95,17 @@ SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request, const MapConfi
   query.encoding = request.encoding();
   query.fov =
       ToFieldOfView(request.field_of_view(), request.has_field_of_view(), config, "field_of_view");
+  // New maps are held to the side limit, so a row always fits; a map kept from a server with a
+  // larger message limit may not, and gRPC's own refusal would say nothing of why.
+  const bool headings = query.fov.fov < kFullCircle && !query.fov.heading;
+  const std::size_t row_bytes =
+      static_cast<std::size_t>(query.region.width) *
+      ((query.encoding == v1::SURFACE_ENCODING_UINT16 ? 2 : 4) + (headings ? 4 : 0));
+  Require(row_bytes <= limits.ChunkPayloadBytes(), StatusCode::RESOURCE_EXHAUSTED,
+          "a row of this surface takes " + std::to_string(row_bytes) +
+              " bytes, more than a message of this server's --max-message-bytes " +
+              std::to_string(limits.max_message_bytes) +
+              " can carry: ask for a narrower region, or the uint16 encoding");
   return query;
 }
 

@@ -70,7 +70,7 @@ struct SurfaceQuery {
   FieldOfViewRequest fov;
 };
 [[nodiscard]] SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request,
-                                          const MapConfig& config);
+                                          const MapConfig& config, const ServerLimits& limits);
 SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext& context,
                                    MapEntry& entry, const MapSnapshot& snapshot,
                                    const SurfaceQuery& query);

@@ -8,7 +8,7 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
   return Guarded([&] {
     ValidateMapId(request.map_id());
     const auto entry = service.registry.Find(request.map_id());
-    const SurfaceQuery query = ToSurfaceQuery(request, entry->config());
+    const SurfaceQuery query = ToSurfaceQuery(request, entry->config(), service.limits);
     const auto registration = entry->OpenStream([&context] { context.TryCancel(); });
     const auto snapshot = AwaitSnapshot(service, *entry, context);
     const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, query);

@@ -23,7 +23,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
     if (viewpoints) {
       viewpoints_query = ToViewpointsQuery(request.viewpoints(), entry->config(), service.limits);
     } else {
-      surface_query = ToSurfaceQuery(request.surface(), entry->config());
+      surface_query = ToSurfaceQuery(request.surface(), entry->config(), service.limits);
     }
     const auto registration = entry->OpenStream([&context] { context.TryCancel(); });
     std::optional<std::uint64_t> sent;
