@@ -33,9 +33,11 @@ COPY --from=build /src/build/bin/fcmi /src/build/bin/fcmi-server /usr/local/bin/
 COPY data/maps /usr/share/fcmi/maps
 USER fcmi
 VOLUME /data
+# Port 50052 serves only health checks, in plaintext: the check and Kubernetes probes keep
+# working when the API itself takes TLS and tokens.
 ENV FCMI_LISTEN=0.0.0.0:50051 FCMI_DATA_DIR=/data FCMI_METRICS=0.0.0.0:9090 \
-    FCMI_SERVER=127.0.0.1:50051
-EXPOSE 50051 9090
+    FCMI_HEALTH_LISTEN=0.0.0.0:50052 FCMI_SERVER=127.0.0.1:50051
+EXPOSE 50051 50052 9090
 HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
-  CMD ["fcmi", "health", "--timeout", "4"]
+  CMD ["fcmi", "health", "--server", "127.0.0.1:50052", "--timeout", "4"]
 ENTRYPOINT ["fcmi-server"]

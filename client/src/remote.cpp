@@ -21,10 +21,12 @@ void AddRemoteOptions(CLI::App& command, RemoteOptions& options) {
   command.add_flag("--tls", options.tls, "Connect with TLS")->envname("FCMI_TLS");
   command.add_option("--tls-ca", options.tls_ca, "PEM CA that signed the server (implies --tls)")
       ->envname("FCMI_TLS_CA");
+  // Not FCMI_TLS_CERT and FCMI_TLS_KEY: those are the server's own, and a client run beside
+  // the server (a container's health check, say) would present the server's key pair.
   command.add_option("--tls-cert", options.tls_cert, "PEM client certificate, for mutual TLS")
-      ->envname("FCMI_TLS_CERT");
+      ->envname("FCMI_TLS_CLIENT_CERT");
   command.add_option("--tls-key", options.tls_key, "PEM key of --tls-cert")
-      ->envname("FCMI_TLS_KEY");
+      ->envname("FCMI_TLS_CLIENT_KEY");
   // gRPC aborts the process on a header value it cannot send; refuse such a token up front.
   command.add_option("--token", options.token, "Bearer token for a server that needs one")
       ->envname("FCMI_TOKEN")

@@ -30,11 +30,19 @@ std::size_t ComputeScheduler::queued() const {
   return tasks_.size();
 }
 
-void ComputeScheduler::Post(std::function<void()> task) {
+void ComputeScheduler::Post(std::function<void()> task) { Enqueue(std::move(task), false); }
+
+void ComputeScheduler::PostFirst(std::function<void()> task) { Enqueue(std::move(task), true); }
+
+void ComputeScheduler::Enqueue(std::function<void()> task, bool first) {
   {
     const std::scoped_lock lock(mutex_);
     if (stopping_) return;  // dropped, as by Stop
-    tasks_.push_back(std::move(task));
+    if (first) {
+      tasks_.push_front(std::move(task));
+    } else {
+      tasks_.push_back(std::move(task));
+    }
   }
   wake_.notify_one();
 }

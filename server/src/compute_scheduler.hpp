@@ -35,6 +35,8 @@ class ComputeScheduler {
   [[nodiscard]] std::size_t queued() const;
 
   void Post(std::function<void()> task);
+  // Ahead of every queued task: for quick work that must not wait for whole passes.
+  void PostFirst(std::function<void()> task);
   // Shutting down: tasks not yet started are dropped (their jobs end with TaskCancelled), and
   // running ones should stop at their next check of stopping().
   void Stop();
@@ -50,6 +52,7 @@ class ComputeScheduler {
   R Run(std::function<R(const std::atomic<bool>&)> job, const std::function<bool()>& cancelled);
 
  private:
+  void Enqueue(std::function<void()> task, bool first);
   void Loop();
 
   ThreadPool pool_;

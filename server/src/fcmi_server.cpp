@@ -61,8 +61,13 @@ void FcmiServer::Open() {
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   // A peer that vanished without closing (a robot out of range, a dropped link) is found within
   // about a minute and a half, and its watch streams end, instead of waiting for TCP to notice.
+  // The pings go on however long a watch stays quiet (gRPC would stop after two without data,
+  // and space them five minutes apart), and on connections with no call open.
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, 60000);
   builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, 20000);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PINGS_WITHOUT_DATA, 0);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_SENT_PING_INTERVAL_WITHOUT_DATA_MS, 60000);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
   // Clients may ping as often as every 10 s to keep their own connections alive.
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 10000);
   builder.AddListeningPort(options_.listen_address, credentials, &port_);
@@ -79,6 +84,7 @@ void FcmiServer::Open() {
                                   : " Or gRPC could not load the TLS certificate " +
                                         options_.tls_cert + " with its key " + options_.tls_key));
   }
+  if (!options_.health_address.empty()) StartHealthListener();
   const bool loopback = options_.listen_address.rfind("127.", 0) == 0 ||
                         options_.listen_address.rfind("localhost:", 0) == 0 ||
                         options_.listen_address.rfind("[::1]:", 0) == 0;
@@ -92,6 +98,24 @@ void FcmiServer::Open() {
   spdlog::info("fcmi-server listening on {} (port {}), {} maps restored, store {}",
                options_.listen_address, port_, restored_,
                store_ ? options_.data_dir : std::string("in memory"));
+}
+
+// A second server without the fcmi.v1 service: gRPC gives it a health service of its own,
+// which follows the main one's (serving until the shutdown begins). It tells nothing of the
+// maps, so it needs neither TLS nor a token, and probes that offer neither can use it.
+void FcmiServer::StartHealthListener() {
+  grpc::ServerBuilder builder;
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.AddListeningPort(options_.health_address, grpc::InsecureServerCredentials(),
+                           &health_port_);
+  health_server_ = builder.BuildAndStart();
+  if (!health_server_ || health_port_ == 0) {
+    throw std::runtime_error("cannot listen on " + options_.health_address +
+                             " for health checks: is the address in use, or not one of this "
+                             "host's?");
+  }
+  spdlog::info("health checks (plaintext, grpc.health.v1 only) on {} (port {})",
+               options_.health_address, health_port_);
 }
 
 void FcmiServer::StartMetrics() {
@@ -181,8 +205,11 @@ void FcmiServer::Shutdown(std::chrono::milliseconds grace) {
   // Computation stops first: calls waiting on it or on a surface end as unavailable,
   // new calls are refused, and probes see NOT_SERVING. The rest get until the deadline.
   scheduler_->Stop();
-  if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService()) {
-    health->Shutdown();
+  for (grpc::Server* server : {server_.get(), health_server_.get()}) {
+    if (server == nullptr) continue;
+    if (grpc::HealthCheckServiceInterface* health = server->GetHealthCheckService()) {
+      health->Shutdown();
+    }
   }
   const auto deadline = std::chrono::steady_clock::now() + grace;
   while (service_->active_calls() > 0 && std::chrono::steady_clock::now() < deadline) {
@@ -191,6 +218,10 @@ void FcmiServer::Shutdown(std::chrono::milliseconds grace) {
   // Connected but idle clients would otherwise hold the server until the deadline.
   server_->Shutdown(std::chrono::system_clock::now());
   server_->Wait();
+  if (health_server_) {
+    health_server_->Shutdown(std::chrono::system_clock::now());
+    health_server_->Wait();
+  }
   spdlog::info("fcmi-server stopped");
 }
 

@@ -31,6 +31,8 @@ class FcmiServer {
   // The port actually bound (useful with port 0).
   [[nodiscard]] int port() const { return port_; }
   [[nodiscard]] std::size_t restored_maps() const { return restored_; }
+  // The health-only port, or 0 without one.
+  [[nodiscard]] int health_port() const { return health_port_; }
   // The metrics port, or 0 without metrics.
   [[nodiscard]] int metrics_port() const;
   // fcmi.v1 calls in their handlers now: lets a caller see that a call has reached the server.
@@ -42,6 +44,7 @@ class FcmiServer {
  private:
   void Open();
   void StartMetrics();
+  void StartHealthListener();
   // Stops the threads that read the other parts, in an order that keeps what each reads.
   void StopParts();
   [[nodiscard]] std::shared_ptr<grpc::ServerCredentials> Credentials() const;
@@ -54,7 +57,9 @@ class FcmiServer {
   std::unique_ptr<AccessPolicy> policy_;
   std::unique_ptr<FcmiService> service_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<grpc::Server> health_server_;
   int port_ = 0;
+  int health_port_ = 0;
   std::size_t restored_ = 0;
   bool shut_down_ = false;
 };

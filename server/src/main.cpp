@@ -51,6 +51,11 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
                  "host:port to serve Prometheus metrics on (/metrics); empty for none")
       ->envname("FCMI_METRICS")
       ->check(HostPort(false));
+  app.add_option("--health-listen", o.health_address,
+                 "host:port of a plaintext listener serving only gRPC health checks (for probes "
+                 "that cannot use TLS or tokens); empty for none")
+      ->envname("FCMI_HEALTH_LISTEN")
+      ->check(HostPort(false));
   app.add_option("--tls-cert", o.tls_cert, "PEM certificate chain: serve TLS")
       ->envname("FCMI_TLS_CERT");
   app.add_option("--tls-key", o.tls_key, "PEM private key of --tls-cert")->envname("FCMI_TLS_KEY");

@@ -62,10 +62,7 @@ std::uint64_t MapEntry::version() const {
   return version_;
 }
 
-bool MapEntry::deleted() const {
-  const std::scoped_lock lock(mutex_);
-  return deleted_;
-}
+bool MapEntry::deleted() const { return deleted_.load(); }
 
 std::string MapEntry::failure() const {
   const std::scoped_lock lock(mutex_);
@@ -178,24 +175,30 @@ void MapRegistry::Restore(const std::string& id, const MapConfig& config, Occupa
   entry->version_ = version;
   entry->compacted_version_ = snapshot_version;
   const GridGeometry& g = config.geometry;
-  bool past_limits = false;
+  std::string past;  // the limit the map is past, if any
   {
     const std::scoped_lock lock(mutex_);
-    past_limits = g.CellCount() > limits_.max_cells_per_map ||
-                  static_cast<std::uint64_t>(std::max(g.width, g.height)) > limits_.MaxSide() ||
-                  total_cells_ + g.CellCount() > limits_.max_total_cells ||
-                  maps_.size() >= limits_.max_maps;
+    if (g.CellCount() > limits_.max_cells_per_map) {
+      past = "--max-cells-per-map " + std::to_string(limits_.max_cells_per_map);
+    } else if (static_cast<std::uint64_t>(std::max(g.width, g.height)) > limits_.MaxSide()) {
+      past = "the side of " + std::to_string(limits_.MaxSide()) +
+             " cells that --max-message-bytes " + std::to_string(limits_.max_message_bytes) +
+             " allows";
+    } else if (total_cells_ + g.CellCount() > limits_.max_total_cells) {
+      past = "--max-total-cells " + std::to_string(limits_.max_total_cells);
+    } else if (maps_.size() >= limits_.max_maps) {
+      past = "--max-maps " + std::to_string(limits_.max_maps);
+    }
     maps_.emplace(id, entry);
     total_cells_ += g.CellCount();
   }
   // Kept maps are served whatever the limits are now: refusing one would hide data the store
   // holds. The operator hears of it, and requests that cannot be answered say why.
-  if (past_limits) {
+  if (!past.empty()) {
     spdlog::warn(
-        "map {} ({} x {} cells) is past this server's limits (--max-cells-per-map, "
-        "--max-total-cells, --max-maps, or the side --max-message-bytes allows); it is served, "
-        "and what it can no longer answer is refused with the reason",
-        id, g.width, g.height);
+        "map {} ({} x {} cells) is past {}; it is served, and what it can no longer "
+        "answer is refused with the reason",
+        id, g.width, g.height, past);
   }
   ScheduleRefresh(entry);
 }
@@ -225,9 +228,9 @@ void MapRegistry::Delete(const std::string& id) {
     entry->pending_.clear();
     entry->pending_.shrink_to_fit();
   }
-  // The map state is the compute thread's: a task there drops it once the task running now
-  // (perhaps this map's refresh, which stops at its next check) is done.
-  scheduler_.Post([entry] { entry->state_.reset(); });
+  // The map state is the compute thread's: a task there, ahead of those queued, drops it once
+  // the task running now (perhaps this map's refresh, which stops at its next check) is done.
+  scheduler_.PostFirst([entry] { entry->state_.reset(); });
   reaper_.Schedule(entry);
   {
     // Until here the ID stays taken, so a new map of it cannot start before the old is gone.
@@ -283,8 +286,8 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
   }
   // Written without the map's lock: its readers, its listing and the compute thread's checks
   // do not wait for a whole grid to reach the disk.
-  if (compaction) CompactStored(entry, compaction->first, compaction->second);
   ScheduleRefresh(entry_ptr);
+  if (compaction) CompactStored(entry, compaction->first, compaction->second);
   return version;
 }
 
@@ -370,6 +373,8 @@ void MapRegistry::Refresh(MapEntry& entry) {
     auto snapshot = std::make_shared<MapSnapshot>(
         MapSnapshot{version, entry.state_->grid(), ToFloatSurface(entry.state_->surface())});
     const std::scoped_lock lock(entry.mutex_);
+    // Deleted while the snapshot was made: what the deletion freed stays freed.
+    if (entry.deleted_) throw TaskCancelled();
     entry.snapshot_ = std::move(snapshot);
     entry.failure_.clear();
   } catch (const TaskCancelled&) {

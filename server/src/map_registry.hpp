@@ -1,5 +1,6 @@
 #pragma once
 
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -100,7 +101,9 @@ class MapEntry {
   bool pending_whole_ = false;
   std::shared_ptr<const MapSnapshot> snapshot_;
   bool refresh_queued_ = false;
-  bool deleted_ = false;
+  // Set under mutex_, read without it by deleted(): every pose of an evaluation and every beam
+  // of a pass asks.
+  std::atomic<bool> deleted_{false};
   std::string failure_;
   std::uint64_t failed_version_ = 0;  // the version failure_ is about
   std::unique_ptr<MapState> state_;   // the compute thread's alone

@@ -48,6 +48,9 @@ struct ServerOptions {
   bool drop_damaged_log = false;  // see StoreOptions
   int worker_threads = 0;         // compute threads; 0 means one per core
   std::string metrics_address;    // host:port for Prometheus metrics; empty for none
+  // host:port of a plaintext listener that serves only grpc.health.v1 (probes that cannot
+  // speak TLS or send tokens); empty for none.
+  std::string health_address;
   // TLS: the server's certificate chain and key (PEM files); with a client CA, clients must
   // present certificates it signed (mutual TLS).
   std::string tls_cert;

@@ -82,8 +82,6 @@ TEST(TraceRay, ACornerIsNotACrossing) {
   EXPECT_NEAR(mi[0], mi[1], 1e-9 * mi[0]);
 }
 
-// The same pose, given in world coordinates (whose round trip moves it by about 1e-16), gives
-// the same MI, 45 degree beams included.
 TEST(PoseEvaluator, BeamsAreHeldToTheLimitOfTheParameters) {
   const PoseEvaluator oracle(testing::RandomRooms(10, 10, 1), MiParams{.beams = 16});
   EXPECT_THROW((void)oracle.Evaluate({5, 5}, 0.0, kFullCircle, kMaxBeams + 1),
@@ -91,6 +89,8 @@ TEST(PoseEvaluator, BeamsAreHeldToTheLimitOfTheParameters) {
   EXPECT_GT(oracle.Evaluate({5, 5}, 0.0, kFullCircle, 64), 0.0);
 }
 
+// The same pose, given in world coordinates (whose round trip moves it by about 1e-16), gives
+// the same MI, 45 degree beams included.
 TEST(PoseEvaluator, ACellCentreInWorldCoordinatesGivesTheCellsMi) {
   // Free space scattered with single occupied cells, which 45 degree beams pass corner to corner.
   std::vector<float> cells(40 * 40, 0.2F);

@@ -123,28 +123,49 @@ class Server : public ServerTest {
   }
 };
 
-TEST_F(Server, AnswersHealthChecks) {
-  grpc::GenericStub generic(channel_);
+// The grpc.health.v1 Check reply for the whole server, as bytes ("\x08\x01" is SERVING).
+std::string HealthCheck(const std::shared_ptr<grpc::Channel>& channel) {
+  grpc::GenericStub generic(channel);
   grpc::ClientContext context;
   grpc::ByteBuffer response;
   // An empty HealthCheckRequest asks about the whole server.
   grpc::Slice empty(std::string{});
   grpc::ByteBuffer request(&empty, 1);
   grpc::Status status;
-  std::atomic<bool> done{false};
   grpc::CompletionQueue queue;
   auto call = generic.PrepareUnaryCall(&context, "/grpc.health.v1.Health/Check", request, &queue);
   call->StartCall();
   call->Finish(&response, &status, reinterpret_cast<void*>(1));
   void* tag = nullptr;
   bool ok = false;
-  ASSERT_TRUE(queue.Next(&tag, &ok));
-  ASSERT_TRUE(status.ok()) << status.error_code() << " " << status.error_message();
+  EXPECT_TRUE(queue.Next(&tag, &ok));
+  EXPECT_TRUE(status.ok()) << status.error_code() << " " << status.error_message();
   std::vector<grpc::Slice> slices;
-  ASSERT_TRUE(response.Dump(&slices).ok());
+  EXPECT_TRUE(response.Dump(&slices).ok());
   std::string bytes;
   for (const auto& s : slices) bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
-  EXPECT_EQ(bytes, std::string("\x08\x01", 2));  // status: SERVING
+  return bytes;
+}
+
+TEST_F(Server, AnswersHealthChecks) {
+  EXPECT_EQ(HealthCheck(channel_), std::string("\x08\x01", 2));  // status: SERVING
+}
+
+// Probes that speak neither TLS nor tokens get a plaintext port of their own, which serves
+// health checks and nothing of the maps.
+TEST_F(Server, AHealthOnlyListenerServesNoMaps) {
+  options_.health_address = "127.0.0.1:0";
+  Start();
+  ASSERT_GT(server_->health_port(), 0);
+  const auto health = grpc::CreateChannel("127.0.0.1:" + std::to_string(server_->health_port()),
+                                          grpc::InsecureChannelCredentials());
+  EXPECT_EQ(HealthCheck(health), std::string("\x08\x01", 2));
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(20, 20, 1))).ok());
+  grpc::ClientContext context;
+  v1::ListMapsResponse maps;
+  EXPECT_EQ(
+      v1::Fcmi::NewStub(health)->ListMaps(&context, v1::ListMapsRequest{}, &maps).error_code(),
+      StatusCode::UNIMPLEMENTED);
 }
 
 // What grpcurl does first: ask the reflection service for the services (list_services).
@@ -737,10 +758,12 @@ TEST_F(Server, StreamsOfADeletedMapThatNobodyReadsAreCancelled) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(kSide, kSide, 5), 8)).ok());
   AwaitSurface("m", 0);
   grpc::ClientContext surface_context;
+  surface_context.set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
   auto surface = stub_->GetSurface(&surface_context, SurfaceOf("m"));
   v1::SurfaceChunk chunk;
   ASSERT_TRUE(surface->Read(&chunk));
   grpc::ClientContext watch_context;
+  watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
   v1::WatchRequest watch_request;
   watch_request.mutable_surface()->set_map_id("m");
   auto watch = stub_->Watch(&watch_context, watch_request);
@@ -748,7 +771,11 @@ TEST_F(Server, StreamsOfADeletedMapThatNobodyReadsAreCancelled) {
   ASSERT_TRUE(watch->Read(&event));
   std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
   ASSERT_TRUE(Delete("m").ok());
-  std::this_thread::sleep_for(std::chrono::seconds(1));
+  // Unread, both handlers end only by the cancellation.
+  for (int i = 0; i < 600 && server_->active_calls() > 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  EXPECT_EQ(server_->active_calls(), 0);
   auto rows = static_cast<int>(chunk.rows());
   while (surface->Read(&chunk)) rows += static_cast<int>(chunk.rows());
   EXPECT_EQ(surface->Finish().error_code(), StatusCode::CANCELLED);
@@ -809,7 +836,7 @@ TEST_F(Server, WorkStoppedByAShutdownIsUnavailable) {
   v1::GetSurfaceRequest request = SurfaceOf("m");
   request.mutable_field_of_view()->set_fov(1.0);
   SurfaceRead read;
-  std::thread reader([&] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
+  std::jthread reader([&] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
   for (int i = 0; i < 60000 && server_->active_calls() == 0; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
@@ -845,7 +872,7 @@ TEST_F(Server, DeletingAMapStopsItsFieldOfViewWork) {
   v1::GetSurfaceRequest request = SurfaceOf("m");
   request.mutable_field_of_view()->set_fov(1.0);
   SurfaceRead read;
-  std::thread reader([&] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
+  std::jthread reader([&] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
   // Once the call is in its handler, its job is queued or running: either way only the
   // deletion can stop it short of a whole pass.
   for (int i = 0; i < 60000 && server_->active_calls() == 0; ++i) {

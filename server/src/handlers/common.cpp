@@ -12,13 +12,6 @@ using grpc::StatusCode;
 // Polls a call's end while waiting: short enough that a cancelled call is cleaned up at once.
 constexpr std::chrono::milliseconds kPoll{50};
 
-void ThrowIfEnded(grpc::ServerContext& context) {
-  if (!Ended(context)) return;
-  const bool expired = context.deadline() <= std::chrono::system_clock::now();
-  Fail(expired ? StatusCode::DEADLINE_EXCEEDED : StatusCode::CANCELLED,
-       expired ? "the deadline passed" : "the call was cancelled");
-}
-
 // A progress callback that aborts the computation once its request is cancelled or its map
 // deleted: the compute thread is not kept for a result nobody may have.
 std::function<void(double)> AbortWhen(const std::atomic<bool>& cancelled, const MapEntry& entry) {
@@ -29,6 +22,13 @@ std::function<void(double)> AbortWhen(const std::atomic<bool>& cancelled, const 
 }
 
 }  // namespace
+
+void ThrowIfEnded(grpc::ServerContext& context) {
+  if (!Ended(context)) return;
+  const bool expired = context.deadline() <= std::chrono::system_clock::now();
+  Fail(expired ? StatusCode::DEADLINE_EXCEEDED : StatusCode::CANCELLED,
+       expired ? "the deadline passed" : "the call was cancelled");
+}
 
 void ThrowIfDeleted(const MapEntry& entry) {
   Require(!entry.deleted(), StatusCode::NOT_FOUND, "map " + entry.id() + " was deleted");
@@ -98,14 +98,16 @@ SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request, const MapConfi
   // New maps are held to the side limit, so a row always fits; a map kept from a server with a
   // larger message limit may not, and gRPC's own refusal would say nothing of why.
   const bool headings = query.fov.fov < kFullCircle && !query.fov.heading;
-  const std::size_t row_bytes =
-      static_cast<std::size_t>(query.region.width) *
-      ((query.encoding == v1::SURFACE_ENCODING_UINT16 ? 2 : 4) + (headings ? 4 : 0));
+  const std::size_t row_bytes = SurfaceRowBytes(query.region.width, query.encoding, headings);
+  const bool uint16_would_fit = query.encoding != v1::SURFACE_ENCODING_UINT16 &&
+                                SurfaceRowBytes(query.region.width, v1::SURFACE_ENCODING_UINT16,
+                                                headings) <= limits.ChunkPayloadBytes();
   Require(row_bytes <= limits.ChunkPayloadBytes(), StatusCode::RESOURCE_EXHAUSTED,
-          "a row of this surface takes " + std::to_string(row_bytes) +
+          "a row of this surface" + std::string(headings ? " with its best headings" : "") +
+              " takes " + std::to_string(row_bytes) +
               " bytes, more than a message of this server's --max-message-bytes " +
-              std::to_string(limits.max_message_bytes) +
-              " can carry: ask for a narrower region, or the uint16 encoding");
+              std::to_string(limits.max_message_bytes) + " can carry: ask for a narrower region" +
+              (uint16_would_fit ? ", or the uint16 encoding" : ""));
   return query;
 }
 

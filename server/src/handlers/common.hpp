@@ -35,6 +35,8 @@ grpc::Status Guarded(Body&& body) {
   }
 }
 
+// Throws RpcError DEADLINE_EXCEEDED or CANCELLED once the call has ended.
+void ThrowIfEnded(grpc::ServerContext& context);
 // Throws RpcError NOT_FOUND once the entry's map has been deleted.
 void ThrowIfDeleted(const MapEntry& entry);
 // Also RESOURCE_EXHAUSTED with its reason when the current version's surface could not be
@@ -62,6 +64,12 @@ struct SurfaceResult {
   std::vector<float> mi;            // region, row-major
   std::vector<float> best_heading;  // region, row-major; empty unless best-heading
 };
+// The bytes one row of a surface takes in a chunk.
+inline std::size_t SurfaceRowBytes(int width, v1::SurfaceEncoding encoding, bool headings) {
+  return static_cast<std::size_t>(width) *
+         ((encoding == v1::SURFACE_ENCODING_UINT16 ? 2 : 4) + (headings ? 4 : 0));
+}
+
 // A surface request checked against its map, before any wait for the map's surface: a
 // malformed request is refused at once, not after the first pass.
 struct SurfaceQuery {

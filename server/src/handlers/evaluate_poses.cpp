@@ -47,8 +47,10 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
     const PoseEvaluator oracle(snapshot->grid, config.params);
     reply->set_version(snapshot->version);
     for (int i = 0; i < request.poses_size(); ++i) {
-      Require(!Ended(context), grpc::StatusCode::CANCELLED, "the call was cancelled");
-      // Each pose is an exact evaluation on this thread: a deleted map stops them too.
+      // Each pose is an exact evaluation on this thread: a deadline, a shutdown and a deleted
+      // map stop them too.
+      ThrowIfEnded(context);
+      ThrowIfStopping(service);
       ThrowIfDeleted(*entry);
       const v1::Pose& p = request.poses(i);
       reply->add_mi(oracle.EvaluateWorld({p.x(), p.y()}, p.has_heading() ? p.heading() : 0.0, fov));

@@ -12,9 +12,11 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
     const auto registration = entry->OpenStream([&context] { context.TryCancel(); });
     const auto snapshot = AwaitSnapshot(service, *entry, context);
     const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, query);
-    const bool sent = SendSurfaceChunks(
-        result, query.encoding, service.limits,
-        [&](const v1::SurfaceChunk& chunk) { return !Ended(context) && writer.Write(chunk); });
+    const bool sent = SendSurfaceChunks(result, query.encoding, service.limits,
+                                        [&](const v1::SurfaceChunk& chunk) {
+                                          ThrowIfDeleted(*entry);
+                                          return !Ended(context) && writer.Write(chunk);
+                                        });
     Require(sent, grpc::StatusCode::CANCELLED, "the call ended while the surface was sent");
   });
 }

@@ -13,7 +13,7 @@ bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding
   const bool uint16 = encoding == v1::SURFACE_ENCODING_UINT16;
   const bool headings = !result.best_heading.empty();
   const auto width = static_cast<std::size_t>(result.region.width);
-  const std::size_t bytes_per_row = width * ((uint16 ? 2 : 4) + (headings ? 4 : 0));
+  const std::size_t bytes_per_row = SurfaceRowBytes(result.region.width, encoding, headings);
   // ToGeometry's side limit makes a row fit.
   const std::size_t rows_per_chunk =
       std::max<std::size_t>(1, limits.ChunkPayloadBytes() / bytes_per_row);

@@ -49,6 +49,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
             ComputeSurfaceResult(service, context, *entry, *snapshot, *surface_query);
         ok = SendSurfaceChunks(result, surface_query->encoding, service.limits,
                                [&](v1::SurfaceChunk chunk) {
+                                 ThrowIfDeleted(*entry);
                                  v1::WatchEvent event;
                                  event.set_version(chunk.version());
                                  *event.mutable_surface_chunk() = std::move(chunk);
