@@ -20,13 +20,17 @@ mirror() {
   echo "${uri:-http://deb.debian.org/debian}"
 }
 
+# shellcheck source=scripts/docker-access.sh
+source scripts/docker-access.sh
+
 if ! docker image inspect "$base" >/dev/null 2>&1; then
   echo "$base is not present: building it with debootstrap from $(mirror)"
   command -v debootstrap >/dev/null || { echo "debootstrap is needed (apt-get install debootstrap)"; exit 1; }
   root=$(mktemp -d)
-  trap 'rm -rf "$root"' EXIT
   sudo_cmd=()
   if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
+  # debootstrap leaves the tree owned by root.
+  trap '"${sudo_cmd[@]}" rm -rf "$root"' EXIT
   "${sudo_cmd[@]}" debootstrap --variant=minbase bookworm "$root" "$(mirror)"
   "${sudo_cmd[@]}" tar -C "$root" -c . | docker import - "$base"
 fi

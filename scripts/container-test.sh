@@ -17,9 +17,14 @@ run_id="fcmi-smoke-$$"
 sudo_cmd=()
 if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
 
+# shellcheck source=scripts/docker-access.sh
+source scripts/docker-access.sh
+
 log() { echo "container-test: $*"; }
 install_packages() {
   log "installing $*"
+  # A fresh image or machine may have no package lists yet.
+  "${sudo_cmd[@]}" apt-get update -qq >/dev/null
   "${sudo_cmd[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq \
     --no-install-recommends "$@" >/dev/null
 }
@@ -59,6 +64,7 @@ start_dockerd() {
   "${sudo_cmd[@]}" dockerd >"$dockerd_log" 2>&1 &
   dockerd_pid=$!
   for _ in $(seq 60); do
+    choose_docker_access  # the socket is there once the daemon is
     if docker info >/dev/null 2>&1; then return; fi
     "${sudo_cmd[@]}" kill -0 "$dockerd_pid" 2>/dev/null || break
     sleep 1
@@ -135,7 +141,8 @@ if docker compose version >/dev/null 2>&1; then
   compose=(docker compose)
 else
   command -v docker-compose >/dev/null || install_packages docker-compose
-  compose=(docker-compose)
+  # It talks to the daemon's socket itself: through sudo where plain docker needs it.
+  if [ "${docker_cmd[0]}" = sudo ]; then compose=(sudo -E docker-compose); else compose=(docker-compose); fi
 fi
 log "running docker/compose.yaml with ${compose[*]}"
 # Published on free loopback ports, so that a server already on 50051 or 9090 does not stop it.

@@ -46,48 +46,106 @@ def scan_update(map_id, truth, robot, radius):
                                     occupancy=fcmi_pb2.FloatValues(values=patch.ravel())))])
 
 
-def main():
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--server", default="127.0.0.1:50051")
-    parser.add_argument("--map-id", default="python-example")
-    parser.add_argument("--size", type=int, default=120, help="map side in cells")
-    parser.add_argument("--scans", type=int, default=20, help="updates to stream")
-    args = parser.parse_args()
+# Seconds each unary call may take; the watch has no deadline, as it follows the map.
+CALL_TIMEOUT = 60
 
-    stub = fcmi_pb2_grpc.FcmiStub(grpc.insecure_channel(args.server))
+
+def connect(args):
+    """A stub on a plaintext or TLS channel, and the call metadata carrying the token."""
+    options = [("grpc.max_receive_message_length", 64 << 20)]  # the server's default limit
+    if args.tls_ca:
+        with open(args.tls_ca, "rb") as ca:
+            credentials = grpc.ssl_channel_credentials(root_certificates=ca.read())
+        channel = grpc.secure_channel(args.server, credentials, options)
+    else:
+        channel = grpc.insecure_channel(args.server, options)
+    metadata = [("authorization", f"Bearer {args.token}")] if args.token else []
+    return fcmi_pb2_grpc.FcmiStub(channel), metadata
+
+
+def best_of(reply):
+    """The best viewpoint of a reply, or None when nothing is left to explore."""
+    return reply.viewpoints[0] if reply.viewpoints else None
+
+
+def describe(viewpoint):
+    if viewpoint is None:
+        return "none (nothing left to explore)"
+    return f"({viewpoint.x:.2f}, {viewpoint.y:.2f}), MI {viewpoint.mi:.1f}"
+
+
+def explore(stub, metadata, args, made):
+    """Creates the map (noting it in `made`), scans it and follows the viewpoints."""
     truth = building(args.size, args.size)
     unknown = np.full(truth.shape, -1.0, dtype=np.float32)  # -1 marks unknown cells
     info = stub.CreateMap(fcmi_pb2.CreateMapRequest(
         map_id=args.map_id,
         geometry=fcmi_pb2.GridGeometry(width=args.size, height=args.size, resolution=0.1),
         cells=fcmi_pb2.CellValues(occupancy=fcmi_pb2.FloatValues(values=unknown.ravel())),
-        settings=fcmi_pb2.MapSettings(sensor=fcmi_pb2.SensorSettings(beams=120))))
+        settings=fcmi_pb2.MapSettings(sensor=fcmi_pb2.SensorSettings(beams=120))),
+        timeout=CALL_TIMEOUT, metadata=metadata)
+    made.append(info.map_id)
     print(f"created {info.map_id}: {info.geometry.width} x {info.geometry.height}")
 
     watch = stub.Watch(fcmi_pb2.WatchRequest(viewpoints=fcmi_pb2.GetViewpointsRequest(
-        map_id=args.map_id, k=3, any_cell=True, min_separation_m=1.0)))
-    first = next(watch)
-    print(f"version {first.version}: best viewpoint "
-          f"({first.viewpoints.viewpoints[0].x:.2f}, {first.viewpoints.viewpoints[0].y:.2f})")
+        map_id=args.map_id, k=3, any_cell=True, min_separation_m=1.0)), metadata=metadata)
+    try:
+        first = next(watch)
+        print(f"version {first.version}: best viewpoint {describe(best_of(first.viewpoints))}")
 
-    # The robot drives along the middle of the building, scanning as it goes.
-    path = [(int(5 + i * (args.size - 10) / max(1, args.scans - 1)), args.size // 2)
-            for i in range(args.scans)]
-    reply = stub.StreamUpdates(scan_update(args.map_id, truth, robot, 15) for robot in path)
-    print(f"streamed {reply.updates} scans, map at version {reply.version}")
+        # The robot drives along the middle of the building, scanning as it goes.
+        path = [(int(5 + i * (args.size - 10) / max(1, args.scans - 1)), args.size // 2)
+                for i in range(args.scans)]
+        reply = stub.StreamUpdates((scan_update(args.map_id, truth, robot, 15) for robot in path),
+                                   timeout=CALL_TIMEOUT, metadata=metadata)
+        print(f"streamed {reply.updates} scans, map at version {reply.version}")
 
-    events = 1
-    for event in watch:
-        events += 1
-        best = event.viewpoints.viewpoints[0]
-        print(f"version {event.version}: best viewpoint ({best.x:.2f}, {best.y:.2f}), "
-              f"MI {best.mi:.1f}")
-        if event.version >= reply.version:
-            break
-    watch.cancel()
-    print(json.dumps({"map_id": args.map_id, "final_version": event.version,
-                      "watch_events": events, "best": [best.x, best.y, best.mi]}))
-    return 0 if event.version == reply.version and math.isfinite(best.mi) else 1
+        events, last = 1, first
+        for event in watch:
+            events, last = events + 1, event
+            print(f"version {event.version}: best viewpoint {describe(best_of(event.viewpoints))}")
+            if event.version >= reply.version:
+                break
+    finally:
+        watch.cancel()
+    best = best_of(last.viewpoints)
+    print(json.dumps({"map_id": args.map_id, "final_version": last.version,
+                      "watch_events": events,
+                      "best": [best.x, best.y, best.mi] if best is not None else None}))
+    return last.version == reply.version and (best is None or math.isfinite(best.mi))
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--server", default="127.0.0.1:50051")
+    parser.add_argument("--map-id", default="python-example")
+    parser.add_argument("--size", type=int, default=120, help="map side in cells (at least 20)")
+    parser.add_argument("--scans", type=int, default=20, help="updates to stream (at least 1)")
+    parser.add_argument("--token", default="", help="bearer token, for a server with --tokens")
+    parser.add_argument("--tls-ca", default="", help="PEM CA of a TLS server")
+    parser.add_argument("--keep", action="store_true", help="keep the map on the server")
+    args = parser.parse_args()
+    if args.size < 20 or args.scans < 1:
+        parser.error("--size must be at least 20 and --scans at least 1")
+
+    stub, metadata = connect(args)
+    made = []
+    try:
+        ok = explore(stub, metadata, args, made)
+    except grpc.RpcError as e:
+        hint = (f" (pick another --map-id, or delete it with: fcmi delete {args.map_id})"
+                if e.code() == grpc.StatusCode.ALREADY_EXISTS else "")
+        print(f"fcmi_example: error: {e.code().name}: {e.details()}{hint}", file=sys.stderr)
+        ok = False
+    finally:
+        if made and not args.keep:
+            try:
+                stub.DeleteMap(fcmi_pb2.DeleteMapRequest(map_id=made[0]),
+                               timeout=CALL_TIMEOUT, metadata=metadata)
+            except grpc.RpcError as e:
+                print(f"fcmi_example: note: map {made[0]} was not deleted: {e.details()}",
+                      file=sys.stderr)
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":
