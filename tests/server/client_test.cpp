@@ -189,18 +189,20 @@ TEST_F(ClientTest, PatchesLandWhereTheirWorldCoordinatesSay) {
   ASSERT_EQ(Fcmi({"update", "m", "--patch", placed.string(), "--at", "0,0"}).status, 0);
   for (const int cell : {0, 1, kSide, kSide + 1}) expected[static_cast<std::size_t>(cell)] = 1.0F;
   EXPECT_EQ(CellsOf(server_->stub(), "m"), expected);
-  ExpectError({"update", "m", "--patch",
-               WriteYamlPatch(dir_.path(), "fine", 0.05, "[0.5, 0.3, 0]").string()},
-              1, "resolution 0.05 m/cell is not the map's 0.1");
-  ExpectError({"update", "m", "--patch",
-               WriteYamlPatch(dir_.path(), "off", 0.1, "[0.55, 0.3, 0]").string()},
-              1, "not on a cell corner");
-  ExpectError({"update", "m", "--patch",
-               WriteYamlPatch(dir_.path(), "out", 0.1, "[-0.5, 0.3, 0]").string()},
-              1, "outside");
-  ExpectError({"update", "m", "--patch",
-               WriteYamlPatch(dir_.path(), "turned", 0.1, "[0.5, 0.3, 1.0]").string()},
-              1, "yaw");
+  struct BadPatch {
+    const char* name;
+    double resolution;
+    const char* origin;
+    const char* fragment;
+  };
+  for (const BadPatch& bad :
+       {BadPatch{"fine", 0.05, "[0.5, 0.3, 0]", "resolution 0.05 m/cell is not the map's 0.1"},
+        BadPatch{"off", 0.1, "[0.55, 0.3, 0]", "not on a cell corner"},
+        BadPatch{"out", 0.1, "[-0.5, 0.3, 0]", "outside"},
+        BadPatch{"turned", 0.1, "[0.5, 0.3, 1.0]", "yaw"}}) {
+    const fs::path patch = WriteYamlPatch(dir_.path(), bad.name, bad.resolution, bad.origin);
+    ExpectError({"update", "m", "--patch", patch.string()}, 1, bad.fragment);
+  }
   EXPECT_EQ(CellsOf(server_->stub(), "m"), expected);
 }
 

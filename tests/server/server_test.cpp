@@ -121,6 +121,19 @@ class Server : public ServerTest {
     request.set_map_id(id);
     return request;
   }
+  // Reads a field-of-view surface of `id` into `read` on a thread of its own, and returns once
+  // the call is in its handler: its job is queued or running, and only a deletion, a deadline
+  // or a shutdown can stop it short of a whole pass.
+  std::jthread ReadFieldOfViewSurfaceInBackground(const std::string& id, SurfaceRead& read) {
+    v1::GetSurfaceRequest request = SurfaceOf(id);
+    request.mutable_field_of_view()->set_fov(1.0);
+    std::jthread reader(
+        [this, request, &read] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
+    for (int i = 0; i < 60000 && server_->active_calls() == 0; ++i) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return reader;
+  }
 };
 
 // The grpc.health.v1 Check reply for the whole server, as bytes ("\x08\x01" is SERVING).
@@ -833,13 +846,8 @@ TEST_F(Server, WorkStoppedByAShutdownIsUnavailable) {
   ASSERT_TRUE(
       Create(MapRequest("m", fcmi::testing::RandomMap(kSlowMapSide, kSlowMapSide, 10), 400)).ok());
   AwaitSurface("m", 0);
-  v1::GetSurfaceRequest request = SurfaceOf("m");
-  request.mutable_field_of_view()->set_fov(1.0);
   SurfaceRead read;
-  std::jthread reader([&] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
-  for (int i = 0; i < 60000 && server_->active_calls() == 0; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
+  std::jthread reader = ReadFieldOfViewSurfaceInBackground("m", read);
   ASSERT_EQ(server_->active_calls(), 1);
   server_->Shutdown();
   reader.join();
@@ -869,15 +877,8 @@ TEST_F(Server, DeletingAMapStopsItsFieldOfViewWork) {
   // The best-heading pass below takes longer than the first surface did; both slow down alike
   // under load or a sanitizer, so the first surface's time is the yardstick, not a fixed bound.
   const auto first_surface = std::chrono::steady_clock::now() - created;
-  v1::GetSurfaceRequest request = SurfaceOf("m");
-  request.mutable_field_of_view()->set_fov(1.0);
   SurfaceRead read;
-  std::jthread reader([&] { read = ReadSurface(*stub_, request, std::chrono::minutes(10)); });
-  // Once the call is in its handler, its job is queued or running: either way only the
-  // deletion can stop it short of a whole pass.
-  for (int i = 0; i < 60000 && server_->active_calls() == 0; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(1));
-  }
+  std::jthread reader = ReadFieldOfViewSurfaceInBackground("m", read);
   ASSERT_EQ(server_->active_calls(), 1);
   const auto start = std::chrono::steady_clock::now();
   ASSERT_TRUE(Delete("m").ok());
