@@ -70,7 +70,7 @@ class CreateCommand final : public RemoteCommand {
   }
 
  private:
-  v1::CreateMapRequest Request(const OccupancyGrid& grid) const {
+  [[nodiscard]] v1::CreateMapRequest Request(const OccupancyGrid& grid) const {
     v1::CreateMapRequest request;
     request.set_map_id(id_);
     auto* g = request.mutable_geometry();
