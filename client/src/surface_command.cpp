@@ -6,6 +6,7 @@
 #include "fcmi/io/heatmap.hpp"
 #include "fcmi/io/npy.hpp"
 #include "fcmi/io/output_files.hpp"
+#include "fcmi/oracle.hpp"
 #include "named_outputs.hpp"
 #include "remote_commands.hpp"
 #include "remote_format.hpp"
@@ -56,6 +57,7 @@ class SurfaceCommand final : public RemoteCommand {
                                                : v1::SURFACE_ENCODING_FLOAT32);
     if (fov_deg_ > 0) request.mutable_field_of_view()->set_fov(fov_deg_ * kRadiansPerDegree);
     if (heading_->count() > 0) {
+      if (fov_deg_ <= 0) RequireLimitedMapFieldOfView(remote);
       request.mutable_field_of_view()->set_heading_rad(heading_deg_ * kRadiansPerDegree);
     } else if (best_heading_ || !best_heading_out_.empty()) {
       request.mutable_field_of_view()->set_best_heading(true);
@@ -97,6 +99,21 @@ class SurfaceCommand final : public RemoteCommand {
   }
 
  private:
+  // --heading without --fov takes the map's field of view: a usage error when that is the
+  // whole circle, as for `compute`, not a refusal from the server.
+  void RequireLimitedMapFieldOfView(Remote& remote) const {
+    v1::GetMapRequest request;
+    request.set_map_id(id_);
+    v1::GetMapResponse reply;
+    auto context = remote.Context();
+    remote.Check(remote.stub().GetMap(context.get(), request, &reply), "get " + id_);
+    const double fov = reply.info().settings().sensor().fov();
+    if (fov <= 0 || IsFullCircle(fov)) {
+      throw UsageError("--heading needs a field of view below 360 degrees, and map " + id_ +
+                       "'s sensor sees all around: give --fov");
+    }
+  }
+
   // What the output named by `option` gets.
   std::string Encode(Remote& remote, const FetchedSurface& surface, std::string_view option) const {
     const CellRect& region = surface.region;

@@ -247,6 +247,9 @@ TEST_F(ClientTest, SurfaceToNpyAndAPictureWithTheVersion) {
   ASSERT_EQ(best.status, 0) << best.err;
   ExpectError({"surface", "m", "--roi", "80,80,40,40"}, 1, "region");
   ExpectError({"surface", "m", "--heading", "10", "--best-heading"}, 2, "excludes");
+  // A fixed heading needs a limited field of view: the map's sees all around.
+  ExpectError({"surface", "m", "--heading", "10"}, 2, "give --fov");
+  EXPECT_EQ(Fcmi({"surface", "m", "--heading", "10", "--fov", "90"}).status, 0);
   // Outputs are checked before the fetch and written all or none; one on standard output
   // sends the summary to standard error.
   ExpectError({"surface", "m", "--out", npy.string(), "--png", npy.string()}, 2, "same file");
