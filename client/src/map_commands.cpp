@@ -58,19 +58,15 @@ class GetCommand final : public RemoteCommand {
   }
   int Run() override {
     Remote remote(remote_);
-    v1::GetMapRequest request;
-    request.set_map_id(id_);
-    v1::GetMapResponse reply;
-    auto context = remote.Context();
-    remote.Check(remote.stub().GetMap(context.get(), request, &reply), "get " + id_);
+    const v1::MapInfo info = remote.MapInfoOf(id_);
     if (remote_.json) {
       JsonWriter json;
       json.BeginObject();
-      WriteMapJson(json, reply.info());
+      WriteMapJson(json, info);
       json.EndObject();
       std::printf("%s\n", json.str().c_str());
     } else {
-      std::printf("%s\n", MapLine(reply.info()).c_str());
+      std::printf("%s\n", MapLine(info).c_str());
     }
     return kOk;
   }

@@ -89,4 +89,13 @@ void Remote::Check(const grpc::Status& status, const std::string& what) const {
   throw RemoteError(what + ": " + status.error_message(), kFailed);
 }
 
+v1::MapInfo Remote::MapInfoOf(const std::string& id) {
+  v1::GetMapRequest request;
+  request.set_map_id(id);
+  v1::GetMapResponse reply;
+  auto context = Context();
+  Check(stub().GetMap(context.get(), request, &reply), "get " + id);
+  return reply.info();
+}
+
 }  // namespace fcmi::cli

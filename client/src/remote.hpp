@@ -50,6 +50,8 @@ class Remote {
   [[nodiscard]] std::unique_ptr<grpc::ClientContext> Context() const;
   // Throws RemoteError unless the status is OK; `what` names the call.
   void Check(const grpc::Status& status, const std::string& what) const;
+  // A map's metadata (GetMap without its cells). Throws RemoteError.
+  [[nodiscard]] v1::MapInfo MapInfoOf(const std::string& id);
 
  private:
   RemoteOptions options_;

@@ -102,12 +102,7 @@ class SurfaceCommand final : public RemoteCommand {
   // --heading without --fov takes the map's field of view: a usage error when that is the
   // whole circle, as for `compute`, not a refusal from the server.
   void RequireLimitedMapFieldOfView(Remote& remote) const {
-    v1::GetMapRequest request;
-    request.set_map_id(id_);
-    v1::GetMapResponse reply;
-    auto context = remote.Context();
-    remote.Check(remote.stub().GetMap(context.get(), request, &reply), "get " + id_);
-    const double fov = reply.info().settings().sensor().fov();
+    const double fov = remote.MapInfoOf(id_).settings().sensor().fov();
     if (fov <= 0 || IsFullCircle(fov)) {
       throw UsageError("--heading needs a field of view below 360 degrees, and map " + id_ +
                        "'s sensor sees all around: give --fov");

@@ -116,12 +116,8 @@ class UpdateCommand final : public RemoteCommand {
   // The map's geometry, fetched once (without its cells).
   const GridGeometry& MapGeometry(Remote& remote) {
     if (map_geometry_) return *map_geometry_;
-    v1::GetMapRequest request;
-    request.set_map_id(id_);
-    v1::GetMapResponse reply;
-    auto context = remote.Context();
-    remote.Check(remote.stub().GetMap(context.get(), request, &reply), "get " + id_);
-    const auto& g = reply.info().geometry();
+    const v1::MapInfo info = remote.MapInfoOf(id_);
+    const auto& g = info.geometry();
     return map_geometry_.emplace(GridGeometry{static_cast<int>(g.width()),
                                               static_cast<int>(g.height()),
                                               g.resolution(),
