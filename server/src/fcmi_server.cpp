@@ -2,14 +2,18 @@
 
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <grpcpp/impl/server_builder_option.h>
+#include <grpcpp/impl/server_builder_plugin.h>
 #include <spdlog/spdlog.h>
 
 #include <filesystem>
 #include <fstream>
 #include <iterator>
+#include <memory>
 #include <stdexcept>
 #include <thread>
 #include <utility>
+#include <vector>
 
 #include "access.hpp"
 #include "compute_scheduler.hpp"
@@ -20,6 +24,23 @@
 #include "tls_files.hpp"
 
 namespace fcmi::server {
+
+namespace {
+
+// Server reflection is a process-wide plugin, so every server built after it gets it; this
+// option takes it off one. Reflection answers from every descriptor linked into the process,
+// so on the health-only listener it would describe the whole fcmi.v1 API.
+class WithoutReflection : public grpc::ServerBuilderOption {
+ public:
+  void UpdateArguments(grpc::ChannelArguments* /*args*/) override {}
+  void UpdatePlugins(std::vector<std::unique_ptr<grpc::ServerBuilderPlugin>>* plugins) override {
+    std::erase_if(*plugins, [](const std::unique_ptr<grpc::ServerBuilderPlugin>& plugin) {
+      return plugin->name() == "proto_server_reflection";
+    });
+  }
+};
+
+}  // namespace
 
 FcmiServer::FcmiServer(ServerOptions options) : options_(std::move(options)) {
   try {
@@ -106,6 +127,9 @@ void FcmiServer::Open() {
 void FcmiServer::StartHealthListener() {
   grpc::ServerBuilder builder;
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
+  builder.SetOption(std::make_unique<WithoutReflection>());
+  health_fallback_ = std::make_unique<grpc::CallbackGenericService>();
+  builder.RegisterCallbackGenericService(health_fallback_.get());
   builder.AddListeningPort(options_.health_address, grpc::InsecureServerCredentials(),
                            &health_port_);
   health_server_ = builder.BuildAndStart();

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <grpcpp/generic/async_generic_service.h>
 #include <grpcpp/grpcpp.h>
 
 #include <memory>
@@ -57,6 +58,9 @@ class FcmiServer {
   std::unique_ptr<AccessPolicy> policy_;
   std::unique_ptr<FcmiService> service_;
   std::unique_ptr<grpc::Server> server_;
+  // Answers the health-only listener's other methods as unimplemented; gRPC needs a service
+  // of its own there to poll for calls (the health service has none).
+  std::unique_ptr<grpc::CallbackGenericService> health_fallback_;
   std::unique_ptr<grpc::Server> health_server_;
   int port_ = 0;
   int health_port_ = 0;

@@ -160,6 +160,44 @@ std::string HealthCheck(const std::shared_ptr<grpc::Channel>& channel) {
   return bytes;
 }
 
+// What grpcurl does first: ask the reflection service for the services (list_services).
+struct ReflectionReply {
+  grpc::Status status;
+  std::string bytes;  // the ServerReflectionResponse
+};
+
+ReflectionReply ListServicesThroughReflection(const std::shared_ptr<grpc::Channel>& channel) {
+  grpc::GenericStub generic(channel);
+  grpc::ClientContext context;
+  grpc::CompletionQueue queue;
+  auto call = generic.PrepareCall(
+      &context, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", &queue);
+  auto next = [&] {
+    void* tag = nullptr;
+    bool ok = false;
+    return queue.Next(&tag, &ok) && ok;
+  };
+  ReflectionReply reply;
+  call->StartCall(reinterpret_cast<void*>(1));
+  if (next()) {
+    grpc::Slice list_services(std::string("\x3a\x00", 2));  // field 7, an empty string
+    call->Write(grpc::ByteBuffer(&list_services, 1), reinterpret_cast<void*>(2));
+    grpc::ByteBuffer response;
+    if (next()) call->Read(&response, reinterpret_cast<void*>(3));
+    std::vector<grpc::Slice> slices;
+    if (next() && response.Dump(&slices).ok()) {
+      for (const auto& slice : slices) {
+        reply.bytes.append(reinterpret_cast<const char*>(slice.begin()), slice.size());
+      }
+    }
+    call->WritesDone(reinterpret_cast<void*>(4));
+    next();
+  }
+  call->Finish(&reply.status, reinterpret_cast<void*>(5));
+  next();
+  return reply;
+}
+
 TEST_F(Server, AnswersHealthChecks) {
   EXPECT_EQ(HealthCheck(channel_), std::string("\x08\x01", 2));  // status: SERVING
 }
@@ -179,42 +217,46 @@ TEST_F(Server, AHealthOnlyListenerServesNoMaps) {
   EXPECT_EQ(
       v1::Fcmi::NewStub(health)->ListMaps(&context, v1::ListMapsRequest{}, &maps).error_code(),
       StatusCode::UNIMPLEMENTED);
+  // Reflection would describe the whole API from the process's descriptors.
+  const ReflectionReply reflection = ListServicesThroughReflection(health);
+  EXPECT_EQ(reflection.status.error_code(), StatusCode::UNIMPLEMENTED);
+  EXPECT_EQ(reflection.bytes.find("fcmi.v1.Fcmi"), std::string::npos);
 }
 
-// What grpcurl does first: ask the reflection service for the services (list_services).
-TEST_F(Server, ListsItsServicesThroughReflection) {
-  grpc::GenericStub generic(channel_);
+// While a shutdown waits for the calls still running, probes on both ports are told to stop
+// sending work (an open update stream holds the server in that wait).
+TEST_F(Server, ProbesSeeNotServingWhileAShutdownDrainsCalls) {
+  options_.health_address = "127.0.0.1:0";
+  Start();
+  const auto health = grpc::CreateChannel("127.0.0.1:" + std::to_string(server_->health_port()),
+                                          grpc::InsecureChannelCredentials());
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(10, 10, 2))).ok());
   grpc::ClientContext context;
-  grpc::CompletionQueue queue;
-  auto call = generic.PrepareCall(
-      &context, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", &queue);
-  auto next = [&] {
-    void* tag = nullptr;
-    bool ok = false;
-    return queue.Next(&tag, &ok) && ok;
-  };
-  call->StartCall(reinterpret_cast<void*>(1));
-  ASSERT_TRUE(next());
-  grpc::Slice list_services(std::string("\x3a\x00", 2));  // field 7, an empty string
-  call->Write(grpc::ByteBuffer(&list_services, 1), reinterpret_cast<void*>(2));
-  ASSERT_TRUE(next());
-  grpc::ByteBuffer response;
-  call->Read(&response, reinterpret_cast<void*>(3));
-  ASSERT_TRUE(next());
-  std::vector<grpc::Slice> slices;
-  ASSERT_TRUE(response.Dump(&slices).ok());
-  std::string bytes;
-  for (const auto& slice : slices) {
-    bytes.append(reinterpret_cast<const char*>(slice.begin()), slice.size());
+  v1::StreamUpdatesResponse reply;
+  auto writer = stub_->StreamUpdates(&context, &reply);
+  ASSERT_TRUE(writer->Write(PatchUpdate("m", 0, 0, 2, 2, 0.3F)));
+  for (int i = 0; i < 5000 && server_->active_calls() == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
-  EXPECT_NE(bytes.find("fcmi.v1.Fcmi"), std::string::npos);
-  EXPECT_NE(bytes.find("grpc.health.v1.Health"), std::string::npos);
-  call->WritesDone(reinterpret_cast<void*>(4));
-  next();
-  grpc::Status status;
-  call->Finish(&status, reinterpret_cast<void*>(5));
-  next();
-  EXPECT_TRUE(status.ok()) << status.error_message();
+  ASSERT_EQ(server_->active_calls(), 1);
+  std::jthread stopping([this] { server_->Shutdown(std::chrono::seconds(20)); });
+  const std::string not_serving("\x08\x02", 2);
+  std::string probe;
+  for (int i = 0; i < 500 && probe != not_serving; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    probe = HealthCheck(health);
+  }
+  EXPECT_EQ(probe, not_serving);
+  EXPECT_EQ(HealthCheck(channel_), not_serving);
+  writer->WritesDone();
+  EXPECT_TRUE(writer->Finish().ok());
+}
+
+TEST_F(Server, ListsItsServicesThroughReflection) {
+  const ReflectionReply reply = ListServicesThroughReflection(channel_);
+  EXPECT_TRUE(reply.status.ok()) << reply.status.error_message();
+  EXPECT_NE(reply.bytes.find("fcmi.v1.Fcmi"), std::string::npos);
+  EXPECT_NE(reply.bytes.find("grpc.health.v1.Health"), std::string::npos);
 }
 
 TEST_F(Server, CreateGetListDelete) {
