@@ -185,9 +185,9 @@ TEST_F(MapErrorTest, CorruptAndTruncatedImages) {
   }
 }
 
-// A few header bytes must not make the decoder allocate gigabytes: a header the strict PNM
-// parser rejects (no whitespace after maxval) but stb_image accepts, a short one it accepts,
-// and dimensions past the loader's limit are refused before decoding.
+// A few header bytes must not make the decoder allocate gigabytes: a header with no whitespace
+// after maxval (which the image decoder would accept), a short one, and dimensions past the
+// loader's limit are refused before decoding.
 TEST_F(MapErrorTest, HugeDeclaredImagesAreRefusedBeforeDecoding) {
   testing::WriteFile(dir_ / "sloppy.pgm", std::string("P5\n30000\n30000\n2\x1a"
                                                       "5\n2\x1a"));
@@ -200,7 +200,8 @@ TEST_F(MapErrorTest, HugeDeclaredImagesAreRefusedBeforeDecoding) {
     const std::string message = MapErrorOf([&] { return LoadMapYaml(dir_ / "m.yaml"); });
     EXPECT_NE(message.find(image), std::string::npos) << message;
     EXPECT_TRUE(message.find("pixels") != std::string::npos ||
-                message.find("truncated") != std::string::npos)
+                message.find("truncated") != std::string::npos ||
+                message.find("not a valid PGM/PPM image") != std::string::npos)
         << message;
   }
 }

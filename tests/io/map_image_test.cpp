@@ -161,6 +161,68 @@ TEST_F(MapImageTest, PgmSamplesAreScaledToTheirMaxval) {
   EXPECT_EQ(m100.at(2, 0), 0.0F);  // white is free
 }
 
+// Comments of any length, ended by a line feed or a carriage return, change nothing: the
+// maxval scaling and the 16-bit byte order still apply (they used to be skipped silently
+// when the header did not fit the first 4 KB or a comment ended at '\r').
+TEST_F(MapImageTest, PgmHeaderCommentsOfAnyKindChangeNothing) {
+  const std::string samples8{0, 80, 100};
+  const std::string samples16{0, 0, 3, 54, 3, static_cast<char>(0xFF)};  // 0, 822, 1023
+  testing::WritePgm(dir_ / "plain.pgm", 3, 1, 100, {0, 80, 100});
+  const OccupancyGrid plain = LoadMapYaml(Yaml("plain.pgm"));
+  const std::string long_comment = "#" + std::string(5000, 'x') + "\n";
+  const std::pair<const char*, std::string> files[] = {
+      {"long.pgm", "P5\n" + long_comment + "3 1\n100\n" + samples8},
+      {"cr.pgm", "P5\r# made on a robot\r3 1\r100\r" + samples8},
+      {"long16.pgm", "P5\n" + long_comment + "3 1\n1023\n" + samples16},
+  };
+  for (const auto& [name, bytes] : files) {
+    SCOPED_TRACE(name);
+    testing::WriteFile(dir_ / name, bytes);
+    const OccupancyGrid grid = LoadMapYaml(Yaml(name));
+    ASSERT_EQ(grid.width(), 3);
+    for (int x = 0; x < 3; ++x) EXPECT_EQ(grid.at(x, 0), plain.at(x, 0)) << x;
+  }
+  EXPECT_EQ(plain.at(2, 0), 0.0F);  // white is free
+}
+
+// A P5/P6 header this loader cannot read is refused, never decoded without its corrections.
+TEST_F(MapImageTest, MalformedPgmHeadersAreRefused) {
+  const std::pair<const char*, std::string> files[] = {
+      {"digits.pgm", "P5\n99999999999 1\n255\n" + std::string(8, 'x')},
+      {"nomaxval.pgm", "P5\n2 1\n# no maxval\n"},
+      {"zero.pgm", "P5\n0 1\n255\n"},
+      {"glued.pgm", "P5\n2 1\n255x" + std::string(2, 'x')},
+  };
+  for (const auto& [name, bytes] : files) {
+    SCOPED_TRACE(name);
+    testing::WriteFile(dir_ / name, bytes);
+    try {
+      (void)LoadMapYaml(Yaml(name));
+      ADD_FAILURE() << "loaded";
+    } catch (const MapError& error) {
+      EXPECT_NE(std::string(error.what()).find("not a valid PGM/PPM image"), std::string::npos)
+          << error.what();
+    }
+  }
+}
+
+// Other formats the image decoder knows (JPEG, BMP, GIF, ...) are refused, by their content.
+TEST_F(MapImageTest, ImagesOtherThanPngAndPgmAreRefused) {
+  testing::WriteFile(dir_ / "photo.pgm", std::string("\xFF\xD8\xFF\xE0") + std::string(64, 'x'));
+  testing::WriteFile(dir_ / "map.bmp", "BM" + std::string(64, '\0'));
+  for (const char* name : {"photo.pgm", "map.bmp"}) {
+    SCOPED_TRACE(name);
+    try {
+      (void)LoadMapYaml(Yaml(name));
+      ADD_FAILURE() << "loaded";
+    } catch (const MapError& error) {
+      EXPECT_NE(std::string(error.what()).find("neither a PNG nor a binary PGM/PPM"),
+                std::string::npos)
+          << error.what();
+    }
+  }
+}
+
 TEST_F(MapImageTest, PgmMaxvalZeroIsRejected) {
   testing::WritePgm(dir_ / "zero.pgm", 2, 1, 0, {0, 0});
   EXPECT_THROW((void)LoadMapYaml(Yaml("zero.pgm")), MapError);

@@ -9,6 +9,7 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <system_error>
 #include <vector>
 
@@ -80,9 +81,8 @@ void ScaleToMaxval(DecodedImage& image, const detail::PnmHeader& header) {
 // before it reads the data, so a few header bytes could otherwise ask for gigabytes.
 constexpr std::uint64_t kMaxImagePixels = std::uint64_t{1} << 26;
 
-// Checked on the dimensions stb_image itself reads, so that no header it accepts escapes, and
-// PNM data against them when the strict header parser gave up on the file.
-void CheckImageSize(const fs::path& image, bool pnm_header_read) {
+// Checked on the dimensions stb_image itself reads, so that no header it accepts escapes.
+void CheckImageSize(const fs::path& image) {
   int width = 0;
   int height = 0;
   int channels = 0;
@@ -94,13 +94,19 @@ void CheckImageSize(const fs::path& image, bool pnm_header_read) {
                     " pixels; the most this loader takes is " + std::to_string(kMaxImagePixels) +
                     " (8192 x 8192)");
   }
-  if (pnm_header_read || !detail::IsPnmFile(image)) return;
-  detail::PnmHeader header;  // the data offset unknown: at least the pixels must be there
-  header.width = width;
-  header.height = height;
-  header.channels = channels;
-  header.sixteen_bit = stbi_is_16_bit(image.c_str()) != 0;
-  CheckPnmLength(image, header);
+}
+
+// stb_image decodes JPEG, BMP, GIF and more too; a map in one of them (or misnamed) would load
+// with its compression artefacts read as obstacles, so only PNG and binary Netpbm pass.
+void CheckPngOrPnm(const fs::path& image) {
+  std::ifstream in(image, std::ios::binary);
+  std::array<char, 8> magic{};
+  in.read(magic.data(), magic.size());
+  const std::string_view start(magic.data(), static_cast<std::size_t>(in.gcount()));
+  if (start == std::string_view("\x89PNG\r\n\x1a\n", 8) || detail::IsPnmFile(image)) return;
+  Fail(image,
+       "cannot decode map image: it is neither a PNG nor a binary PGM/PPM (P5/P6) image; "
+       "convert it to PGM or PNG");
 }
 
 // The Netpbm formats stb_image does not read (it reads binary PGM and PPM only), named, with
@@ -140,21 +146,27 @@ DecodedImage Decode(const MapYaml& meta) {
                                        : " (check the 'image' key of " + meta.yaml.string() + ")"));
   }
   CheckNotPlainPnm(image);
-  const std::optional<detail::PnmHeader> pnm = detail::ReadPnmHeader(image);
-  if (pnm) {
-    if (pnm->maxval < 1 || pnm->maxval > 65535) {
-      Fail(image, "cannot decode map image: PNM maxval " + std::to_string(pnm->maxval) +
-                      " is outside 1..65535");
-    }
-    CheckPnmLength(image, *pnm);
+  CheckPngOrPnm(image);
+  const detail::PnmHeaderRead read = detail::ReadPnmHeader(image);
+  if (!read.problem.empty()) {
+    Fail(image, "cannot decode map image: not a valid PGM/PPM image: " + read.problem);
   }
-  CheckImageSize(image, pnm.has_value());
+  const std::optional<detail::PnmHeader>& pnm = read.header;
+  if (pnm) CheckPnmLength(image, *pnm);
+  CheckImageSize(image);
   DecodedImage decoded;
   decoded.pixels.reset(
       stbi_load_16(image.c_str(), &decoded.width, &decoded.height, &decoded.channels, 0));
   if (!decoded.pixels) {
     const char* reason = stbi_failure_reason();
     Fail(image, std::string("cannot decode map image: ") + (reason != nullptr ? reason : "?"));
+  }
+  if (pnm && (decoded.width != pnm->width || decoded.height != pnm->height)) {
+    // The corrections below rely on the header as this loader read it.
+    Fail(image, "cannot decode map image: its PGM/PPM header reads as " +
+                    std::to_string(pnm->width) + " x " + std::to_string(pnm->height) +
+                    " pixels here and " + std::to_string(decoded.width) + " x " +
+                    std::to_string(decoded.height) + " to the image decoder");
   }
   if (pnm && pnm->sixteen_bit && detail::StbSwapsPnm16()) {
     SwapBytes(decoded);

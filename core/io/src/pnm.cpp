@@ -3,8 +3,11 @@
 #include <stb/stb_image.h>
 
 #include <cctype>
+#include <cstdint>
 #include <fstream>
+#include <istream>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 
@@ -12,49 +15,61 @@ namespace fcmi::io::detail {
 
 namespace {
 
-constexpr std::size_t kMaxHeaderBytes = 4096;  // comments included
-
+// Reads a P5/P6 header from the stream as stb_image does: numbers separated by whitespace
+// and '#' comments that end at a line feed or carriage return.
 class HeaderScanner {
  public:
-  explicit HeaderScanner(std::string text) : text_(std::move(text)) {}
+  explicit HeaderScanner(std::istream& in) : in_(in) {}
 
-  // The next decimal number, skipping whitespace and '#' comments.
-  std::optional<long> Number() {
+  // The next decimal number; `what` names it in the problem.
+  std::optional<long> Number(const char* what, std::string& problem) {
     SkipSpaceAndComments();
     long value = 0;
-    const std::size_t start = pos_;
-    while (pos_ < text_.size() && std::isdigit(static_cast<unsigned char>(text_[pos_])) != 0 &&
-           pos_ - start < 9) {
-      value = value * 10 + (text_[pos_++] - '0');
+    int digits = 0;
+    while (std::isdigit(in_.peek()) != 0) {
+      value = value * 10 + (in_.get() - '0');
+      ++offset_;
+      if (++digits > kMaxDigits) {
+        problem =
+            std::string("its ") + what + " has more than " + std::to_string(kMaxDigits) + " digits";
+        return std::nullopt;
+      }
     }
-    return pos_ > start ? std::optional<long>(value) : std::nullopt;
+    if (digits == 0) {
+      problem = std::string("its header has no ") + what;
+      return std::nullopt;
+    }
+    return value;
   }
 
   // The data starts after exactly one whitespace byte following maxval.
-  [[nodiscard]] std::optional<std::size_t> DataOffset() const {
-    if (pos_ < text_.size() && std::isspace(static_cast<unsigned char>(text_[pos_])) != 0) {
-      return pos_ + 1;
-    }
-    return std::nullopt;
+  std::optional<std::uint64_t> DataOffset() {
+    if (std::isspace(in_.get()) == 0) return std::nullopt;
+    return offset_ + 1;
   }
 
  private:
+  static constexpr int kMaxDigits = 9;  // 999999999 fits a long; any real size is far smaller
+
   void SkipSpaceAndComments() {
-    while (pos_ < text_.size()) {
-      if (text_[pos_] == '#') {
-        while (pos_ < text_.size() && text_[pos_] != '\n') {
-          ++pos_;
+    for (int c = in_.peek(); c != std::char_traits<char>::eof(); c = in_.peek()) {
+      if (c == '#') {
+        while (c != std::char_traits<char>::eof() && c != '\n' && c != '\r') {
+          in_.get();
+          ++offset_;
+          c = in_.peek();
         }
-      } else if (std::isspace(static_cast<unsigned char>(text_[pos_])) != 0) {
-        ++pos_;
+      } else if (std::isspace(c) != 0) {
+        in_.get();
+        ++offset_;
       } else {
         return;
       }
     }
   }
 
-  std::string text_;
-  std::size_t pos_ = 2;  // after the magic
+  std::istream& in_;
+  std::uint64_t offset_ = 2;  // after the magic
 };
 
 struct StbiFree {
@@ -74,28 +89,41 @@ bool IsPnmFile(const std::filesystem::path& path) {
   return HasPnmMagic({magic, static_cast<std::size_t>(in.gcount())});
 }
 
-std::optional<PnmHeader> ReadPnmHeader(const std::filesystem::path& path) {
+PnmHeaderRead ReadPnmHeader(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
-  std::string text(kMaxHeaderBytes, '\0');
-  in.read(text.data(), static_cast<std::streamsize>(text.size()));
-  text.resize(static_cast<std::size_t>(in.gcount()));
-  if (!HasPnmMagic(text)) return std::nullopt;
-  HeaderScanner scanner(text);
-  const std::optional<long> width = scanner.Number();
-  const std::optional<long> height = scanner.Number();
-  const std::optional<long> maxval = scanner.Number();
-  const std::optional<std::size_t> offset = scanner.DataOffset();
-  if (!width || !height || !maxval || !offset) {
-    return std::nullopt;
+  char magic[2] = {};
+  in.read(magic, 2);
+  if (!HasPnmMagic({magic, static_cast<std::size_t>(in.gcount())})) return {};
+  PnmHeaderRead read;
+  HeaderScanner scanner(in);
+  const std::optional<long> width = scanner.Number("width", read.problem);
+  if (!width) return read;
+  const std::optional<long> height = scanner.Number("height", read.problem);
+  if (!height) return read;
+  const std::optional<long> maxval = scanner.Number("maxval", read.problem);
+  if (!maxval) return read;
+  const std::optional<std::uint64_t> offset = scanner.DataOffset();
+  if (!offset) {
+    read.problem = "its maxval is not followed by one whitespace byte before the data";
+    return read;
+  }
+  if (*width < 1 || *height < 1) {
+    read.problem = "it is " + std::to_string(*width) + " x " + std::to_string(*height) + " pixels";
+    return read;
+  }
+  if (*maxval < 1 || *maxval > 65535) {
+    read.problem = "its maxval " + std::to_string(*maxval) + " is outside 1..65535";
+    return read;
   }
   PnmHeader header;
   header.width = static_cast<int>(*width);
   header.height = static_cast<int>(*height);
-  header.channels = text[1] == '5' ? 1 : 3;
+  header.channels = magic[1] == '5' ? 1 : 3;
   header.sixteen_bit = *maxval > 255;
   header.maxval = *maxval;
   header.data_offset = *offset;
-  return header;
+  read.header = header;
+  return read;
 }
 
 bool StbSwapsPnm16() {

@@ -3,6 +3,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <optional>
+#include <string>
 
 namespace fcmi::io::detail {
 
@@ -26,9 +27,14 @@ struct PnmHeader {
 // Whether the file starts with the binary PGM/PPM magic, P5 or P6.
 [[nodiscard]] bool IsPnmFile(const std::filesystem::path& path);
 
-// nullopt when the file is not a P5/P6 file or its header does not parse (stb then reports
-// the problem itself).
-[[nodiscard]] std::optional<PnmHeader> ReadPnmHeader(const std::filesystem::path& path);
+// The header of a P5/P6 file: neither set when the file is not one, `problem` (what is wrong,
+// to follow "the file is not a valid PGM/PPM image: ") when its header is malformed.
+struct PnmHeaderRead {
+  std::optional<PnmHeader> header;
+  std::string problem;
+};
+
+[[nodiscard]] PnmHeaderRead ReadPnmHeader(const std::filesystem::path& path);
 
 // Whether this build of stb_image returns 16-bit PNM samples with their bytes swapped.
 [[nodiscard]] bool StbSwapsPnm16();

@@ -37,8 +37,9 @@ struct MapLoadOptions {
 // Parses and checks a map_server YAML file. Throws MapError.
 [[nodiscard]] MapYaml ReadMapYaml(const std::filesystem::path& yaml_path);
 
-// Decodes the image named by `meta` (PGM, PNG 8/16-bit, grey or RGB, with or without alpha)
-// with the map_server rules. The image's top row becomes the grid's last row. Throws MapError.
+// Decodes the image named by `meta` (binary PGM/PPM or PNG, 8/16-bit, grey or RGB, with or
+// without alpha) with the map_server rules, except that alpha only marks fully transparent
+// pixels unknown. The image's top row becomes the grid's last row. Throws MapError.
 [[nodiscard]] OccupancyGrid LoadMapImage(const MapYaml& meta);
 
 // ReadMapYaml followed by LoadMapImage. Throws MapError.
