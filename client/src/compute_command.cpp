@@ -161,7 +161,8 @@ std::vector<Viewpoint> PickViewpoints(const ComputeArgs& args, const OccupancyGr
 int ThreadsUsed(int requested) { return requested > 0 ? requested : DefaultThreadCount(); }
 
 std::string HeatmapTitle(Semantics semantics) {
-  return semantics == Semantics::kPerMetre ? "MI (metres)" : "MI (cells)";
+  // Lengths are in cells under either semantics; only the rates are read per metre.
+  return semantics == Semantics::kPerMetre ? "MI (nat-cells, p per metre)" : "MI (nat-cells)";
 }
 
 io::HeatmapOptions HeatmapOptionsFor(const MiParams& params) {

@@ -47,6 +47,11 @@ class EvalCommand final : public RemoteCommand {
         json.BeginObject();
         json.Number("x", request.poses(i).x());
         json.Number("y", request.poses(i).y());
+        if (request.poses(i).has_heading()) {
+          json.Number("heading", request.poses(i).heading());
+        } else {
+          json.Null("heading");
+        }
         json.Number("mi", reply.mi(i));
         json.EndObject();
       }
@@ -54,11 +59,16 @@ class EvalCommand final : public RemoteCommand {
       json.EndObject();
       std::printf("%s\n", json.str().c_str());
     } else {
-      std::printf("version %llu\n%12s  %12s  %12s\n",
-                  static_cast<unsigned long long>(reply.version()), "x (m)", "y (m)", "MI");
+      std::printf("version %llu\n%12s  %12s  %13s  %12s\n",
+                  static_cast<unsigned long long>(reply.version()), "x (m)", "y (m)",
+                  "heading (deg)", "MI");
       for (int i = 0; i < reply.mi_size(); ++i) {
-        std::printf("%12.3f  %12.3f  %12.6g\n", request.poses(i).x(), request.poses(i).y(),
-                    reply.mi(i));
+        const v1::Pose& pose = request.poses(i);
+        char heading[32] = "-";
+        if (pose.has_heading()) {
+          std::snprintf(heading, sizeof(heading), "%.1f", pose.heading() * kDegreesPerRadian);
+        }
+        std::printf("%12.3f  %12.3f  %13s  %12.6g\n", pose.x(), pose.y(), heading, reply.mi(i));
       }
     }
     return kOk;

@@ -3,6 +3,7 @@
 #include <chrono>
 #include <fstream>
 #include <iterator>
+#include <sstream>
 #include <utility>
 
 #include "validators.hpp"
@@ -51,6 +52,9 @@ std::string ReadPem(const std::string& path) {
 }
 
 std::shared_ptr<grpc::ChannelCredentials> Credentials(const RemoteOptions& o) {
+  if (!o.tls_key.empty() && o.tls_cert.empty()) {
+    throw UsageError("--tls-key is the key of --tls-cert: give the certificate too");
+  }
   if (!o.tls && o.tls_ca.empty() && o.tls_cert.empty()) return grpc::InsecureChannelCredentials();
   grpc::SslCredentialsOptions ssl;
   if (!o.tls_ca.empty()) ssl.pem_root_certs = ReadPem(o.tls_ca);
@@ -81,10 +85,20 @@ std::unique_ptr<grpc::ClientContext> Remote::Context() const {
 void Remote::Check(const grpc::Status& status, const std::string& what) const {
   if (status.ok()) return;
   const grpc::StatusCode code = status.error_code();
-  if (code == grpc::StatusCode::UNAVAILABLE && channel_->GetState(false) != GRPC_CHANNEL_READY) {
+  // A host that drops packets keeps the call waiting for a connection until its deadline, so a
+  // short --timeout ends it as DEADLINE_EXCEEDED; with no connection it is the same failure.
+  const bool connected = channel_->GetState(false) == GRPC_CHANNEL_READY;
+  if (code == grpc::StatusCode::UNAVAILABLE && !connected) {
     throw RemoteError(
         "cannot reach the server at " + options_.server + " (" + status.error_message() + ")",
         kUnreachable);
+  }
+  if (code == grpc::StatusCode::DEADLINE_EXCEEDED && !connected) {
+    std::ostringstream timeout;
+    timeout << options_.timeout_s;
+    throw RemoteError("cannot reach the server at " + options_.server + ": no connection within " +
+                          timeout.str() + " s (--timeout)",
+                      kUnreachable);
   }
   throw RemoteError(what + ": " + status.error_message(), kFailed);
 }

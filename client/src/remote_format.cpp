@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 #include "angles.hpp"
 #include "validators.hpp"
@@ -95,7 +96,9 @@ std::vector<double> ParseNumbers(const std::string& text, std::size_t min, std::
   std::vector<double> values;
   std::stringstream stream(text);
   std::string part;
-  while (std::getline(stream, part, ',')) {
+  bool trailing_comma = !text.empty() && text.back() == ',';
+  // getline yields no empty field after a final comma: "3,4," would pass as "3,4".
+  while (std::getline(stream, part, ',') || std::exchange(trailing_comma, false)) {
     std::size_t used = 0;
     double v = 0.0;
     try {

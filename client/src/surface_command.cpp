@@ -57,7 +57,11 @@ class SurfaceCommand final : public RemoteCommand {
                                                : v1::SURFACE_ENCODING_FLOAT32);
     if (fov_deg_ > 0) request.mutable_field_of_view()->set_fov(fov_deg_ * kRadiansPerDegree);
     if (heading_->count() > 0) {
-      if (fov_deg_ <= 0) RequireLimitedMapFieldOfView(remote);
+      if (fov_deg_ <= 0) {
+        RequireLimitedMapFieldOfView(remote);
+      } else if (IsFullCircle(fov_deg_ * kRadiansPerDegree)) {
+        throw UsageError("--heading needs a field of view below 360 degrees: lower --fov");
+      }
       request.mutable_field_of_view()->set_heading_rad(heading_deg_ * kRadiansPerDegree);
     } else if (best_heading_ || !best_heading_out_.empty()) {
       request.mutable_field_of_view()->set_best_heading(true);

@@ -83,7 +83,7 @@ OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id, const CellR
 io::RgbImage RenderSurfaceHeatmap(const FetchedSurface& surface, const OccupancyGrid& region_grid,
                                   const std::vector<Viewpoint>& marks) {
   io::HeatmapOptions options;
-  options.title = "MI (cells), version " + std::to_string(surface.version);
+  options.title = "MI (nat-cells), version " + std::to_string(surface.version);
   const Surface<float> s{region_grid.geometry(), surface.mi};
   // Marks in region coordinates.
   std::vector<Viewpoint> local;

@@ -79,6 +79,10 @@ class UpdateCommand final : public RemoteCommand {
       const std::vector<double> v = ParseNumbers(cell, 3, 3, "--cell");
       request.mutable_cells()->add_x(CellIndex(v[0], "--cell '" + cell + "'"));
       request.mutable_cells()->add_y(CellIndex(v[1], "--cell '" + cell + "'"));
+      if (v[2] != -1.0 && !(v[2] >= 0.0 && v[2] <= 1.0)) {
+        throw UsageError("--cell '" + cell +
+                         "': the occupancy must be a probability in [0, 1], or -1 for unknown");
+      }
       values.push_back(v[2] == -1.0 ? OccupancyGrid::kUnknown : static_cast<float>(v[2]));
     }
     if (!values.empty()) FillOccupancy(values, request.mutable_cells()->mutable_cells());

@@ -6,6 +6,7 @@
 #include <thread>
 #include <utility>
 
+#include "fcmi/io/output_files.hpp"
 #include "json_writer.hpp"
 #include "remote.hpp"
 #include "remote_commands.hpp"
@@ -79,6 +80,8 @@ class WatchCommand final : public RemoteCommand {
   }
 
   int Run() override {
+    // Before the watch: its pictures come long after the first table.
+    if (!png_dir_.empty()) io::CheckOutputDirectory(png_dir_);
     Remote remote(remote_);
     v1::WatchRequest request;
     *request.mutable_viewpoints() = ViewpointsRequest(id_, args_);

@@ -191,6 +191,16 @@ TEST_F(NpyTest, NotNpy) {
             std::string::npos);
 }
 
+// A grid of the wrong dtype or size is refused from its header, before any data is read: the
+// files below hold a header only, so a loader that read first would call them truncated.
+TEST_F(NpyTest, WrongDtypeOrSizeIsRefusedBeforeTheData) {
+  EXPECT_NE(GridError(NpyBytes(1, Dict("|u1", "(40000, 40000)"), ""))
+                .find("dtype '|u1' is not supported"),
+            std::string::npos);
+  EXPECT_NE(GridError(NpyBytes(1, Dict("<f4", "(3, 2000000)"), "")).find("grid side exceeds"),
+            std::string::npos);
+}
+
 TEST_F(NpyTest, TruncatedHeader) {
   const std::string full = NpyBytes(1, Dict("<f4", "(1, 1)"), FloatBytes({0.0F}));
   EXPECT_NE(GridError(full.substr(0, 9)).find("truncated"), std::string::npos);

@@ -1,12 +1,17 @@
 // Every server subcommand of the real fcmi binary against the real fcmi-server on 127.0.0.1:
 // structure of the output, error lines and exit statuses.
+#include <arpa/inet.h>
 #include <gtest/gtest.h>
+#include <netinet/in.h>
 #include <stb/stb_image.h>
+#include <sys/socket.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <numbers>
 #include <string>
 #include <vector>
 
@@ -83,6 +88,12 @@ TEST_F(ClientTest, AMapFromCreationToDeletion) {
   ExpectError({"update", "room", "--cell", "3,4,1", "--expected-version", "0"}, 1, "version");
   ExpectError({"update", "room", "--cell", "300,4,1"}, 1, "outside");
   ExpectError({"update", "room", "--cell", "3,x,1"}, 2, "--cell");
+  ExpectError({"update", "room", "--cell", "3,4,1,"}, 2, "'' is not a number");
+  ExpectError({"list", "--tls-key", "client.key"}, 2, "give the certificate too");
+  // Only -1 means unknown; other values outside [0, 1] (a ROS percentage) are usage errors.
+  for (const char* bad : {"3,4,-0.5", "3,4,-2", "3,4,100"}) {
+    ExpectError({"update", "room", "--cell", bad}, 2, "a probability in [0, 1], or -1");
+  }
   // Indices past what the protocol carries are refused, never wrapped onto another cell.
   for (const char* far : {"4294967296,0,1", "4294967297,0,0.7", "1e20,3,0.9", "3,2.5,1"}) {
     ExpectError({"update", "room", "--cell", far}, 2, "whole numbers");
@@ -249,6 +260,7 @@ TEST_F(ClientTest, SurfaceToNpyAndAPictureWithTheVersion) {
   ExpectError({"surface", "m", "--heading", "10", "--best-heading"}, 2, "excludes");
   // A fixed heading needs a limited field of view: the map's sees all around.
   ExpectError({"surface", "m", "--heading", "10"}, 2, "give --fov");
+  ExpectError({"surface", "m", "--heading", "10", "--fov", "360"}, 2, "lower --fov");
   EXPECT_EQ(Fcmi({"surface", "m", "--heading", "10", "--fov", "90"}).status, 0);
   // Outputs are checked before the fetch and written all or none; one on standard output
   // sends the summary to standard error.
@@ -288,6 +300,27 @@ TEST_F(ClientTest, ViewpointsEvalAndWatch) {
   EXPECT_GT(mi[0], 0.0);
   EXPECT_EQ(mi[1], 0.0);
   ExpectError({"eval", "m", "--pose", "1,1", "--fov", "90"}, 1, "heading");
+  // Two headings at one point are told apart in the output.
+  const CommandResult headed =
+      Fcmi({"eval", "m", "--pose", "1,1,0", "--pose", "1,1,90", "--fov", "90", "--json"});
+  ASSERT_EQ(headed.status, 0) << headed.err;
+  const std::vector<double> headings = JsonNumbers(headed.out, "heading");
+  ASSERT_EQ(headings.size(), 2U) << headed.out;
+  EXPECT_NEAR(headings[0], 0.0, 1e-9);
+  EXPECT_NEAR(headings[1], std::numbers::pi / 2, 1e-9);  // JSON keeps 10 digits
+  const CommandResult eval_table = Fcmi({"eval", "m", "--pose", "1,1,90", "--fov", "90"});
+  ASSERT_EQ(eval_table.status, 0) << eval_table.err;
+  EXPECT_NE(eval_table.out.find("heading (deg)"), std::string::npos) << eval_table.out;
+  EXPECT_NE(eval_table.out.find(" 90.0 "), std::string::npos) << eval_table.out;
+
+  // A picture directory that cannot be made is refused before the watch prints anything.
+  const fs::path not_a_directory = dir_ / "plain-file";
+  std::ofstream(not_a_directory) << "x";
+  const CommandResult refused =
+      Fcmi({"watch", "m", "--count", "1", "--png-dir", (not_a_directory / "pictures").string()});
+  EXPECT_EQ(refused.status, 1);
+  EXPECT_NE(refused.err.find("Not a directory"), std::string::npos) << refused.err;
+  EXPECT_EQ(refused.out, "");
 
   const fs::path pictures = dir_ / "versions";
   const CommandResult watch =
@@ -443,6 +476,28 @@ TEST_F(ClientTest, AnUnreachableServerIsExitStatusThree) {
       kFcmi, {"list", "--server", "127.0.0.1:1", "--timeout", "2"}, dir_.path());
   EXPECT_EQ(run.status, 3) << run.err;
   EXPECT_NE(run.err.find("cannot reach the server at 127.0.0.1:1"), std::string::npos) << run.err;
+}
+
+// A peer that takes the connection and never answers (as a host that drops packets, the call
+// waits for a connection until its deadline) is unreachable too, not a failed call.
+TEST_F(ClientTest, AServerThatNeverAnswersIsExitStatusThree) {
+  const int listener = socket(AF_INET, SOCK_STREAM, 0);
+  ASSERT_GE(listener, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t length = sizeof(address);
+  ASSERT_EQ(bind(listener, reinterpret_cast<sockaddr*>(&address), length), 0);
+  ASSERT_EQ(listen(listener, 8), 0);  // the kernel completes handshakes; nothing reads them
+  ASSERT_EQ(getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length), 0);
+  const std::string server = "127.0.0.1:" + std::to_string(ntohs(address.sin_port));
+  const CommandResult run =
+      io::testing::RunCommand(kFcmi, {"list", "--server", server, "--timeout", "1.5"}, dir_.path());
+  close(listener);
+  EXPECT_EQ(run.status, 3) << run.err;
+  EXPECT_NE(run.err.find("cannot reach the server at " + server + ": no connection within 1.5 s"),
+            std::string::npos)
+      << run.err;
 }
 
 }  // namespace

@@ -288,6 +288,16 @@ Temporary CreateTemporary(const fs::path& requested, const fs::path& directory) 
 
 }  // namespace
 
+void CheckOutputDirectory(const fs::path& directory) {
+  std::error_code error;
+  fs::path existing = directory.empty() ? fs::path(".") : directory;
+  // The nearest directory that exists is where the missing ones would be made.
+  while (!fs::exists(existing, error) && existing.has_relative_path()) {
+    existing = existing.has_parent_path() ? existing.parent_path() : fs::path(".");
+  }
+  CheckDirectory(directory, existing);
+}
+
 OutputTarget ResolveOutput(const fs::path& requested) {
   if (requested.empty()) Fail(requested, "empty output name");
   if (const std::optional<int> fd = DescriptorNamed(requested.string())) {

@@ -73,29 +73,30 @@ OccupancyGrid LoadMapYaml(const fs::path& yaml_path, const MapLoadOptions& optio
 }
 
 OccupancyGrid LoadNpyGrid(const fs::path& path, double resolution, Origin origin) {
-  NpyArray array;
   try {
-    array = ReadNpy(path);
+    // Dtype and size are checked from the header: a wrong file may be gigabytes.
+    const NpyInfo info = ReadNpyInfo(path);
+    if (info.dtype != "<f4" && info.dtype != "<f8") {
+      Fail(path, "dtype '" + info.dtype +
+                     "' is not supported for an occupancy grid; use float32 ('<f4') or float64 "
+                     "('<f8') probabilities");
+    }
+    GridGeometry geometry;
+    geometry.width = info.width;
+    geometry.height = info.height;
+    geometry.resolution = resolution;
+    geometry.origin = origin;
+    try {
+      ValidateGeometry(geometry);
+    } catch (const std::invalid_argument& e) {
+      Fail(path, e.what());
+    }
+    const NpyArray array = ReadNpy(path);
+    return {geometry, ToCells(path, array)};
   } catch (const MapError&) {
     throw;
   } catch (const IoError& e) {
     throw MapError(e.what());
-  }
-  if (array.dtype != "<f4" && array.dtype != "<f8") {
-    Fail(path, "dtype '" + array.dtype +
-                   "' is not supported for an occupancy grid; use float32 ('<f4') or float64 "
-                   "('<f8') probabilities");
-  }
-  GridGeometry geometry;
-  geometry.width = array.width;
-  geometry.height = array.height;
-  geometry.resolution = resolution;
-  geometry.origin = origin;
-  try {
-    ValidateGeometry(geometry);
-    return {geometry, ToCells(path, array)};
-  } catch (const std::invalid_argument& e) {
-    Fail(path, e.what());
   }
 }
 

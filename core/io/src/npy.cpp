@@ -357,25 +357,50 @@ std::string EncodeTyped(std::span<const T> data, int height, int width, std::str
 
 }  // namespace
 
-NpyArray ReadNpy(const fs::path& path) {
+namespace {
+
+// An open .npy file with its header read and checked, positioned at the data.
+struct OpenedNpy {
+  std::ifstream in;
+  std::uint64_t file_size = 0;
+  std::uint64_t data_offset = 0;
+  NpyHeader header;
+  const Dtype* dtype = nullptr;
+};
+
+OpenedNpy OpenNpy(const fs::path& path) {
   if (const std::optional<std::string> problem = detail::UnreadableFileProblem(path)) {
     Fail(path, *problem);
   }
-  const std::uint64_t file_size = FileSize(path);
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
+  OpenedNpy opened;
+  opened.file_size = FileSize(path);
+  opened.in.open(path, std::ios::binary);
+  if (!opened.in) {
     Fail(path, "cannot open for reading");
   }
-  std::uint64_t data_offset = 0;
-  const NpyHeader header = ReadHeader(in, path, file_size, data_offset);
-  const Dtype& dtype = FindDtype(path, header.descr);
-  CheckShape(path, header);
+  opened.header = ReadHeader(opened.in, path, opened.file_size, opened.data_offset);
+  opened.dtype = &FindDtype(path, opened.header.descr);
+  CheckShape(path, opened.header);
+  return opened;
+}
+
+}  // namespace
+
+NpyInfo ReadNpyInfo(const fs::path& path) {
+  const OpenedNpy opened = OpenNpy(path);
+  return {opened.header.descr, static_cast<int>(opened.header.shape[0]),
+          static_cast<int>(opened.header.shape[1])};
+}
+
+NpyArray ReadNpy(const fs::path& path) {
+  OpenedNpy opened = OpenNpy(path);
+  const NpyHeader& header = opened.header;
   NpyArray array;
   array.dtype = header.descr;
   array.height = static_cast<int>(header.shape[0]);
   array.width = static_cast<int>(header.shape[1]);
-  array.values =
-      DecodeData(in, path, dtype, header.shape[0] * header.shape[1], file_size - data_offset);
+  array.values = DecodeData(opened.in, path, *opened.dtype, header.shape[0] * header.shape[1],
+                            opened.file_size - opened.data_offset);
   // Column-major data (np.save of a transposed array): element [y][x] is at x * height + y.
   if (header.fortran_order) array.values = RowMajor(array.values, array.height, array.width);
   return array;

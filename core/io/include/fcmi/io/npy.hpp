@@ -27,6 +27,15 @@ struct NpyArray {
 // '<u8', '<i8', '|b1'). Throws IoError for anything else or any inconsistency.
 [[nodiscard]] NpyArray ReadNpy(const std::filesystem::path& path);
 
+// What ReadNpy would return, without the data: read and checked from the header alone, so that a
+// caller can refuse a dtype or size before the whole file is read. Throws IoError.
+struct NpyInfo {
+  std::string dtype;
+  int height = 0;
+  int width = 0;
+};
+[[nodiscard]] NpyInfo ReadNpyInfo(const std::filesystem::path& path);
+
 // The bytes of a .npy file (version 1.0) of a 2-D array in C order, shape (height, width), as
 // '<f4' or '<f8'. Throws std::invalid_argument when the values do not fill the shape.
 [[nodiscard]] std::string EncodeNpy(std::span<const float> data, int height, int width);
