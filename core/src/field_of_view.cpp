@@ -10,6 +10,7 @@
 
 #include "fcmi/number_text.hpp"
 #include "fcmi/oracle.hpp"
+#include "fcmi/ray_layout.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "sweep.hpp"
 
@@ -21,9 +22,7 @@ using detail::AxisClassBuffers;
 
 void ValidateOptions(const SurfaceOptions& options, const OccupancyGrid& grid) {
   ValidateInformationWeights(options.information_weights, grid.geometry());
-  if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
-    throw std::invalid_argument("rays_per_cell must be in 1..8");
-  }
+  ValidateRaysPerCell(options.rays_per_cell);
 }
 
 int Wrap(int j, int beams) { return ((j % beams) + beams) % beams; }

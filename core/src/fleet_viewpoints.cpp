@@ -10,6 +10,7 @@
 #include "fcmi/field_of_view.hpp"
 #include "fcmi/map_state.hpp"
 #include "fcmi/oracle.hpp"
+#include "fcmi/ray_layout.hpp"
 #include "fcmi/ray_trace.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "fcmi/viewpoints.hpp"
@@ -32,7 +33,8 @@ class MeasurementBelief {
       : grid_(grid),
         lambda_(grid.geometry().CellCount()),
         not_measured_(prior_weights.begin(), prior_weights.end()),
-        reach_(grid.geometry().CellCount(), 0.0) {
+        reach_(grid.geometry().CellCount(), 0.0),
+        changed_(grid.geometry().CellCount(), 0) {
     if (not_measured_.empty()) not_measured_.assign(lambda_.size(), 1.0);
     const double resolution = grid.geometry().resolution;
     for (std::size_t i = 0; i < lambda_.size(); ++i) {
@@ -41,9 +43,8 @@ class MeasurementBelief {
   }
 
   // Takes in a scan along `thetas` (grid frame) from `start`: a cell is measured with the
-  // largest probability that one of the beams reaches it. Returns the new weights of the
-  // cells it touched.
-  std::vector<CellValue> Scan(GridPoint start, std::span<const double> thetas) {
+  // largest probability that one of the beams reaches it.
+  void Scan(GridPoint start, std::span<const double> thetas) {
     std::vector<std::size_t> touched;
     for (const double theta : thetas) {
       double transmittance = 1.0;
@@ -54,14 +55,26 @@ class MeasurementBelief {
         transmittance *= std::exp(-lambda_[cell] * length);
       });
     }
-    std::vector<CellValue> weights;
-    const auto width = static_cast<std::size_t>(grid_.width());
     for (const std::size_t cell : touched) {
       not_measured_[cell] *= 1.0 - reach_[cell];
       reach_[cell] = 0.0;
+      if (changed_[cell] == 0) changed_cells_.push_back(cell);
+      changed_[cell] = 1;
+    }
+  }
+
+  // The new weights of the cells scans touched since the last call, each cell once: many
+  // scans over the same cells (claims of robots standing together) take no more memory.
+  std::vector<CellValue> TakeChanges() {
+    std::vector<CellValue> weights;
+    weights.reserve(changed_cells_.size());
+    const auto width = static_cast<std::size_t>(grid_.width());
+    for (const std::size_t cell : changed_cells_) {
+      changed_[cell] = 0;
       weights.push_back({static_cast<int>(cell % width), static_cast<int>(cell / width),
                          static_cast<float>(not_measured_[cell])});
     }
+    changed_cells_.clear();
     return weights;
   }
 
@@ -69,7 +82,10 @@ class MeasurementBelief {
   const OccupancyGrid& grid_;
   std::vector<double> lambda_;
   std::vector<double> not_measured_;
-  std::vector<double> reach_;  // of the scan being taken in, 0 elsewhere
+  std::vector<double> reach_;          // of the scan being taken in, 0 elsewhere
+  std::vector<std::uint8_t> changed_;  // 1 for the cells in changed_cells_
+
+  std::vector<std::size_t> changed_cells_;  // since the last TakeChanges
 };
 
 // The beam angles (grid frame) of a scan with the given field of view at a grid heading.
@@ -90,7 +106,7 @@ template <typename T>
 std::optional<std::size_t> BestCandidate(std::span<const T> mi,
                                          const std::vector<std::uint8_t>& mask,
                                          const GridGeometry& geometry,
-                                         std::span<const GridPoint> taken, double separation) {
+                                         const detail::TakenPoints& taken) {
   std::optional<std::size_t> best;
   for (std::size_t i = 0; i < mi.size(); ++i) {
     if (mask[i] == 0 || !(mi[i] >= T(kLeastViewpointMi)) || (best && mi[i] <= mi[*best])) {
@@ -98,13 +114,14 @@ std::optional<std::size_t> BestCandidate(std::span<const T> mi,
     }
     const int x = static_cast<int>(i % static_cast<std::size_t>(geometry.width));
     const int y = static_cast<int>(i / static_cast<std::size_t>(geometry.width));
-    if (detail::FarEnough(geometry, x, y, taken, separation)) best = i;
+    if (taken.FarEnough(x, y)) best = i;
   }
   return best;
 }
 
 void ValidateFleet(const FleetOptions& fleet, const MiParams& params) {
   (void)FieldOfViewWindow(params.beams, fleet.fov);
+  ValidateRaysPerCell(fleet.rays_per_cell);
   if (fleet.heading_step < 1 || fleet.heading_step > params.beams) {
     throw std::invalid_argument("heading step must be in 1.." + std::to_string(params.beams));
   }
@@ -138,13 +155,10 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   const std::span<const float> prior_weights =
       state != nullptr ? state->information_weights() : std::span<const float>{};
   MeasurementBelief belief(grid, params, prior_weights);
-  std::vector<GridPoint> taken;
-  std::vector<CellValue> pending;
+  detail::TakenPoints taken(geometry, query.min_separation_m);
   auto take_in = [&](GridPoint start, double grid_heading) {
-    std::vector<CellValue> changed =
-        belief.Scan(start, ScanAngles(params.beams, fleet.fov, grid_heading));
-    pending.insert(pending.end(), changed.begin(), changed.end());
-    taken.push_back(start);
+    belief.Scan(start, ScanAngles(params.beams, fleet.fov, grid_heading));
+    taken.Add(start);
   };
   // Claims first, then picks, each one unit of work.
   const double units = static_cast<double>(fleet.claimed.size()) + query.k;
@@ -176,15 +190,14 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
     std::optional<std::size_t> best;
     std::optional<double> grid_heading;
     if (!limited) {
-      conditioned->SubmitInformationWeights(std::exchange(pending, {}));
+      conditioned->SubmitInformationWeights(belief.TakeChanges());
       conditioned->Refresh();
-      best = BestCandidate<double>(conditioned->surface().mi, mask, geometry, taken,
-                                   query.min_separation_m);
+      best = BestCandidate<double>(conditioned->surface().mi, mask, geometry, taken);
       if (!best) break;
       picked.push_back({});
       picked.back().mi = conditioned->surface().mi[*best];
     } else {
-      for (const CellValue& c : std::exchange(pending, {})) {
+      for (const CellValue& c : belief.TakeChanges()) {
         weights[geometry.Index(c.x, c.y)] = c.value;
       }
       SurfaceOptions options;
@@ -194,7 +207,7 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
       if (fleet.progress) options.progress = report;
       const BestHeadingSurface surface =
           ComputeBestHeading(grid, params, fleet.fov, fleet.heading_step, options);
-      best = BestCandidate<float>(surface.mi, mask, geometry, taken, query.min_separation_m);
+      best = BestCandidate<float>(surface.mi, mask, geometry, taken);
       if (!best) break;
       picked.push_back({});
       picked.back().mi = surface.mi[*best];

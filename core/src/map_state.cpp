@@ -11,6 +11,7 @@
 
 #include "fcmi/number_text.hpp"
 #include "fcmi/oracle.hpp"
+#include "fcmi/ray_layout.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "incremental_plan.hpp"
 #include "sweep.hpp"
@@ -127,9 +128,7 @@ namespace {
 
 // A NaN would turn the comparisons that choose full passes and re-anchoring off in silence.
 void ValidateOptions(const MapStateOptions& options) {
-  if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
-    throw std::invalid_argument("rays_per_cell must be in 1..8");
-  }
+  ValidateRaysPerCell(options.rays_per_cell);
   if (options.max_incremental_passes < 0) {
     throw std::invalid_argument("max_incremental_passes must not be negative");
   }

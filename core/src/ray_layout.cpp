@@ -152,12 +152,16 @@ bool BeamIsXMajor(int beam, int beams) {
   return IsXMajor(2.0 * std::numbers::pi / beams * lead);
 }
 
-AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell,
-                             SampleRule rule, std::optional<bool> x_major) {
-  if (width <= 0 || height <= 0) throw std::invalid_argument("layout needs a non-empty grid");
+void ValidateRaysPerCell(int rays_per_cell) {
   if (rays_per_cell < 1 || rays_per_cell > 8) {
     throw std::invalid_argument("rays_per_cell must be in 1..8");
   }
+}
+
+AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell,
+                             SampleRule rule, std::optional<bool> x_major) {
+  if (width <= 0 || height <= 0) throw std::invalid_argument("layout needs a non-empty grid");
+  ValidateRaysPerCell(rays_per_cell);
   AngleLayout layout;
   layout.theta = theta;
   layout.x_major = x_major.value_or(IsXMajor(theta));

@@ -34,9 +34,7 @@ Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,
                               const SurfaceOptions& options) {
   Validate(params);
   ValidateInformationWeights(options.information_weights, grid.geometry());
-  if (options.rays_per_cell < 1 || options.rays_per_cell > 8) {
-    throw std::invalid_argument("rays_per_cell must be in 1..8");
-  }
+  ValidateRaysPerCell(options.rays_per_cell);
   std::optional<ThreadPool> own_pool;
   ThreadPool* pool = options.pool;
   if (pool == nullptr) pool = &own_pool.emplace(options.threads);

@@ -81,16 +81,46 @@ std::vector<std::uint8_t> CandidateMask(const OccupancyGrid& grid,
 
 namespace detail {
 
-bool FarEnough(const GridGeometry& geometry, int x, int y, std::span<const GridPoint> taken,
-               double min_separation_m) {
-  const double min_cells = min_separation_m / geometry.resolution;
-  return std::none_of(taken.begin(), taken.end(), [&](const GridPoint& p) {
-    const double dx = p.x - (x + 0.5);
-    const double dy = p.y - (y + 0.5);
-    // A cell already taken is never taken again, even with no separation asked for.
-    const bool same_cell = std::floor(p.x) == x && std::floor(p.y) == y;
-    return same_cell || dx * dx + dy * dy < min_cells * min_cells;
-  });
+TakenPoints::TakenPoints(const GridGeometry& geometry, double min_separation_m)
+    : min_cells_(min_separation_m / geometry.resolution),
+      bucket_cells_(std::max(1.0, min_separation_m / geometry.resolution)) {}
+
+std::int64_t TakenPoints::BucketOf(double coordinate) const {
+  // A claim may lie anywhere in the world. Clamping moves only buckets far beyond the map's
+  // 2^20 cells, whose points are out of reach of every cell anyway.
+  constexpr double kFarthest = 1 << 30;
+  return static_cast<std::int64_t>(
+      std::clamp(std::floor(coordinate / bucket_cells_), -kFarthest, kFarthest));
+}
+
+std::uint64_t TakenPoints::Key(std::int64_t bx, std::int64_t by) const {
+  return (static_cast<std::uint64_t>(bx) << 32) ^ static_cast<std::uint32_t>(by);
+}
+
+bool TakenPoints::FarEnough(int x, int y) const {
+  const double cx = x + 0.5;
+  const double cy = y + 0.5;
+  // Every point within the separation, or in the cell, is in one of the 3 x 3 buckets around
+  // the centre's, as a bucket is at least that wide.
+  const std::int64_t bx = BucketOf(cx);
+  const std::int64_t by = BucketOf(cy);
+  for (std::int64_t i = bx - 1; i <= bx + 1; ++i) {
+    for (std::int64_t j = by - 1; j <= by + 1; ++j) {
+      const auto it = buckets_.find(Key(i, j));
+      if (it == buckets_.end()) continue;
+      for (const GridPoint& p : it->second) {
+        const double dx = p.x - cx;
+        const double dy = p.y - cy;
+        const bool same_cell = std::floor(p.x) == x && std::floor(p.y) == y;
+        if (same_cell || dx * dx + dy * dy < min_cells_ * min_cells_) return false;
+      }
+    }
+  }
+  return true;
+}
+
+void TakenPoints::Add(GridPoint point) {
+  buckets_[Key(BucketOf(point.x), BucketOf(point.y))].push_back(point);
 }
 
 void ValidateQuery(const OccupancyGrid& grid, const ViewpointQuery& query) {
@@ -137,18 +167,18 @@ std::vector<Viewpoint> SortedTop(std::span<const T> mi, const GridGeometry& surf
   std::partial_sort(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(head), order.end(),
                     better);
   std::vector<Viewpoint> picked;
-  std::vector<GridPoint> taken;
+  detail::TakenPoints taken(geometry, query.min_separation_m);
   for (std::size_t n = 0; n < order.size(); ++n) {
     if (static_cast<int>(picked.size()) >= query.k) break;
     if (n == head) std::sort(order.begin() + static_cast<std::ptrdiff_t>(n), order.end(), better);
     const std::size_t index = order[n];
     const int x = static_cast<int>(index % static_cast<std::size_t>(geometry.width));
     const int y = static_cast<int>(index / static_cast<std::size_t>(geometry.width));
-    if (!detail::FarEnough(geometry, x, y, taken, query.min_separation_m)) continue;
+    if (!taken.FarEnough(x, y)) continue;
     Viewpoint v{x, y, grid.CellCentreWorld(x, y), static_cast<double>(mi[index]), std::nullopt};
     if (headings != nullptr) v.heading = WorldHeading(geometry, headings->HeadingAt(x, y));
     picked.push_back(v);
-    taken.push_back({x + 0.5, y + 0.5});
+    taken.Add({x + 0.5, y + 0.5});
   }
   return picked;
 }
@@ -167,6 +197,12 @@ std::vector<Viewpoint> TopViewpoints(const Surface<double>& surface, const Occup
 
 std::vector<Viewpoint> TopViewpoints(const BestHeadingSurface& surface, const OccupancyGrid& grid,
                                      const ViewpointQuery& query) {
+  if (surface.beams < 1 || surface.heading_index.size() != surface.mi.size()) {
+    throw std::invalid_argument("the best-heading surface holds " +
+                                std::to_string(surface.heading_index.size()) + " headings of " +
+                                std::to_string(surface.beams) + " beams for " +
+                                std::to_string(surface.mi.size()) + " values");
+  }
   return SortedTop<float>(surface.mi, surface.geometry, grid, query, &surface);
 }
 

@@ -16,6 +16,7 @@
 #include "fcmi/simulated_gain.hpp"
 #include "fcmi/thread_pool.hpp"
 #include "test_maps.hpp"
+#include "viewpoint_selection.hpp"
 
 namespace fcmi {
 namespace {
@@ -144,6 +145,39 @@ TEST(TopViewpoints, GreedyBestFirstWithSeparation) {
 
 // A fully known map has nothing to tell: no viewpoint, by either selection, though the rate
 // clip leaves a tiny positive MI everywhere.
+// The bucketed test of taken points answers as the test against every point does: random
+// points (some in one cell, some far outside the map) and separations from none to wider
+// than the map.
+TEST(TakenPoints, AgreeWithTestingEveryPoint) {
+  std::mt19937 random(7);
+  std::uniform_real_distribution<double> coordinate(-5.0, 45.0);
+  const GridGeometry geometry{40, 30, 0.5, {}};
+  for (const double separation_m : {0.0, 0.2, 0.5, 1.3, 4.0, 30.0}) {
+    SCOPED_TRACE(separation_m);
+    detail::TakenPoints taken(geometry, separation_m);
+    std::vector<GridPoint> points;
+    for (int n = 0; n < 60; ++n) {
+      GridPoint p{coordinate(random), coordinate(random)};
+      if (n % 7 == 0) p = {12.25, 7.75};  // several in one cell
+      if (n == 5) p = {1e300, -1e300};
+      points.push_back(p);
+      taken.Add(p);
+      const double min_cells = separation_m / geometry.resolution;
+      for (int y = 0; y < geometry.height; ++y) {
+        for (int x = 0; x < geometry.width; ++x) {
+          const bool far = std::none_of(points.begin(), points.end(), [&](const GridPoint& q) {
+            const double dx = q.x - (x + 0.5);
+            const double dy = q.y - (y + 0.5);
+            return (std::floor(q.x) == x && std::floor(q.y) == y) ||
+                   dx * dx + dy * dy < min_cells * min_cells;
+          });
+          ASSERT_EQ(taken.FarEnough(x, y), far) << x << ", " << y << " after " << n;
+        }
+      }
+    }
+  }
+}
+
 TEST(TopViewpoints, NoneOnAFullyKnownMap) {
   std::vector<float> cells(40 * 30, 0.0F);
   for (int x = 0; x < 40; ++x) cells[static_cast<std::size_t>(15 * 40 + x)] = 1.0F;
@@ -169,6 +203,13 @@ TEST(TopViewpoints, RefuseASurfaceOfAnotherShape) {
   const Surface<float> surface = ComputeSurface(transposed, MiParams{.beams = 8});
   EXPECT_THROW((void)TopViewpoints(surface, grid, ViewpointQuery{.k = 3}), std::invalid_argument);
   EXPECT_EQ(TopViewpoints(surface, transposed, ViewpointQuery{.k = 3}).size(), 3U);
+  // A best-heading surface needs a heading for every value, of at least one beam.
+  BestHeadingSurface headings{grid.geometry(), 8, std::vector<float>(grid.geometry().CellCount()),
+                              std::vector<std::int32_t>(grid.geometry().CellCount() - 1)};
+  EXPECT_THROW((void)TopViewpoints(headings, grid, ViewpointQuery{.k = 3}), std::invalid_argument);
+  headings.heading_index.push_back(0);
+  headings.beams = 0;
+  EXPECT_THROW((void)TopViewpoints(headings, grid, ViewpointQuery{.k = 3}), std::invalid_argument);
 }
 
 // Also for a yaw many turns out, whose fraction of a turn an unreduced sum would lose.
@@ -318,6 +359,11 @@ TEST(ConditionedViewpoints, ClaimedPosesConditionTheFirstPick) {
   // With a limited field of view, every pick has a heading, and claims need one.
   fleet.fov = std::numbers::pi / 2;
   EXPECT_THROW((void)ConditionedViewpoints(state, query, fleet), std::invalid_argument);
+  // Bad layout options are refused for 360 degree sensors too, before any claim is traced.
+  fleet.fov = kFullCircle;
+  fleet.rays_per_cell = 0;
+  EXPECT_THROW((void)ConditionedViewpoints(state, query, fleet), std::invalid_argument);
+  fleet.rays_per_cell = 2;
   // Within the field-of-view tolerance of 2 pi is the whole circle, as for the surfaces.
   fleet.fov = kFullCircle - 5e-7;
   EXPECT_EQ(ConditionedViewpoints(state, query, fleet).at(0).cell_x, next.cell_x);

@@ -78,6 +78,9 @@ enum class SampleRule {
 // (either axis is valid at 45 degrees, where rounding could pick differently for the two).
 [[nodiscard]] bool BeamIsXMajor(int beam, int beams);
 
+// Throws std::invalid_argument unless rays_per_cell is in 1..8, the layouts built.
+void ValidateRaysPerCell(int rays_per_cell);
+
 // Throws std::invalid_argument for a bad size or rays_per_cell outside 1..8. `x_major` forces
 // the axis (either is valid at 45 degrees, where rounding could pick differently for theta
 // and theta + pi).
