@@ -173,13 +173,25 @@ std::vector<Viewpoint> SelectConditioned(const OccupancyGrid& grid, const MiPara
   }
   // 360 degrees: a private copy of the map state, kept current incrementally. A limited field
   // of view: the best-heading sweep redone with the weights before each pick.
+  bool built = false;  // outlives the state, whose passes ask it
   std::optional<MapState> conditioned;
   std::vector<float> weights;
   std::optional<ThreadPool> own_pool;
   ThreadPool* pool = fleet.pool;
-  if (!limited) {
-    conditioned.emplace(state != nullptr ? state->Clone() : MapState(grid, params));
-  } else {
+  if (!limited && query.k > 0) {
+    // Its passes report within the pick they serve (the first, building it, at the pick's
+    // start), so that the caller can stop them.
+    const auto within_pick = [&report, &built](double share) { report(built ? share : 0.0); };
+    if (state != nullptr) {
+      conditioned.emplace(state->Clone({.pool = pool, .progress = within_pick}));
+    } else {
+      MapStateOptions options;
+      options.pool = pool;
+      options.progress = within_pick;
+      conditioned.emplace(grid, params, options);
+    }
+    built = true;
+  } else if (limited) {
     weights.assign(prior_weights.begin(), prior_weights.end());
     if (weights.empty()) weights.assign(geometry.CellCount(), 1.0F);
     if (pool == nullptr) pool = &own_pool.emplace();  // one for every pick

@@ -107,8 +107,8 @@ struct MapState::Engine {
       full_work += detail::WindowWork(layout, detail::FullWindows(layout));
     }
   }
-  Engine(const Engine& other)
-      : pool(other.own_pool ? &own_pool.emplace(other.own_pool->size()) : other.pool),
+  Engine(const Engine& other, ThreadPool* given_pool, int threads)
+      : pool(given_pool != nullptr ? given_pool : &own_pool.emplace(threads)),
         x_major(other.x_major),
         y_major(other.y_major),
         layouts(other.layouts),
@@ -155,17 +155,23 @@ MapState::~MapState() = default;
 MapState::MapState(MapState&&) noexcept = default;
 MapState& MapState::operator=(MapState&&) noexcept = default;
 
-MapState::MapState(const MapState& other, CloneTag /*tag*/)
+MapState::MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/)
     : grid_(other.grid_),
       params_(other.params_),
       options_(other.options_),
-      engine_(std::make_unique<Engine>(*other.engine_)),
+      engine_(std::make_unique<Engine>(*other.engine_, options.pool, options.threads)),
       surface_(other.surface_),
       weights_(other.weights_),
       passes_since_anchor_(other.passes_since_anchor_),
       drift_estimate_(other.drift_estimate_) {}
 
-MapState MapState::Clone() const { return {*this, CloneTag{}}; }
+MapState MapState::Clone(CloneOptions options) const {
+  MapState copy(*this, options, CloneTag{});
+  copy.options_.pool = options.pool;
+  copy.options_.threads = options.threads;
+  copy.options_.progress = std::move(options.progress);
+  return copy;
+}
 
 void MapState::Submit(const MapUpdate& update) {
   ValidateUpdate(update, grid_.geometry());

@@ -12,6 +12,7 @@
 
 #include "fcmi/oracle.hpp"
 #include "fcmi/surface.hpp"
+#include "fcmi/thread_pool.hpp"
 #include "test_maps.hpp"
 
 namespace fcmi {
@@ -310,7 +311,7 @@ TEST(MapState, RejectsBadUpdatesWithoutApplyingAnyOfThem) {
 
 TEST(MapState, CloneIsIndependent) {
   MapState state(testing::RandomMap(70, 50, 6), MiParams{}, NeverReanchor());
-  MapState copy = state.Clone();
+  MapState copy = state.Clone({});
   copy.Submit({{CellPatch{10, 10, 5, 5, std::vector<float>(25, 1.0F)}}, {}});
   copy.Refresh();
   EXPECT_NE(copy.surface().mi, state.surface().mi);
@@ -319,6 +320,31 @@ TEST(MapState, CloneIsIndependent) {
   for (std::size_t i = 0; i < full.mi.size(); ++i) {
     ASSERT_NEAR(state.surface().mi[i], full.mi[i], 1e-12 * (1.0 + full.mi[i]));
   }
+}
+
+// A copy runs on a pool of its own and reports to its own callback: the source, with a pool
+// given to it, refreshes at the same time, and hears nothing of the copy's passes.
+TEST(MapState, ACloneRunsOnItsOwnPoolAndProgress) {
+  ThreadPool pool(2);
+  std::atomic<int> source_reports{0};
+  MapStateOptions options = NeverReanchor();
+  options.pool = &pool;
+  options.progress = [&](double) { ++source_reports; };
+  MapState state(testing::RandomMap(60, 40, 3), MiParams{.beams = 16}, options);
+  std::atomic<int> copy_reports{0};
+  MapState copy = state.Clone({.threads = 2, .progress = [&](double) { ++copy_reports; }});
+  const int before = source_reports.load();
+  copy.Submit({{CellPatch{5, 5, 4, 4, std::vector<float>(16, 1.0F)}}, {}});
+  copy.Refresh();
+  EXPECT_GT(copy_reports.load(), 0);
+  EXPECT_EQ(source_reports.load(), before);
+  state.Submit({{CellPatch{30, 20, 6, 3, std::vector<float>(18, 0.0F)}}, {}});
+  copy.Submit({{CellPatch{40, 10, 3, 6, std::vector<float>(18, 0.9F)}}, {}});
+  std::jthread other([&] { copy.Refresh(); });
+  state.Refresh();
+  other.join();
+  ExpectMatchesFullRecompute(state);
+  ExpectMatchesFullRecompute(copy);
 }
 
 }  // namespace

@@ -459,6 +459,33 @@ TEST(ConditionedViewpoints, ProgressCanAbandonTheSelection) {
   EXPECT_EQ(calls, 3);
 }
 
+// With 360 degree sensors too, each pick's pass reports from within it, so that a caller can
+// stop a long one; a map state's own callback hears nothing of the selection's passes.
+TEST(ConditionedViewpoints, ProgressComesFromWithinEachPick) {
+  const OccupancyGrid grid = testing::RandomMap(40, 30, 5);
+  int state_reports = 0;
+  MapStateOptions options;
+  options.progress = [&](double) { ++state_reports; };
+  const MapState state(grid, MiParams{.beams = 16}, options);
+  const int after_build = state_reports;
+  ViewpointQuery query;
+  query.k = 2;
+  query.candidates.require_known_free = false;
+  for (const bool from_state : {true, false}) {
+    SCOPED_TRACE(from_state);
+    FleetOptions fleet;
+    std::vector<double> reports;
+    fleet.progress = [&](double done) { reports.push_back(done); };
+    (void)(from_state ? ConditionedViewpoints(state, query, fleet)
+                      : ConditionedViewpoints(grid, MiParams{.beams = 16}, query, fleet));
+    // The second pick's pass follows the first pick's scan.
+    EXPECT_TRUE(std::any_of(reports.begin(), reports.end(),
+                            [](double done) { return done > 0.5 && done < 1.0; }));
+    EXPECT_TRUE(std::is_sorted(reports.begin(), reports.end()));
+  }
+  EXPECT_EQ(state_reports, after_build);
+}
+
 // Progress ends at 1, with every pick made or with fewer cells than picks asked for.
 TEST(ConditionedViewpoints, ProgressEndsAtOne) {
   const OccupancyGrid grid = testing::RandomMap(12, 10, 5);

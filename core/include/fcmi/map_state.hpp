@@ -95,8 +95,16 @@ class MapState {
   MapState(const MapState&) = delete;
   MapState& operator=(const MapState&) = delete;
 
+  // What a copy runs on. Not the source's pool, which the source may be using meanwhile (a
+  // pool serves one caller at a time), nor its progress callback, which may refer to what the
+  // source belongs to.
+  struct CloneOptions {
+    ThreadPool* pool = nullptr;  // none: a pool of its own of `threads` (<= 0: one per core)
+    int threads = 0;
+    std::function<void(double)> progress;
+  };
   // A deep copy (grid, rates, surface), for what-if computations; the copy has no queue.
-  [[nodiscard]] MapState Clone() const;
+  [[nodiscard]] MapState Clone(CloneOptions options) const;
 
   // Validates (see ValidateUpdate) and queues an update.
   void Submit(const MapUpdate& update);
@@ -122,7 +130,7 @@ class MapState {
  private:
   struct Engine;
   struct CloneTag {};
-  MapState(const MapState& other, CloneTag /*tag*/);
+  MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/);
   struct Changes;
   [[nodiscard]] Changes TakeChanges(RefreshStats& stats);
   void Apply(const Changes& changes);
