@@ -293,6 +293,17 @@ void RequirePoseCount(int count, const ServerLimits& limits, const std::string& 
               std::to_string(limits.max_poses));
 }
 
+void RequireTraceWork(std::uint64_t scans, int beams_in_view, const GridGeometry& geometry,
+                      const ServerLimits& limits, const std::string& fewer) {
+  const std::uint64_t ray_cells = static_cast<std::uint64_t>(geometry.width) + geometry.height;
+  const std::uint64_t work = scans * static_cast<std::uint64_t>(beams_in_view) * ray_cells;
+  Require(work <= limits.max_pose_work, StatusCode::RESOURCE_EXHAUSTED,
+          std::to_string(scans) + " scans of " + std::to_string(beams_in_view) +
+              " beams each may trace up to " + std::to_string(work) +
+              " cells, over this server's limit of " + std::to_string(limits.max_pose_work) +
+              " (--max-pose-work): send fewer " + fewer);
+}
+
 std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request,
                                   const ServerLimits& limits) {
   RequirePoseCount(request.claimed_size(), limits, "claimed");

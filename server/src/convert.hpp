@@ -90,6 +90,11 @@ struct FieldOfViewRequest {
 // Throws INVALID_ARGUMENT naming `field` when a request lists more than limits.max_poses
 // poses: each costs a scan of its own.
 void RequirePoseCount(int count, const ServerLimits& limits, const std::string& field);
+// Throws RESOURCE_EXHAUSTED, naming --max-pose-work and `fewer` (what to send less of), when
+// `scans` scans of `beams_in_view` beams may trace more than limits.max_pose_work cells: every
+// ray counted at its longest, width + height cells.
+void RequireTraceWork(std::uint64_t scans, int beams_in_view, const GridGeometry& geometry,
+                      const ServerLimits& limits, const std::string& fewer);
 // Throws INVALID_ARGUMENT past limits.max_poses claims.
 [[nodiscard]] std::vector<ClaimedPose> ToClaims(const v1::GetViewpointsRequest& request,
                                                 const ServerLimits& limits);

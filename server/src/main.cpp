@@ -114,6 +114,12 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->envname("FCMI_MAX_POSE_WORK")
       ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
+  app.add_option("--max-selection-work", l.max_selection_work,
+                 "Most cell-beams one conditioned viewpoint request may sweep (k x cells x "
+                 "beams)")
+      ->envname("FCMI_MAX_SELECTION_WORK")
+      ->check(fcmi::support::AtLeast(1))
+      ->capture_default_str();
 }
 
 int Run(int argc, char** argv) {

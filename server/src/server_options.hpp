@@ -22,6 +22,9 @@ struct ServerLimits {
   // the longest a ray can be. Exact evaluation runs on the call's own thread, outside the
   // compute pool, so one request must not take a core for hours.
   std::uint64_t max_pose_work = std::uint64_t{1} << 32;
+  // Most cell-beams one conditioned viewpoint request may sweep: each pick is a pass over the
+  // map (k x cells x beams), on the compute thread that every map shares.
+  std::uint64_t max_selection_work = std::uint64_t{1} << 38;
   // How long a streaming call of a deleted map may stay open before it is cancelled.
   std::chrono::milliseconds stuck_stream_grace{10000};
 

@@ -720,6 +720,39 @@ TEST_F(Server, PoseEvaluationsAreHeldToTheirWorkLimit) {
   EXPECT_TRUE(evaluate(14, std::numbers::pi).ok());
 }
 
+// Conditioned viewpoints are held to both bounds up front: the scans of claims and picks to
+// --max-pose-work, the picks' passes over the map to --max-selection-work.
+TEST_F(Server, ConditionedViewpointsAreHeldToTheirWorkLimits) {
+  options_.limits.max_pose_work = 50000;            // 64 beams x 100 cells: 7 scans
+  options_.limits.max_selection_work = 2 * 153600;  // 60 x 40 cells x 64 beams: 2 picks
+  Start();
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(60, 40, 8))).ok());
+  auto select = [&](std::uint32_t k, int claims) {
+    grpc::ClientContext context;
+    v1::GetViewpointsRequest request;
+    request.set_map_id("m");
+    request.set_k(k);
+    request.set_conditioned(true);
+    for (int i = 0; i < claims; ++i) {
+      v1::Pose* pose = request.add_claimed();
+      pose->set_x(0.5 + i);
+      pose->set_y(0.5);
+    }
+    v1::GetViewpointsResponse reply;
+    return stub_->GetViewpoints(&context, request, &reply);
+  };
+  EXPECT_TRUE(select(2, 5).ok());
+  const grpc::Status scans = select(2, 6);
+  EXPECT_EQ(scans.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(scans.error_message().find("--max-pose-work"), std::string::npos)
+      << scans.error_message();
+  const grpc::Status passes = select(3, 0);
+  EXPECT_EQ(passes.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(passes.error_message().find("--max-selection-work): ask for at most 2 picks"),
+            std::string::npos)
+      << passes.error_message();
+}
+
 // Exact evaluations run on the handler thread, one pose after another: deleting the map ends
 // them instead of leaving the thread busy for the rest of the request.
 TEST_F(Server, DeletingAMapStopsItsPoseEvaluation) {

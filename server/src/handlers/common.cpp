@@ -155,6 +155,27 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
   return result;
 }
 
+namespace {
+
+// A conditioned selection scans from every claim and pick, and makes a pass over the map for
+// every pick: both are bounded before the request takes the compute thread.
+void RequireSelectionWork(const ViewpointsQuery& query, const MapConfig& config,
+                          const ServerLimits& limits) {
+  const auto picks = static_cast<std::uint64_t>(query.picks.k);
+  RequireTraceWork(query.fleet.claimed.size() + picks,
+                   FieldOfViewWindow(config.params.beams, query.fleet.fov).count, config.geometry,
+                   limits, "claimed poses or picks (k)");
+  const std::uint64_t pass = config.geometry.CellCount() * config.params.beams;
+  const std::uint64_t most_picks = limits.max_selection_work / pass;
+  Require(picks <= most_picks, StatusCode::RESOURCE_EXHAUSTED,
+          "k = " + std::to_string(picks) + " conditioned picks of " + std::to_string(pass) +
+              " cell-beams each (cells x beams) are over this server's limit of " +
+              std::to_string(limits.max_selection_work) + " (--max-selection-work): ask for at " +
+              "most " + std::to_string(most_picks) + " picks, or for plain viewpoints");
+}
+
+}  // namespace
+
 ViewpointsQuery ToViewpointsQuery(const v1::GetViewpointsRequest& request, const MapConfig& config,
                                   const ServerLimits& limits) {
   ViewpointsQuery query;
@@ -171,6 +192,7 @@ ViewpointsQuery ToViewpointsQuery(const v1::GetViewpointsRequest& request, const
             "claimed[" + std::to_string(i) + "] needs a heading with a limited field of view");
   }
   query.plain = !request.conditioned() && query.fleet.claimed.empty();
+  if (!query.plain) RequireSelectionWork(query, config, limits);
   return query;
 }
 

@@ -6,24 +6,6 @@
 
 namespace fcmi::server {
 
-namespace {
-
-// Refused up front, with a way out: the bound counts every ray at its longest, so a request
-// within it takes at most about max_pose_work times 30 ns of one core.
-void RequirePoseWork(int poses, int beams_in_view, const GridGeometry& geometry,
-                     const ServerLimits& limits) {
-  const std::uint64_t ray_cells = static_cast<std::uint64_t>(geometry.width) + geometry.height;
-  const std::uint64_t work =
-      static_cast<std::uint64_t>(poses) * static_cast<std::uint64_t>(beams_in_view) * ray_cells;
-  Require(work <= limits.max_pose_work, grpc::StatusCode::RESOURCE_EXHAUSTED,
-          std::to_string(poses) + " poses of " + std::to_string(beams_in_view) +
-              " beams each may trace up to " + std::to_string(work) +
-              " cells, over this server's limit of " + std::to_string(limits.max_pose_work) +
-              " (--max-pose-work): send fewer poses per request");
-}
-
-}  // namespace
-
 grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context,
                            const v1::EvaluatePosesRequest& request,
                            v1::EvaluatePosesResponse* reply) {
@@ -33,8 +15,11 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
     const auto entry = service.registry.Find(request.map_id());
     const MapConfig& config = entry->config();
     const double fov = ToFieldOfViewAngle(request.fov(), config, "fov");
-    RequirePoseWork(request.poses_size(), FieldOfViewWindow(config.params.beams, fov).count,
-                    config.geometry, service.limits);
+    // The bound counts every ray at its longest, so a request within it takes at most about
+    // max_pose_work times 30 ns of one core.
+    RequireTraceWork(static_cast<std::uint64_t>(request.poses_size()),
+                     FieldOfViewWindow(config.params.beams, fov).count, config.geometry,
+                     service.limits, "poses per request");
     for (int i = 0; i < request.poses_size(); ++i) {
       const v1::Pose& p = request.poses(i);
       Require(std::isfinite(p.x()) && std::isfinite(p.y()) &&
