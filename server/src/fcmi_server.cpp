@@ -46,7 +46,14 @@ FcmiServer::FcmiServer(ServerOptions options) : options_(std::move(options)) {
   try {
     Open();
   } catch (...) {
-    // Restored maps may be computing: their tasks must not outlive the registry.
+    // The listeners go first: calls already let in would use the parts stopped below (the
+    // health listener can fail after the main one serves). Restored maps may be computing:
+    // their tasks must not outlive the registry.
+    for (grpc::Server* server : {server_.get(), health_server_.get()}) {
+      if (server == nullptr) continue;
+      server->Shutdown(std::chrono::system_clock::now());
+      server->Wait();
+    }
     StopParts();
     throw;
   }

@@ -37,7 +37,6 @@ class ServerTest : public ::testing::Test {
     channel_ = grpc::CreateChannel("127.0.0.1:" + std::to_string(server_->port()),
                                    grpc::InsecureChannelCredentials());
     stub_ = v1::Fcmi::NewStub(channel_);
-    stub_ = v1::Fcmi::NewStub(channel_);
   }
 
   void UseStore() {

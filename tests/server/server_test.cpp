@@ -223,6 +223,22 @@ TEST_F(Server, AHealthOnlyListenerServesNoMaps) {
   EXPECT_EQ(reflection.bytes.find("fcmi.v1.Fcmi"), std::string::npos);
 }
 
+// A health port in use fails the start cleanly, after the main listener was already serving.
+TEST_F(Server, AHealthPortInUseFailsTheStartCleanly) {
+  options_.health_address = "127.0.0.1:0";
+  Start();
+  ServerOptions second = options_;
+  second.health_address = "127.0.0.1:" + std::to_string(server_->health_port());
+  try {
+    const FcmiServer other(second);
+    ADD_FAILURE() << "started on a health port in use";
+  } catch (const std::runtime_error& error) {
+    EXPECT_NE(std::string(error.what()).find("for health checks"), std::string::npos)
+        << error.what();
+  }
+  EXPECT_EQ(HealthCheck(channel_), std::string("\x08\x01", 2));
+}
+
 // While a shutdown waits for the calls still running, probes on both ports are told to stop
 // sending work (an open update stream holds the server in that wait).
 TEST_F(Server, ProbesSeeNotServingWhileAShutdownDrainsCalls) {
