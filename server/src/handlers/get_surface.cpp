@@ -17,7 +17,12 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
                                           ThrowIfDeleted(*entry);
                                           return !Ended(context) && writer.Write(chunk);
                                         });
-    Require(sent, grpc::StatusCode::CANCELLED, "the call ended while the surface was sent");
+    if (sent) return;
+    // Why the sending stopped: a deletion (its stuck streams are cancelled), the deadline, or
+    // the caller.
+    ThrowIfDeleted(*entry);
+    ThrowIfEnded(context);
+    Fail(grpc::StatusCode::CANCELLED, "the call ended while the surface was sent");
   });
 }
 

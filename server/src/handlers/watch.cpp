@@ -59,7 +59,11 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
       if (!ok) break;
       sent = version;
     }
-    return;
+    // A watch never ends by itself; say what ended it (and count it so in the metrics).
+    ThrowIfStopping(service);
+    ThrowIfDeleted(*entry);
+    ThrowIfEnded(context);
+    Fail(grpc::StatusCode::CANCELLED, "the watcher stopped reading");
   });
 }
 
