@@ -8,6 +8,7 @@ add_library(fcmi_server_lib STATIC
   src/convert.cpp
   src/compute_scheduler.cpp
   src/map_registry.cpp
+  src/stalled_writes.cpp
   src/store.cpp
   src/write_ahead_log.cpp
   src/fcmi_server.cpp

@@ -20,6 +20,7 @@
 #include "fcmi_service.hpp"
 #include "map_registry.hpp"
 #include "metrics.hpp"
+#include "stalled_writes.hpp"
 #include "store.hpp"
 #include "tls_files.hpp"
 
@@ -79,8 +80,10 @@ void FcmiServer::Open() {
   if (!options_.metrics_address.empty()) StartMetrics();
   policy_ = std::make_unique<AccessPolicy>(
       options_.tokens_file.empty() ? AccessPolicy() : AccessPolicy::Load(options_.tokens_file));
-  service_ = std::make_unique<FcmiService>(ServiceContext{*registry_, *scheduler_, options_.limits},
-                                           metrics_.get(), policy_.get());
+  stalled_writes_ = std::make_unique<StalledWriteCanceller>(options_.limits.stalled_write_timeout);
+  service_ = std::make_unique<FcmiService>(
+      ServiceContext{*registry_, *scheduler_, options_.limits, *stalled_writes_}, metrics_.get(),
+      policy_.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;

@@ -2,6 +2,8 @@
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
+#include <chrono>
+#include <cmath>
 #include <csignal>
 #include <cstdio>
 #include <thread>
@@ -114,6 +116,15 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->envname("FCMI_MAX_POSE_WORK")
       ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
+  app.add_option_function<double>(
+         "--stalled-write-timeout",
+         [&l](double seconds) {
+           l.stalled_write_timeout = std::chrono::milliseconds(std::llround(seconds * 1000));
+         },
+         "Seconds a streaming call may wait for its client to read one message before it is "
+         "cancelled (default 60)")
+      ->envname("FCMI_STALLED_WRITE_TIMEOUT")
+      ->check(fcmi::support::ClosedRange(0.1, 86400.0));
   app.add_option("--max-selection-work", l.max_selection_work,
                  "Most cell-beams one conditioned viewpoint request may sweep (k x cells x "
                  "beams)")

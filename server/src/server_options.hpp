@@ -25,6 +25,9 @@ struct ServerLimits {
   // Most cell-beams one conditioned viewpoint request may sweep: each pick is a pass over the
   // map (k x cells x beams), on the compute thread that every map shares.
   std::uint64_t max_selection_work = std::uint64_t{1} << 38;
+  // How long one write of a streaming call may wait for its client to read before the call is
+  // cancelled.
+  std::chrono::milliseconds stalled_write_timeout{60000};
   // How long a streaming call of a deleted map may stay open before it is cancelled.
   std::chrono::milliseconds stuck_stream_grace{10000};
 

@@ -853,40 +853,84 @@ TEST_F(Server, WatchesASurfaceRegionAndEndsWhenTheMapGoes) {
   EXPECT_EQ(reader->Finish().error_code(), StatusCode::NOT_FOUND);
 }
 
+// A surface stream and a surface watch of a 2048 x 2048 map, each read once and then left
+// unread: their handlers block in a write.
+struct UnreadStreams {
+  static constexpr int kSide = 2048;  // a 16 MiB surface: more than the transport takes unread
+  grpc::ClientContext surface_context;
+  grpc::ClientContext watch_context;
+  std::unique_ptr<grpc::ClientReader<v1::SurfaceChunk>> surface;
+  std::unique_ptr<grpc::ClientReader<v1::WatchEvent>> watch;
+  v1::SurfaceChunk chunk;
+
+  // Both calls end cancelled, the surface short of its rows.
+  void ExpectCancelled() {
+    auto rows = static_cast<int>(chunk.rows());
+    while (surface->Read(&chunk)) rows += static_cast<int>(chunk.rows());
+    EXPECT_EQ(surface->Finish().error_code(), StatusCode::CANCELLED);
+    EXPECT_LT(rows, kSide);
+    v1::WatchEvent event;
+    while (watch->Read(&event)) {
+    }
+    EXPECT_EQ(watch->Finish().error_code(), StatusCode::CANCELLED);
+  }
+};
+
+void OpenUnreadStreams(v1::Fcmi::Stub& stub, const v1::GetSurfaceRequest& request,
+                       UnreadStreams& streams) {
+  for (grpc::ClientContext* context : {&streams.surface_context, &streams.watch_context}) {
+    context->set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
+  }
+  streams.surface = stub.GetSurface(&streams.surface_context, request);
+  ASSERT_TRUE(streams.surface->Read(&streams.chunk));
+  v1::WatchRequest watch_request;
+  watch_request.mutable_surface()->set_map_id(request.map_id());
+  streams.watch = stub.Watch(&streams.watch_context, watch_request);
+  v1::WatchEvent event;
+  ASSERT_TRUE(streams.watch->Read(&event));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
+}
+
+bool AwaitNoActiveCalls(const FcmiServer& server) {
+  for (int i = 0; i < 600 && server.active_calls() > 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return server.active_calls() == 0;
+}
+
 // A client that stops reading leaves the call blocked in a write, where no check of the
 // deletion reaches it: the call, and what it holds of the map, ends only by being cancelled.
 TEST_F(Server, StreamsOfADeletedMapThatNobodyReadsAreCancelled) {
   options_.limits.stuck_stream_grace = std::chrono::milliseconds(300);
   Start();
-  constexpr int kSide = 2048;  // a 16 MiB surface: more than the transport takes unread
-  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(kSide, kSide, 5), 8)).ok());
+  ASSERT_TRUE(
+      Create(MapRequest("m",
+                        fcmi::testing::RandomMap(UnreadStreams::kSide, UnreadStreams::kSide, 5), 8))
+          .ok());
   AwaitSurface("m", 0);
-  grpc::ClientContext surface_context;
-  surface_context.set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
-  auto surface = stub_->GetSurface(&surface_context, SurfaceOf("m"));
-  v1::SurfaceChunk chunk;
-  ASSERT_TRUE(surface->Read(&chunk));
-  grpc::ClientContext watch_context;
-  watch_context.set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
-  v1::WatchRequest watch_request;
-  watch_request.mutable_surface()->set_map_id("m");
-  auto watch = stub_->Watch(&watch_context, watch_request);
-  v1::WatchEvent event;
-  ASSERT_TRUE(watch->Read(&event));
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
+  UnreadStreams streams;
+  OpenUnreadStreams(*stub_, SurfaceOf("m"), streams);
   ASSERT_TRUE(Delete("m").ok());
   // Unread, both handlers end only by the cancellation.
-  for (int i = 0; i < 600 && server_->active_calls() > 0; ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  EXPECT_EQ(server_->active_calls(), 0);
-  auto rows = static_cast<int>(chunk.rows());
-  while (surface->Read(&chunk)) rows += static_cast<int>(chunk.rows());
-  EXPECT_EQ(surface->Finish().error_code(), StatusCode::CANCELLED);
-  EXPECT_LT(rows, kSide);
-  while (watch->Read(&event)) {
-  }
-  EXPECT_EQ(watch->Finish().error_code(), StatusCode::CANCELLED);
+  EXPECT_TRUE(AwaitNoActiveCalls(*server_));
+  streams.ExpectCancelled();
+}
+
+// On a map that stays, too: a write that waits past the stalled-write timeout cancels its call,
+// which would otherwise hold its thread and snapshot for as long as the connection lives.
+TEST_F(Server, StreamsThatNobodyReadsAreCancelledAfterTheStalledWriteTimeout) {
+  options_.limits.stalled_write_timeout = std::chrono::milliseconds(500);
+  Start();
+  ASSERT_TRUE(
+      Create(MapRequest("m",
+                        fcmi::testing::RandomMap(UnreadStreams::kSide, UnreadStreams::kSide, 5), 8))
+          .ok());
+  AwaitSurface("m", 0);
+  UnreadStreams streams;
+  OpenUnreadStreams(*stub_, SurfaceOf("m"), streams);
+  EXPECT_TRUE(AwaitNoActiveCalls(*server_));
+  streams.ExpectCancelled();
+  EXPECT_EQ(Info("m").map_id(), "m");
 }
 
 // A malformed request is refused before any wait for the map's first surface, which here

@@ -12,11 +12,13 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
     const auto registration = entry->OpenStream([&context] { context.TryCancel(); });
     const auto snapshot = AwaitSnapshot(service, *entry, context);
     const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, query);
-    const bool sent = SendSurfaceChunks(result, query.encoding, service.limits,
-                                        [&](const v1::SurfaceChunk& chunk) {
-                                          ThrowIfDeleted(*entry);
-                                          return !Ended(context) && writer.Write(chunk);
-                                        });
+    const bool sent = SendSurfaceChunks(
+        result, query.encoding, service.limits, [&](const v1::SurfaceChunk& chunk) {
+          ThrowIfDeleted(*entry);
+          if (Ended(context)) return false;
+          const auto watched = service.stalled_writes.Watch(context);
+          return writer.Write(chunk);
+        });
     if (sent) return;
     // Why the sending stopped: a deletion (its stuck streams are cancelled), the deadline, or
     // the caller.

@@ -12,6 +12,7 @@
 #include "fcmi/v1/fcmi.grpc.pb.h"
 #include "map_registry.hpp"
 #include "server_options.hpp"
+#include "stalled_writes.hpp"
 
 namespace fcmi::server {
 
@@ -20,6 +21,7 @@ struct ServiceContext {
   MapRegistry& registry;
   ComputeScheduler& scheduler;
   ServerLimits limits;
+  StalledWriteCanceller& stalled_writes;
 };
 
 grpc::Status CreateMap(ServiceContext& service, const v1::CreateMapRequest& request,

@@ -43,6 +43,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
         // Conditioned picks start from the newest state, which may be newer still.
         version = std::max(version, event.viewpoints().version());
         event.set_version(event.viewpoints().version());
+        const auto watched = service.stalled_writes.Watch(context);
         ok = writer.Write(event);
       } else {
         const SurfaceResult result =
@@ -53,7 +54,9 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
                                  v1::WatchEvent event;
                                  event.set_version(chunk.version());
                                  *event.mutable_surface_chunk() = std::move(chunk);
-                                 return !Ended(context) && writer.Write(event);
+                                 if (Ended(context)) return false;
+                                 const auto watched = service.stalled_writes.Watch(context);
+                                 return writer.Write(event);
                                });
       }
       if (!ok) break;
