@@ -3,6 +3,7 @@
 #include <spdlog/spdlog.h>
 
 #include <algorithm>
+#include <new>
 
 #include "store.hpp"
 
@@ -275,18 +276,29 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
     version = entry.version_ + 1;
     // Durable before it is visible: a crash after this line replays it.
     if (store_ != nullptr) Stored([&] { store_->AppendUpdate(entry.id(), version, update); });
+    // From here on the update is stored: nothing may fail the call, or a client would retry
+    // an update that was made. What needs memory falls back to what needs none.
     ApplyUpdate(update, entry.latest_);
     entry.version_ = version;
     QueueForRefresh(entry, std::move(update));
     if (store_ != nullptr && !entry.compacting_ &&
         version >= entry.compacted_version_ + kCompactEvery) {
-      entry.compacting_ = true;
-      compaction.emplace(entry.latest_, version);
+      try {
+        compaction.emplace(entry.latest_, version);
+        entry.compacting_ = true;
+      } catch (const std::bad_alloc&) {
+        spdlog::warn("map {}: compaction deferred: no memory for a copy of the grid", entry.id());
+      }
     }
   }
   // Written without the map's lock: its readers, its listing and the compute thread's checks
   // do not wait for a whole grid to reach the disk.
-  ScheduleRefresh(entry_ptr);
+  try {
+    ScheduleRefresh(entry_ptr);
+  } catch (const std::exception& e) {
+    spdlog::warn("map {}: refresh not scheduled ({}); the next update schedules it", entry.id(),
+                 e.what());
+  }
   if (compaction) CompactStored(entry, compaction->first, compaction->second);
   return version;
 }
@@ -296,13 +308,17 @@ void MapRegistry::QueueForRefresh(MapEntry& entry, MapUpdate update) {
   std::uint64_t cells = update.cells.size();
   for (const CellPatch& patch : update.patches) cells += patch.values.size();
   entry.pending_cells_ += cells;
-  if (entry.pending_cells_ > entry.config().geometry.CellCount()) {
-    entry.pending_.clear();
-    entry.pending_.shrink_to_fit();
-    entry.pending_whole_ = true;
-    return;
+  if (entry.pending_cells_ <= entry.config().geometry.CellCount()) {
+    try {
+      entry.pending_.push_back(std::move(update));
+      return;
+    } catch (const std::bad_alloc&) {
+      // The whole grid, which latest_ holds already, needs no memory to queue.
+    }
   }
-  entry.pending_.push_back(std::move(update));
+  entry.pending_.clear();
+  entry.pending_.shrink_to_fit();
+  entry.pending_whole_ = true;
 }
 
 void MapRegistry::CompactStored(MapEntry& entry, const OccupancyGrid& grid, std::uint64_t version) {
