@@ -171,6 +171,11 @@ MapUpdate ToUpdate(const v1::UpdateMapRequest& request, const GridGeometry& geom
   // An empty update would still take a version, and look to its readers like a change.
   Require(request.patches_size() > 0 || request.has_cells(), StatusCode::INVALID_ARGUMENT,
           "the update changes nothing: give patches or cells");
+  Require(static_cast<std::uint64_t>(request.patches_size()) <= limits.max_patches_per_update,
+          StatusCode::RESOURCE_EXHAUSTED,
+          "patches: " + Str(request.patches_size()) + " patches exceed the limit of " +
+              Str(limits.max_patches_per_update) +
+              " per update (--max-patches-per-update): merge them, or send them as cells");
   MapUpdate update;
   for (int i = 0; i < request.patches_size(); ++i) {
     const v1::Patch& p = request.patches(i);

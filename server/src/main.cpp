@@ -102,6 +102,10 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->check(fcmi::support::ClosedRange(static_cast<double>(fcmi::server::kMinMessageBytes),
                                          static_cast<double>(std::size_t{1} << 30)))
       ->capture_default_str();
+  app.add_option("--max-patches-per-update", l.max_patches_per_update, "Most patches in one update")
+      ->envname("FCMI_MAX_PATCHES_PER_UPDATE")
+      ->check(fcmi::support::AtLeast(1))
+      ->capture_default_str();
   app.add_option("--max-viewpoints", l.max_viewpoints, "Largest k of a viewpoint request")
       ->envname("FCMI_MAX_VIEWPOINTS")
       ->check(fcmi::support::AtLeast(1))

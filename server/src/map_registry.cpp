@@ -40,8 +40,17 @@ void Stored(Operation&& operation) {
   }
 }
 
-// Updates between compactions of a map's stored snapshot.
+// Updates between compactions of a map's stored snapshot, or updates holding this many times
+// the grid's size, whichever comes first.
 constexpr std::uint64_t kCompactEvery = 256;
+constexpr std::uint64_t kCompactAtGridSizes = 2;
+
+// The size of an update in the log, roughly: 4 bytes per value, a patch's or cell's place.
+std::uint64_t LoggedBytes(const MapUpdate& update) {
+  std::uint64_t bytes = update.cells.size() * 12;
+  for (const CellPatch& patch : update.patches) bytes += patch.values.size() * 4 + 16;
+  return bytes;
+}
 }  // namespace
 
 std::shared_ptr<const MapSnapshot> MapEntry::Snapshot() const {
@@ -280,12 +289,16 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
     // an update that was made. What needs memory falls back to what needs none.
     ApplyUpdate(update, entry.latest_);
     entry.version_ = version;
+    entry.logged_bytes_ += LoggedBytes(update);
     QueueForRefresh(entry, std::move(update));
+    const std::uint64_t grid_bytes = entry.config().geometry.CellCount() * 4;
     if (store_ != nullptr && !entry.compacting_ &&
-        version >= entry.compacted_version_ + kCompactEvery) {
+        (version >= entry.compacted_version_ + kCompactEvery ||
+         entry.logged_bytes_ >= kCompactAtGridSizes * grid_bytes)) {
       try {
         compaction.emplace(entry.latest_, version);
         entry.compacting_ = true;
+        entry.logged_bytes_ = 0;  // counted again from this version on
       } catch (const std::bad_alloc&) {
         spdlog::warn("map {}: compaction deferred: no memory for a copy of the grid", entry.id());
       }

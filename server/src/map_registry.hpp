@@ -91,7 +91,10 @@ class MapEntry {
   std::uint64_t version_ = 0;
   std::uint64_t compacted_version_ = 0;  // of the store's snapshot, as far as known
   bool compacting_ = false;              // a compaction is being written
-  std::mutex compaction_mutex_;          // held while one is, and by the deletion
+  // What the updates logged since the last compaction hold, roughly: a client that resends
+  // its whole map with every update fills the log long before kCompactEvery updates.
+  std::uint64_t logged_bytes_ = 0;
+  std::mutex compaction_mutex_;  // held while one is, and by the deletion
   OccupancyGrid latest_;
   std::vector<MapUpdate> pending_;
   std::uint64_t pending_cells_ = 0;

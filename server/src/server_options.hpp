@@ -15,6 +15,9 @@ struct ServerLimits {
   std::uint64_t max_total_cells = std::uint64_t{64} << 20;
   std::uint32_t max_beams = 3600;
   std::uint64_t max_patch_cells = std::uint64_t{4096} * 4096;
+  // Patches in one update: each costs far more to decode, queue and store than its cells,
+  // and a message full of 1 x 1 patches would take gigabytes.
+  std::uint32_t max_patches_per_update = 4096;
   std::size_t max_message_bytes = std::size_t{64} << 20;
   std::uint32_t max_viewpoints = 1000;
   std::size_t max_poses = 10000;

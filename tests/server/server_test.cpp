@@ -497,6 +497,22 @@ TEST_F(Server, UpdatesCountVersionsAndCheckThem) {
   EXPECT_EQ(Info("m").version(), 13U);
 }
 
+TEST_F(Server, UpdatesAreHeldToTheirPatchCount) {
+  options_.limits.max_patches_per_update = 3;
+  Start();
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(10, 10, 2))).ok());
+  v1::UpdateMapRequest request = PatchUpdate("m", 0, 0, 1, 1, 0.5F);
+  for (std::uint32_t i = 1; i < 3; ++i)
+    *request.add_patches() = PatchUpdate("m", i, 0, 1, 1, 0.5F).patches(0);
+  EXPECT_TRUE(Update(request).ok());
+  *request.add_patches() = PatchUpdate("m", 3, 0, 1, 1, 0.5F).patches(0);
+  const grpc::Status over = Update(request);
+  EXPECT_EQ(over.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(over.error_message().find("--max-patches-per-update"), std::string::npos)
+      << over.error_message();
+  EXPECT_EQ(Info("m").version(), 1U);
+}
+
 TEST_F(Server, AnUpdateThatChangesNothingIsRefused) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(10, 10, 2))).ok());
   v1::UpdateMapRequest empty;
@@ -1162,6 +1178,22 @@ TEST_F(Server, RestartsDoNotPostponeCompaction) {
   EXPECT_LT(rows, 256) << "the log was not compacted across restarts";
   Start();
   EXPECT_EQ(Info("often").version(), 800U);
+}
+
+// A client that resends its whole map with every update (as a republished ROS map) has its log
+// compacted by size, long before the count of updates would: the log stays within a few grids.
+TEST_F(Server, WholeMapUpdatesAreCompactedBySize) {
+  UseStore();
+  ASSERT_TRUE(Create(MapRequest("whole", fcmi::testing::RandomRooms(30, 20, 5), 16)).ok());
+  for (int i = 0; i < 10; ++i) {
+    ASSERT_TRUE(Update(PatchUpdate("whole", 0, 0, 30, 20, 0.05F * i)).ok());
+  }
+  EXPECT_EQ(Info("whole").version(), 10U);
+  stub_.reset();
+  server_.reset();
+  EXPECT_LE(StoredUpdateRows(data_dir_), 2);
+  Start();
+  EXPECT_EQ(Info("whole").version(), 10U);
 }
 
 std::string StartError(const ServerOptions& options) {
