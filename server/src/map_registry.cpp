@@ -31,6 +31,11 @@ void Stored(Operation&& operation) {
              std::string("the data directory is read-only; nothing was changed; reads are "
                          "still served: ") +
                  e.what());
+      case StoreFailure::kTooLarge:
+        Fail(StatusCode::RESOURCE_EXHAUSTED,
+             std::string("the record is larger than the store takes (SQLite's limit of about "
+                         "1 GB); nothing was changed; use a smaller map or update: ") +
+                 e.what());
       case StoreFailure::kOther:
         break;
     }

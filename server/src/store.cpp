@@ -187,6 +187,8 @@ StoreFailure ClassifyFailure(int rc, int system_errno) {
       return StoreFailure::kFull;
     case SQLITE_READONLY:
       return StoreFailure::kReadOnly;
+    case SQLITE_TOOBIG:
+      return StoreFailure::kTooLarge;
     case SQLITE_IOERR:
     case SQLITE_CANTOPEN:
       if (system_errno == ENOSPC || system_errno == EDQUOT || system_errno == EFBIG) {
@@ -480,17 +482,24 @@ class SqliteStore final : public Store {
     Statement(const Statement&) = delete;
     Statement& operator=(const Statement&) = delete;
 
+    // A bind that fails (a blob past SQLite's limit) would leave NULL in its place.
     Statement& Text(int i, const std::string& text) {
-      sqlite3_bind_text(statement_, i, text.c_str(), static_cast<int>(text.size()),
-                        SQLITE_TRANSIENT);
-      return *this;
+      return Bound(sqlite3_bind_text64(statement_, i, text.c_str(), text.size(), SQLITE_TRANSIENT,
+                                       SQLITE_UTF8));
     }
     Statement& Bytes(int i, const std::string& bytes) {
-      sqlite3_bind_blob64(statement_, i, bytes.data(), bytes.size(), SQLITE_TRANSIENT);
-      return *this;
+      return Bound(
+          sqlite3_bind_blob64(statement_, i, bytes.data(), bytes.size(), SQLITE_TRANSIENT));
     }
     Statement& Int(int i, std::uint64_t value) {
-      sqlite3_bind_int64(statement_, i, static_cast<sqlite3_int64>(value));
+      return Bound(sqlite3_bind_int64(statement_, i, static_cast<sqlite3_int64>(value)));
+    }
+    Statement& Bound(int rc) {
+      if (rc != SQLITE_OK) {
+        const char* file = sqlite3_db_filename(db_, "main");
+        ThrowFailure(db_, file != nullptr ? file : "?", rc,
+                     std::string("cannot bind a value of ") + sqlite3_sql(statement_));
+      }
       return *this;
     }
     void Run(const std::string& path) {
