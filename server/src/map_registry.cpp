@@ -229,12 +229,17 @@ void MapRegistry::Delete(const std::string& id) {
   const std::shared_ptr<MapEntry> entry = Find(id);
   {
     const std::scoped_lock compaction_lock(entry->compaction_mutex_);
-    // Under the map's lock an update is either stored before the deletion (and deleted with
-    // the map) or refused after it: none may land in the store for a map that is gone. The
-    // registry's lock is not held here, so the store write holds up only this map.
-    const std::scoped_lock entry_lock(entry->mutex_);
-    Require(!entry->deleted_, StatusCode::NOT_FOUND, "no map " + id);
+    // Under the map's write lock an update is either stored before the deletion (and deleted
+    // with the map) or refused after it: none may land in the store for a map that is gone.
+    // Neither the registry's lock nor the map's is held across the store write, so it holds up
+    // only this map's writers, not its readers or the compute thread.
+    const std::scoped_lock write_lock(entry->write_mutex_);
+    {
+      const std::scoped_lock entry_lock(entry->mutex_);
+      Require(!entry->deleted_, StatusCode::NOT_FOUND, "no map " + id);
+    }
     if (store_ != nullptr) Stored([&] { store_->DeleteMap(id); });
+    const std::scoped_lock entry_lock(entry->mutex_);
     entry->deleted_ = true;
     // What the map holds goes now, whoever still holds the entry: a call's own snapshot is all
     // that stays until the call ends.
@@ -281,15 +286,23 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
   std::uint64_t version = 0;
   std::optional<std::pair<OccupancyGrid, std::uint64_t>> compaction;  // the grid and its version
   {
-    const std::scoped_lock lock(entry.mutex_);
-    Require(!entry.deleted_, StatusCode::NOT_FOUND, "no map " + entry.id());
-    Require(
-        !expected_version || *expected_version == entry.version_, StatusCode::FAILED_PRECONDITION,
-        "expected_version " + std::to_string(expected_version.value_or(0)) +
-            " does not match map " + entry.id() + " at version " + std::to_string(entry.version_));
-    version = entry.version_ + 1;
+    // The map's writers take turns; its readers and the compute thread wait only for the
+    // brief checks and the change in memory, never for the store (which may be busy writing
+    // another map).
+    const std::scoped_lock write_lock(entry.write_mutex_);
+    {
+      const std::scoped_lock lock(entry.mutex_);
+      Require(!entry.deleted_, StatusCode::NOT_FOUND, "no map " + entry.id());
+      Require(!expected_version || *expected_version == entry.version_,
+              StatusCode::FAILED_PRECONDITION,
+              "expected_version " + std::to_string(expected_version.value_or(0)) +
+                  " does not match map " + entry.id() + " at version " +
+                  std::to_string(entry.version_));
+      version = entry.version_ + 1;
+    }
     // Durable before it is visible: a crash after this line replays it.
     if (store_ != nullptr) Stored([&] { store_->AppendUpdate(entry.id(), version, update); });
+    const std::scoped_lock lock(entry.mutex_);
     // From here on the update is stored: nothing may fail the call, or a client would retry
     // an update that was made. What needs memory falls back to what needs none.
     ApplyUpdate(update, entry.latest_);

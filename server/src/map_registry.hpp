@@ -95,6 +95,10 @@ class MapEntry {
   // its whole map with every update fills the log long before kCompactEvery updates.
   std::uint64_t logged_bytes_ = 0;
   std::mutex compaction_mutex_;  // held while one is, and by the deletion
+  // Held by an update across its store write, and by the deletion: the map's writers take
+  // turns without holding mutex_ while the store works. Taken after compaction_mutex_ and
+  // before mutex_.
+  std::mutex write_mutex_;
   OccupancyGrid latest_;
   std::vector<MapUpdate> pending_;
   std::uint64_t pending_cells_ = 0;

@@ -503,6 +503,32 @@ TEST(RegistryConcurrency, AStoreWriteForOneMapDoesNotHoldUpTheOthers) {
   EXPECT_EQ(CodeOf([&] { registry.Delete("slow"); }), grpc::StatusCode::NOT_FOUND);
 }
 
+// An update waiting on the store holds up only the map's other writers: its version, snapshot
+// and cells are read meanwhile (the compute thread takes the same lock).
+TEST(RegistryConcurrency, AnUpdateWaitingOnTheStoreHoldsUpNoReaderOfItsMap) {
+  const TempDir dir;
+  GatedStore store(Store::Open(dir.path.string()), "slow");
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(ServerLimits{}, scheduler, &store);
+  const auto entry = registry.Create("slow", SmallConfig(), RandomGrid(2));
+  store.Close();
+  std::mt19937 rng(5);
+  auto update = std::async(std::launch::async,
+                           [&] { return registry.Update(entry, RandomPatch(rng), std::nullopt); });
+  store.AwaitWriter();
+  auto reads = std::async(std::launch::async, [&] {
+    (void)entry->Snapshot();
+    (void)entry->LatestCells(CellRect{0, 0, 2, 2});
+    return entry->version();
+  });
+  const bool waited = reads.wait_for(std::chrono::seconds(20)) != std::future_status::ready;
+  store.Open();
+  EXPECT_FALSE(waited) << "reading the map waited for its update's store write";
+  EXPECT_EQ(reads.get(), 0U);  // the update is not visible before it is stored
+  EXPECT_EQ(update.get(), 1U);
+  EXPECT_EQ(entry->version(), 1U);
+}
+
 // A failed store write gives the ID and its place under the limits back.
 TEST(RegistryConcurrency, AFailedCreationLeavesTheIdFree) {
   const TempDir dir;
