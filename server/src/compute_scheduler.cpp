@@ -27,7 +27,7 @@ void ComputeScheduler::Stop() {
 
 std::size_t ComputeScheduler::queued() const {
   const std::scoped_lock lock(mutex_);
-  return tasks_.size();
+  return tasks_.size() - std::min(tasks_.size(), abandoned_.load());
 }
 
 void ComputeScheduler::Post(std::function<void()> task) { Enqueue(std::move(task), false); }

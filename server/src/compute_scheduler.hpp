@@ -62,6 +62,8 @@ class ComputeScheduler {
   std::function<void(double)> observer_;
   // Set under mutex_ (so that waits on wake_ see it) and read without it by stopping().
   std::atomic<bool> stopping_{false};
+  // Jobs still queued whose callers have gone: skipped when reached, and not counted as queued.
+  std::atomic<std::size_t> abandoned_{0};
   std::thread thread_;
 };
 
@@ -73,10 +75,13 @@ R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
   auto state = std::make_shared<std::atomic<int>>(kQueued);
   auto promise = std::make_shared<std::promise<R>>();
   std::future<R> result = promise->get_future();
-  Post([job = std::move(job), flag, state, promise] {
+  Post([this, job = std::move(job), flag, state, promise] {
     int queued = kQueued;
     // An abandoned job's caller is gone, and with it what the job refers to.
-    if (!state->compare_exchange_strong(queued, kRunning)) return;
+    if (!state->compare_exchange_strong(queued, kRunning)) {
+      --abandoned_;
+      return;
+    }
     try {
       if (flag->load()) throw TaskCancelled();
       promise->set_value(job(*flag));
@@ -90,7 +95,10 @@ R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
       // Not started yet: leave it queued (it will be skipped) instead of waiting for the
       // compute thread to reach it, which can take a whole pass of a large map.
       int queued = kQueued;
-      if (state->compare_exchange_strong(queued, kAbandoned)) throw TaskCancelled();
+      if (state->compare_exchange_strong(queued, kAbandoned)) {
+        ++abandoned_;
+        throw TaskCancelled();
+      }
     }
   }
   try {

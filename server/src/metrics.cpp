@@ -27,11 +27,14 @@ Metrics::Metrics(const std::string& address, std::function<MetricSamples()> samp
                     .Name("fcmi_request_seconds")
                     .Help("RPC latency in seconds, by method")
                     .Register(*registry_)),
-      compute_(&prometheus::BuildHistogram()
-                    .Name("fcmi_compute_seconds")
-                    .Help("Time of each computation on the compute thread")
-                    .Register(*registry_)
-                    .Add({}, LatencyBuckets())),
+      compute_(
+          &prometheus::BuildHistogram()
+               .Name("fcmi_compute_seconds")
+               .Help(
+                   "Time of each task on the compute thread: passes, requests' jobs, and the quick "
+                   "tasks between them")
+               .Register(*registry_)
+               .Add({}, LatencyBuckets())),
       maps_(&prometheus::BuildGauge()
                  .Name("fcmi_maps")
                  .Help("Maps held")

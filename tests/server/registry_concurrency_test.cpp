@@ -564,8 +564,11 @@ TEST(ComputeScheduler, ACancelledJobStillQueuedIsAbandonedAtOnce) {
   });
   cancel = true;
   const bool returned = call.wait_for(std::chrono::seconds(20)) == std::future_status::ready;
+  // Still in the queue, behind the blocked task, but not waiting for the compute thread.
+  const std::size_t queued = scheduler.queued();
   release.set_value();
   EXPECT_TRUE(returned) << "the cancelled call waited for the task ahead of it";
+  EXPECT_EQ(queued, 0U);
   EXPECT_THROW(call.get(), TaskCancelled);
   // The queue goes on, and the abandoned job is skipped.
   EXPECT_EQ(scheduler.Run<int>([](const std::atomic<bool>&) { return 7; }, {}), 7);

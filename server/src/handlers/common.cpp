@@ -79,8 +79,9 @@ void FillInfo(const MapEntry& entry, v1::MapInfo* info) {
   info->set_map_id(entry.id());
   FillGeometry(entry.config().geometry, info->mutable_geometry());
   FillSettings(entry.config(), info->mutable_settings());
-  info->set_version(entry.version());
+  // The snapshot first: the version only grows, so it is then never behind the surface's.
   const auto snapshot = entry.Snapshot();
+  info->set_version(entry.version());
   info->set_surface_version(snapshot ? snapshot->version : 0);
   info->set_surface_ready(snapshot != nullptr);
   info->set_created_unix_ms(entry.config().created_unix_ms);
