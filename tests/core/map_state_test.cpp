@@ -8,11 +8,13 @@
 #include <functional>
 #include <limits>
 #include <random>
+#include <string>
 #include <thread>
 
 #include "fcmi/oracle.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
+#include "fcmi/viewpoints.hpp"
 #include "test_maps.hpp"
 
 namespace fcmi {
@@ -29,8 +31,9 @@ MapStateOptions NeverReanchor() {
 
 // The incremental surface against a full recompute of the same grid: within `tolerance`
 // relative wherever the MI is above 1% of the maximum.
-void ExpectMatchesFullRecompute(const MapState& state, double tolerance = 1e-6) {
-  const Surface<double> full = ComputeSurfaceF64(state.grid(), state.params());
+void ExpectMatchesFullRecompute(const MapState& state, double tolerance = 1e-6,
+                                const SurfaceOptions& layout = {}) {
+  const Surface<double> full = ComputeSurfaceF64(state.grid(), state.params(), layout);
   const double max = *std::max_element(full.mi.begin(), full.mi.end());
   ASSERT_GT(max, 0.0);
   std::size_t compared = 0;
@@ -307,6 +310,76 @@ TEST(MapState, RejectsBadUpdatesWithoutApplyingAnyOfThem) {
   EXPECT_NE(message({{}, {{0, 0, 1.5F}}}).find("neither"), std::string::npos);
   EXPECT_FALSE(state.HasPending());
   EXPECT_EQ(state.Refresh().changed_cells, 0U);
+}
+
+// Every layout an incremental pass can meet: one ray per cell and up to eight, odd beam
+// counts, the other sample rule, maps one cell wide or tall; patches anywhere, edges included.
+TEST(MapState, IncrementalPassesMatchTheFullPassForEveryLayout) {
+  struct Case {
+    int width, height, beams, rays;
+    SampleRule rule;
+  };
+  const Case cases[] = {
+      {30, 1, 16, 2, SampleRule::kCentreLine}, {1, 30, 16, 2, SampleRule::kCentreLine},
+      {17, 23, 7, 1, SampleRule::kCentreLine}, {17, 23, 13, 3, SampleRule::kNearestToCentre},
+      {23, 17, 9, 8, SampleRule::kCentreLine}, {20, 20, 16, 2, SampleRule::kNearestToCentre},
+  };
+  unsigned seed = 1;
+  for (const Case& c : cases) {
+    SCOPED_TRACE(std::to_string(c.width) + " x " + std::to_string(c.height) + ", " +
+                 std::to_string(c.beams) + " beams, " + std::to_string(c.rays) + " rays");
+    MapStateOptions options = NeverReanchor();
+    options.rays_per_cell = c.rays;
+    options.sample_rule = c.rule;
+    SurfaceOptions layout;
+    layout.rays_per_cell = c.rays;
+    layout.sample_rule = c.rule;
+    MapState state(testing::RandomMap(c.width, c.height, ++seed), MiParams{.beams = c.beams},
+                   options);
+    std::mt19937 random(seed);
+    std::uniform_real_distribution<float> occupancy(0.0F, 1.0F);
+    for (int pass = 0; pass < 5; ++pass) {
+      const int w = 1 + static_cast<int>(random() % static_cast<unsigned>(std::min(4, c.width)));
+      const int h = 1 + static_cast<int>(random() % static_cast<unsigned>(std::min(4, c.height)));
+      // The first patches sit in opposite corners.
+      const int x = pass == 0 ? 0
+                    : pass == 1
+                        ? c.width - w
+                        : static_cast<int>(random() % static_cast<unsigned>(c.width - w + 1));
+      const int y = pass == 0 ? 0
+                    : pass == 1
+                        ? c.height - h
+                        : static_cast<int>(random() % static_cast<unsigned>(c.height - h + 1));
+      std::vector<float> values(static_cast<std::size_t>(w * h));
+      for (float& v : values) v = occupancy(random);
+      state.Submit({{CellPatch{x, y, w, h, values}}, {}});
+      ASSERT_FALSE(state.Refresh().full);
+      ExpectMatchesFullRecompute(state, 1e-6, layout);
+    }
+  }
+}
+
+// A map made fully known by incremental passes is as explored as one computed whole: what
+// the passes leave of the old sums stays below the least MI a viewpoint needs.
+TEST(MapState, AMapRevealedIncrementallyHasNoViewpointsLeft) {
+  const OccupancyGrid start = testing::RandomMap(40, 30, 9);
+  MapState state(start, MiParams{}, NeverReanchor());
+  std::mt19937 random(4);
+  for (int y = 0; y < 30; y += 10) {
+    for (int x = 0; x < 40; x += 10) {
+      std::vector<float> known(100);
+      for (float& v : known) v = random() % 5 == 0 ? 1.0F : 0.0F;
+      state.Submit({{CellPatch{x, y, 10, 10, known}}, {}});
+      state.Refresh();
+    }
+  }
+  EXPECT_LE(*std::max_element(state.surface().mi.begin(), state.surface().mi.end()),
+            kLeastViewpointMi);
+  ViewpointQuery query;
+  query.k = 3;
+  query.candidates.require_known_free = false;
+  EXPECT_TRUE(TopViewpoints(state.surface(), state.grid(), query).empty());
+  EXPECT_TRUE(ConditionedViewpoints(state, query).empty());
 }
 
 TEST(MapState, CloneIsIndependent) {
