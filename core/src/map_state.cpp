@@ -155,7 +155,7 @@ MapState::~MapState() = default;
 MapState::MapState(MapState&&) noexcept = default;
 MapState& MapState::operator=(MapState&&) noexcept = default;
 
-MapState::MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/)
+MapState::MapState(const MapState& other, const CloneOptions& options, CloneTag /*tag*/)
     : grid_(other.grid_),
       params_(other.params_),
       options_(other.options_),

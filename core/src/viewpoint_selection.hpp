@@ -25,7 +25,7 @@ class TakenPoints {
 
  private:
   [[nodiscard]] std::int64_t BucketOf(double coordinate) const;
-  [[nodiscard]] std::uint64_t Key(std::int64_t bx, std::int64_t by) const;
+  [[nodiscard]] static std::uint64_t Key(std::int64_t bx, std::int64_t by);
 
   double min_cells_;
   double bucket_cells_;  // the side of a bucket, at least the separation and one cell

@@ -93,7 +93,7 @@ std::int64_t TakenPoints::BucketOf(double coordinate) const {
       std::clamp(std::floor(coordinate / bucket_cells_), -kFarthest, kFarthest));
 }
 
-std::uint64_t TakenPoints::Key(std::int64_t bx, std::int64_t by) const {
+std::uint64_t TakenPoints::Key(std::int64_t bx, std::int64_t by) {
   return (static_cast<std::uint64_t>(bx) << 32) ^ static_cast<std::uint32_t>(by);
 }
 

@@ -79,7 +79,7 @@ R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
     int queued = kQueued;
     // An abandoned job's caller is gone, and with it what the job refers to.
     if (!state->compare_exchange_strong(queued, kRunning)) {
-      --abandoned_;
+      --abandoned_;  // counted before it was marked, so never below zero
       return;
     }
     try {
@@ -95,10 +95,9 @@ R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
       // Not started yet: leave it queued (it will be skipped) instead of waiting for the
       // compute thread to reach it, which can take a whole pass of a large map.
       int queued = kQueued;
-      if (state->compare_exchange_strong(queued, kAbandoned)) {
-        ++abandoned_;
-        throw TaskCancelled();
-      }
+      ++abandoned_;
+      if (state->compare_exchange_strong(queued, kAbandoned)) throw TaskCancelled();
+      --abandoned_;
     }
   }
   try {

@@ -316,20 +316,20 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
       try {
         compaction.emplace(entry.latest_, version);
         entry.compacting_ = true;
-        entry.logged_bytes_ = 0;  // counted again from this version on
+        entry.bytes_compacting_ = entry.logged_bytes_;
       } catch (const std::bad_alloc&) {
         spdlog::warn("map {}: compaction deferred: no memory for a copy of the grid", entry.id());
       }
     }
   }
-  // Written without the map's lock: its readers, its listing and the compute thread's checks
-  // do not wait for a whole grid to reach the disk.
   try {
     ScheduleRefresh(entry_ptr);
   } catch (const std::exception& e) {
     spdlog::warn("map {}: refresh not scheduled ({}); the next update schedules it", entry.id(),
                  e.what());
   }
+  // Written without the map's lock: its readers, its listing and the compute thread's checks
+  // do not wait for a whole grid to reach the disk.
   if (compaction) CompactStored(entry, compaction->first, compaction->second);
   return version;
 }
@@ -369,7 +369,11 @@ void MapRegistry::CompactStored(MapEntry& entry, const OccupancyGrid& grid, std:
   }
   const std::scoped_lock lock(entry.mutex_);
   entry.compacting_ = false;
-  if (done) entry.compacted_version_ = std::max(entry.compacted_version_, version);
+  if (done) {
+    entry.compacted_version_ = std::max(entry.compacted_version_, version);
+    // Updates logged while it was written still count.
+    entry.logged_bytes_ -= std::min(entry.logged_bytes_, entry.bytes_compacting_);
+  }
 }
 
 void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {
@@ -378,7 +382,14 @@ void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {
     if (entry->refresh_queued_) return;
     entry->refresh_queued_ = true;
   }
-  scheduler_.Post([this, entry] { Refresh(*entry); });
+  try {
+    scheduler_.Post([this, entry] { Refresh(*entry); });
+  } catch (...) {
+    // Not queued after all: the next update must be able to schedule it.
+    const std::scoped_lock lock(entry->mutex_);
+    entry->refresh_queued_ = false;
+    throw;
+  }
 }
 
 void MapRegistry::Refresh(MapEntry& entry) {

@@ -94,7 +94,8 @@ class MapEntry {
   // What the updates logged since the last compaction hold, roughly: a client that resends
   // its whole map with every update fills the log long before kCompactEvery updates.
   std::uint64_t logged_bytes_ = 0;
-  std::mutex compaction_mutex_;  // held while one is, and by the deletion
+  std::uint64_t bytes_compacting_ = 0;  // of those, what the compaction being written covers
+  std::mutex compaction_mutex_;         // held while one is, and by the deletion
   // Held by an update across its store write, and by the deletion: the map's writers take
   // turns without holding mutex_ while the store works. Taken after compaction_mutex_ and
   // before mutex_.

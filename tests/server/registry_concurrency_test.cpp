@@ -549,7 +549,12 @@ TEST(ComputeScheduler, ACancelledJobStillQueuedIsAbandonedAtOnce) {
   ComputeScheduler scheduler(1);
   std::promise<void> release;
   std::shared_future<void> released = release.get_future().share();
-  scheduler.Post([released] { released.wait(); });
+  std::promise<void> started;
+  scheduler.Post([released, &started] {
+    started.set_value();
+    released.wait();
+  });
+  started.get_future().wait();  // the compute thread holds it: the queue is empty
   std::atomic<bool> cancel{false};
   std::atomic<bool> ran{false};
   auto call = std::async(std::launch::async, [&] {

@@ -169,9 +169,11 @@ struct ReflectionReply {
 ReflectionReply ListServicesThroughReflection(const std::shared_ptr<grpc::Channel>& channel) {
   grpc::GenericStub generic(channel);
   grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
   grpc::CompletionQueue queue;
   auto call = generic.PrepareCall(
       &context, "/grpc.reflection.v1alpha.ServerReflection/ServerReflectionInfo", &queue);
+  // Each operation is waited for once, and only when it was started.
   auto next = [&] {
     void* tag = nullptr;
     bool ok = false;
@@ -182,16 +184,18 @@ ReflectionReply ListServicesThroughReflection(const std::shared_ptr<grpc::Channe
   if (next()) {
     grpc::Slice list_services(std::string("\x3a\x00", 2));  // field 7, an empty string
     call->Write(grpc::ByteBuffer(&list_services, 1), reinterpret_cast<void*>(2));
-    grpc::ByteBuffer response;
-    if (next()) call->Read(&response, reinterpret_cast<void*>(3));
-    std::vector<grpc::Slice> slices;
-    if (next() && response.Dump(&slices).ok()) {
-      for (const auto& slice : slices) {
-        reply.bytes.append(reinterpret_cast<const char*>(slice.begin()), slice.size());
+    if (next()) {
+      grpc::ByteBuffer response;
+      call->Read(&response, reinterpret_cast<void*>(3));
+      std::vector<grpc::Slice> slices;
+      if (next() && response.Dump(&slices).ok()) {
+        for (const auto& slice : slices) {
+          reply.bytes.append(reinterpret_cast<const char*>(slice.begin()), slice.size());
+        }
       }
+      call->WritesDone(reinterpret_cast<void*>(4));
+      next();
     }
-    call->WritesDone(reinterpret_cast<void*>(4));
-    next();
   }
   call->Finish(&reply.status, reinterpret_cast<void*>(5));
   next();
@@ -251,7 +255,8 @@ TEST_F(Server, ProbesSeeNotServingWhileAShutdownDrainsCalls) {
   v1::StreamUpdatesResponse reply;
   auto writer = stub_->StreamUpdates(&context, &reply);
   ASSERT_TRUE(writer->Write(PatchUpdate("m", 0, 0, 2, 2, 0.3F)));
-  for (int i = 0; i < 5000 && server_->active_calls() == 0; ++i) {
+  // Applied: the stream's handler is past its admission, which a shutdown would refuse.
+  for (int i = 0; i < 5000 && Info("m").version() == 0; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(1));
   }
   ASSERT_EQ(server_->active_calls(), 1);
@@ -925,7 +930,7 @@ TEST_F(Server, StreamsOfADeletedMapThatNobodyReadsAreCancelled) {
           .ok());
   AwaitSurface("m", 0);
   UnreadStreams streams;
-  OpenUnreadStreams(*stub_, SurfaceOf("m"), streams);
+  ASSERT_NO_FATAL_FAILURE(OpenUnreadStreams(*stub_, SurfaceOf("m"), streams));
   ASSERT_TRUE(Delete("m").ok());
   // Unread, both handlers end only by the cancellation.
   EXPECT_TRUE(AwaitNoActiveCalls(*server_));
@@ -943,7 +948,7 @@ TEST_F(Server, StreamsThatNobodyReadsAreCancelledAfterTheStalledWriteTimeout) {
           .ok());
   AwaitSurface("m", 0);
   UnreadStreams streams;
-  OpenUnreadStreams(*stub_, SurfaceOf("m"), streams);
+  ASSERT_NO_FATAL_FAILURE(OpenUnreadStreams(*stub_, SurfaceOf("m"), streams));
   EXPECT_TRUE(AwaitNoActiveCalls(*server_));
   streams.ExpectCancelled();
   EXPECT_EQ(Info("m").map_id(), "m");

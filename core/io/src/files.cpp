@@ -288,14 +288,14 @@ Temporary CreateTemporary(const fs::path& requested, const fs::path& directory) 
 
 }  // namespace
 
-void CheckOutputDirectory(const fs::path& directory) {
+void CheckOutputDirectory(const fs::path& requested) {
   std::error_code error;
-  fs::path existing = directory.empty() ? fs::path(".") : directory;
+  fs::path nearest = requested.empty() ? fs::path(".") : requested;
   // The nearest directory that exists is where the missing ones would be made.
-  while (!fs::exists(existing, error) && existing.has_relative_path()) {
-    existing = existing.has_parent_path() ? existing.parent_path() : fs::path(".");
+  while (!fs::exists(nearest, error) && nearest.has_relative_path()) {
+    nearest = nearest.has_parent_path() ? nearest.parent_path() : fs::path(".");
   }
-  CheckDirectory(directory, existing);
+  CheckDirectory(requested, nearest);
 }
 
 OutputTarget ResolveOutput(const fs::path& requested) {

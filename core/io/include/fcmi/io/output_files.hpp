@@ -42,9 +42,9 @@ struct OutputTarget {
 // permission bit at all, which even the superuser is not allowed to replace). Throws IoError.
 [[nodiscard]] OutputTarget ResolveOutput(const std::filesystem::path& requested);
 
-// Checks that files can be written in `directory` once it is made: it, or the nearest of its
-// parents that exists, is a directory the caller may write in. Throws IoError.
-void CheckOutputDirectory(const std::filesystem::path& directory);
+// Checks that files can be written in directory `requested` once it is made: it, or the nearest of
+// its parents that exists, is a directory the caller may write in. Throws IoError.
+void CheckOutputDirectory(const std::filesystem::path& requested);
 
 // Whether the two outputs would write the same file (devices named by path never clash).
 [[nodiscard]] bool SameFile(const OutputTarget& a, const OutputTarget& b);
