@@ -86,6 +86,50 @@ v1::UpdateMapRequest PatchUpdate(const std::string& id, std::uint32_t x, std::ui
   return request;
 }
 
+// A refusal with its status code and a message naming `fragment` (a flag, a field).
+void ExpectRefused(const grpc::Status& status, StatusCode code, const std::string& fragment) {
+  EXPECT_EQ(status.error_code(), code) << status.error_message();
+  EXPECT_NE(status.error_message().find(fragment), std::string::npos) << status.error_message();
+}
+
+// A surface stream and a surface watch of a 2048 x 2048 map, each read once and then left
+// unread: their handlers block in a write.
+struct UnreadStreams {
+  static constexpr int kSide = 2048;  // a 16 MiB surface: more than the transport takes unread
+  grpc::ClientContext surface_context;
+  grpc::ClientContext watch_context;
+  std::unique_ptr<grpc::ClientReader<v1::SurfaceChunk>> surface;
+  std::unique_ptr<grpc::ClientReader<v1::WatchEvent>> watch;
+  v1::SurfaceChunk chunk;
+
+  // Both calls end cancelled, the surface short of its rows.
+  void ExpectCancelled() {
+    auto rows = static_cast<int>(chunk.rows());
+    while (surface->Read(&chunk)) rows += static_cast<int>(chunk.rows());
+    EXPECT_EQ(surface->Finish().error_code(), StatusCode::CANCELLED);
+    EXPECT_LT(rows, kSide);
+    v1::WatchEvent event;
+    while (watch->Read(&event)) {
+    }
+    EXPECT_EQ(watch->Finish().error_code(), StatusCode::CANCELLED);
+  }
+};
+
+void OpenUnreadStreams(v1::Fcmi::Stub& stub, const v1::GetSurfaceRequest& request,
+                       UnreadStreams& streams) {
+  for (grpc::ClientContext* context : {&streams.surface_context, &streams.watch_context}) {
+    context->set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
+  }
+  streams.surface = stub.GetSurface(&streams.surface_context, request);
+  ASSERT_TRUE(streams.surface->Read(&streams.chunk));
+  v1::WatchRequest watch_request;
+  watch_request.mutable_surface()->set_map_id(request.map_id());
+  streams.watch = stub.Watch(&streams.watch_context, watch_request);
+  v1::WatchEvent event;
+  ASSERT_TRUE(streams.watch->Read(&event));
+  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
+}
+
 class Server : public ServerTest {
  protected:
   grpc::Status Update(const v1::UpdateMapRequest& request, std::uint64_t* version = nullptr) {
@@ -120,6 +164,15 @@ class Server : public ServerTest {
     v1::GetSurfaceRequest request;
     request.set_map_id(id);
     return request;
+  }
+  // A 2048 x 2048 map "m" with its first surface, and unread streams of it.
+  void CreateMapWithUnreadStreams(UnreadStreams& streams) {
+    ASSERT_TRUE(
+        Create(MapRequest(
+                   "m", fcmi::testing::RandomMap(UnreadStreams::kSide, UnreadStreams::kSide, 5), 8))
+            .ok());
+    AwaitSurface("m", 0);
+    ASSERT_NO_FATAL_FAILURE(OpenUnreadStreams(*stub_, SurfaceOf("m"), streams));
   }
   // Reads a field-of-view surface of `id` into `read` on a thread of its own, and returns once
   // the call is in its handler: its job is queued or running, and only a deletion, a deadline
@@ -511,10 +564,7 @@ TEST_F(Server, UpdatesAreHeldToTheirPatchCount) {
     *request.add_patches() = PatchUpdate("m", i, 0, 1, 1, 0.5F).patches(0);
   EXPECT_TRUE(Update(request).ok());
   *request.add_patches() = PatchUpdate("m", 3, 0, 1, 1, 0.5F).patches(0);
-  const grpc::Status over = Update(request);
-  EXPECT_EQ(over.error_code(), StatusCode::RESOURCE_EXHAUSTED);
-  EXPECT_NE(over.error_message().find("--max-patches-per-update"), std::string::npos)
-      << over.error_message();
+  ExpectRefused(Update(request), StatusCode::RESOURCE_EXHAUSTED, "--max-patches-per-update");
   EXPECT_EQ(Info("m").version(), 1U);
 }
 
@@ -749,10 +799,7 @@ TEST_F(Server, PoseEvaluationsAreHeldToTheirWorkLimit) {
   };
   // 64 beams, rays of at most 100 cells: 7 poses are 44800 cells, 8 are 51200.
   EXPECT_TRUE(evaluate(7, 0.0).ok());
-  const grpc::Status over = evaluate(8, 0.0);
-  EXPECT_EQ(over.error_code(), StatusCode::RESOURCE_EXHAUSTED);
-  EXPECT_NE(over.error_message().find("--max-pose-work"), std::string::npos)
-      << over.error_message();
+  ExpectRefused(evaluate(8, 0.0), StatusCode::RESOURCE_EXHAUSTED, "--max-pose-work");
   // Half the circle in view is half the beams.
   EXPECT_TRUE(evaluate(14, std::numbers::pi).ok());
 }
@@ -779,15 +826,9 @@ TEST_F(Server, ConditionedViewpointsAreHeldToTheirWorkLimits) {
     return stub_->GetViewpoints(&context, request, &reply);
   };
   EXPECT_TRUE(select(2, 5).ok());
-  const grpc::Status scans = select(2, 6);
-  EXPECT_EQ(scans.error_code(), StatusCode::RESOURCE_EXHAUSTED);
-  EXPECT_NE(scans.error_message().find("--max-pose-work"), std::string::npos)
-      << scans.error_message();
-  const grpc::Status passes = select(3, 0);
-  EXPECT_EQ(passes.error_code(), StatusCode::RESOURCE_EXHAUSTED);
-  EXPECT_NE(passes.error_message().find("--max-selection-work): ask for at most 2 picks"),
-            std::string::npos)
-      << passes.error_message();
+  ExpectRefused(select(2, 6), StatusCode::RESOURCE_EXHAUSTED, "--max-pose-work");
+  ExpectRefused(select(3, 0), StatusCode::RESOURCE_EXHAUSTED,
+                "--max-selection-work): ask for at most 2 picks");
 }
 
 // Exact evaluations run on the handler thread, one pose after another: deleting the map ends
@@ -874,44 +915,6 @@ TEST_F(Server, WatchesASurfaceRegionAndEndsWhenTheMapGoes) {
   EXPECT_EQ(reader->Finish().error_code(), StatusCode::NOT_FOUND);
 }
 
-// A surface stream and a surface watch of a 2048 x 2048 map, each read once and then left
-// unread: their handlers block in a write.
-struct UnreadStreams {
-  static constexpr int kSide = 2048;  // a 16 MiB surface: more than the transport takes unread
-  grpc::ClientContext surface_context;
-  grpc::ClientContext watch_context;
-  std::unique_ptr<grpc::ClientReader<v1::SurfaceChunk>> surface;
-  std::unique_ptr<grpc::ClientReader<v1::WatchEvent>> watch;
-  v1::SurfaceChunk chunk;
-
-  // Both calls end cancelled, the surface short of its rows.
-  void ExpectCancelled() {
-    auto rows = static_cast<int>(chunk.rows());
-    while (surface->Read(&chunk)) rows += static_cast<int>(chunk.rows());
-    EXPECT_EQ(surface->Finish().error_code(), StatusCode::CANCELLED);
-    EXPECT_LT(rows, kSide);
-    v1::WatchEvent event;
-    while (watch->Read(&event)) {
-    }
-    EXPECT_EQ(watch->Finish().error_code(), StatusCode::CANCELLED);
-  }
-};
-
-void OpenUnreadStreams(v1::Fcmi::Stub& stub, const v1::GetSurfaceRequest& request,
-                       UnreadStreams& streams) {
-  for (grpc::ClientContext* context : {&streams.surface_context, &streams.watch_context}) {
-    context->set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
-  }
-  streams.surface = stub.GetSurface(&streams.surface_context, request);
-  ASSERT_TRUE(streams.surface->Read(&streams.chunk));
-  v1::WatchRequest watch_request;
-  watch_request.mutable_surface()->set_map_id(request.map_id());
-  streams.watch = stub.Watch(&streams.watch_context, watch_request);
-  v1::WatchEvent event;
-  ASSERT_TRUE(streams.watch->Read(&event));
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
-}
-
 bool AwaitNoActiveCalls(const FcmiServer& server) {
   for (int i = 0; i < 600 && server.active_calls() > 0; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -924,13 +927,8 @@ bool AwaitNoActiveCalls(const FcmiServer& server) {
 TEST_F(Server, StreamsOfADeletedMapThatNobodyReadsAreCancelled) {
   options_.limits.stuck_stream_grace = std::chrono::milliseconds(300);
   Start();
-  ASSERT_TRUE(
-      Create(MapRequest("m",
-                        fcmi::testing::RandomMap(UnreadStreams::kSide, UnreadStreams::kSide, 5), 8))
-          .ok());
-  AwaitSurface("m", 0);
   UnreadStreams streams;
-  ASSERT_NO_FATAL_FAILURE(OpenUnreadStreams(*stub_, SurfaceOf("m"), streams));
+  ASSERT_NO_FATAL_FAILURE(CreateMapWithUnreadStreams(streams));
   ASSERT_TRUE(Delete("m").ok());
   // Unread, both handlers end only by the cancellation.
   EXPECT_TRUE(AwaitNoActiveCalls(*server_));
@@ -942,13 +940,8 @@ TEST_F(Server, StreamsOfADeletedMapThatNobodyReadsAreCancelled) {
 TEST_F(Server, StreamsThatNobodyReadsAreCancelledAfterTheStalledWriteTimeout) {
   options_.limits.stalled_write_timeout = std::chrono::milliseconds(500);
   Start();
-  ASSERT_TRUE(
-      Create(MapRequest("m",
-                        fcmi::testing::RandomMap(UnreadStreams::kSide, UnreadStreams::kSide, 5), 8))
-          .ok());
-  AwaitSurface("m", 0);
   UnreadStreams streams;
-  ASSERT_NO_FATAL_FAILURE(OpenUnreadStreams(*stub_, SurfaceOf("m"), streams));
+  ASSERT_NO_FATAL_FAILURE(CreateMapWithUnreadStreams(streams));
   EXPECT_TRUE(AwaitNoActiveCalls(*server_));
   streams.ExpectCancelled();
   EXPECT_EQ(Info("m").map_id(), "m");
