@@ -17,7 +17,8 @@ struct Harness {
   Harness()
       : scheduler(1),
         registry(Limits(), scheduler, nullptr),
-        context{registry, scheduler, Limits()} {
+        stalled_writes(Limits().stalled_write_timeout),
+        context{registry, scheduler, Limits(), stalled_writes} {
     v1::CreateMapRequest create;
     create.set_map_id("fuzz");
     create.mutable_geometry()->set_width(16);
@@ -38,6 +39,7 @@ struct Harness {
   }
   ComputeScheduler scheduler;
   MapRegistry registry;
+  StalledWriteCanceller stalled_writes;
   ServiceContext context;
 };
 

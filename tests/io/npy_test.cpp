@@ -205,6 +205,11 @@ TEST_F(NpyTest, TruncatedHeader) {
   const std::string full = NpyBytes(1, Dict("<f4", "(1, 1)"), FloatBytes({0.0F}));
   EXPECT_NE(GridError(full.substr(0, 9)).find("truncated"), std::string::npos);
   EXPECT_NE(GridError(full.substr(0, 20)).find("truncated"), std::string::npos);
+  // A whole header, but longer than any numpy writes.
+  std::string dict = Dict("<f4", "(1, 1)");
+  dict.insert(dict.size() - 1, std::string(std::size_t{2} << 20, ' '));
+  EXPECT_NE(GridError(NpyBytes(2, dict, FloatBytes({0.0F}))).find("more than the 1048576"),
+            std::string::npos);
   // A v2 length field claiming 4 GiB.
   EXPECT_NE(GridError(std::string("\x93NUMPY\x02\x00\xFF\xFF\xFF\xFF{", 13)).find("truncated"),
             std::string::npos);

@@ -279,8 +279,13 @@ NpyHeader ReadHeader(std::ifstream& in, const fs::path& path, std::uint64_t file
   const auto header_length = static_cast<std::uint32_t>(
       major == 1 ? DecodeLittle<std::uint16_t>(raw) : DecodeLittle<std::uint32_t>(raw));
   data_offset = kPreludeSize + length_bytes + header_length;
-  if (header_length > kMaxHeaderLength || data_offset > file_size) {
+  if (data_offset > file_size) {
     Fail(path, "truncated .npy file: the header ends early");
+  }
+  if (header_length > kMaxHeaderLength) {
+    Fail(path, "the .npy header is " + std::to_string(header_length) +
+                   " bytes long, more than the " + std::to_string(kMaxHeaderLength) +
+                   " this reader takes (numpy writes a few hundred)");
   }
   const std::string text = ReadBytes(in, path, header_length, "the header");
   return HeaderParser(path, text).Parse();
