@@ -4,7 +4,6 @@
 #include <cstdio>
 #include <sstream>
 #include <stdexcept>
-#include <utility>
 
 #include "angles.hpp"
 #include "validators.hpp"
@@ -96,9 +95,11 @@ std::vector<double> ParseNumbers(const std::string& text, std::size_t min, std::
   std::vector<double> values;
   std::stringstream stream(text);
   std::string part;
-  bool trailing_comma = !text.empty() && text.back() == ',';
   // getline yields no empty field after a final comma: "3,4," would pass as "3,4".
-  while (std::getline(stream, part, ',') || std::exchange(trailing_comma, false)) {
+  if (!text.empty() && text.back() == ',') {
+    throw UsageError(what + " '" + text + "': '' is not a number");
+  }
+  while (std::getline(stream, part, ',')) {
     std::size_t used = 0;
     double v = 0.0;
     try {

@@ -2,6 +2,7 @@
 #include <cstdio>
 #include <optional>
 
+#include "fcmi/grid.hpp"
 #include "fcmi/io/error.hpp"
 #include "fcmi/io/map_io.hpp"
 #include "fcmi/number_text.hpp"
@@ -79,7 +80,7 @@ class UpdateCommand final : public RemoteCommand {
       const std::vector<double> v = ParseNumbers(cell, 3, 3, "--cell");
       request.mutable_cells()->add_x(CellIndex(v[0], "--cell '" + cell + "'"));
       request.mutable_cells()->add_y(CellIndex(v[1], "--cell '" + cell + "'"));
-      if (v[2] != -1.0 && !(v[2] >= 0.0 && v[2] <= 1.0)) {
+      if (v[2] != -1.0 && !IsValidOccupancy(static_cast<float>(v[2]))) {
         throw UsageError("--cell '" + cell +
                          "': the occupancy must be a probability in [0, 1], or -1 for unknown");
       }

@@ -96,41 +96,34 @@ void CheckImageSize(const fs::path& image) {
   }
 }
 
-// stb_image decodes JPEG, BMP, GIF and more too; a map in one of them (or misnamed) would load
-// with its compression artefacts read as obstacles, so only PNG and binary Netpbm pass.
-void CheckPngOrPnm(const fs::path& image) {
+// Only PNG and binary Netpbm pass. stb_image decodes JPEG, BMP, GIF and more too: a map in
+// one of them (or misnamed) would load with its compression artefacts read as obstacles. The
+// Netpbm formats stb_image does not read are named, with the one to convert to.
+void CheckFormat(const fs::path& image) {
   std::ifstream in(image, std::ios::binary);
   std::array<char, 8> magic{};
   in.read(magic.data(), magic.size());
   const std::string_view start(magic.data(), static_cast<std::size_t>(in.gcount()));
-  if (start == std::string_view("\x89PNG\r\n\x1a\n", 8) || detail::IsPnmFile(image)) return;
-  Fail(image,
-       "cannot decode map image: it is neither a PNG nor a binary PGM/PPM (P5/P6) image; "
-       "convert it to PGM or PNG");
-}
-
-// The Netpbm formats stb_image does not read (it reads binary PGM and PPM only), named, with
-// the one to convert to.
-void CheckNotPlainPnm(const fs::path& image) {
-  std::ifstream in(image, std::ios::binary);
-  std::array<char, 2> magic{};
-  if (!in.read(magic.data(), magic.size()) || magic[0] != 'P') return;
-  const char* problem = nullptr;
-  switch (magic[1]) {
-    case '1':
-      problem = "ASCII (P1) PBM is not supported; convert it to binary PGM (P5)";
-      break;
-    case '2':
-      problem = "ASCII (P2) PGM is not supported; convert it to binary PGM (P5)";
-      break;
-    case '3':
-      problem = "ASCII (P3) PPM is not supported; convert it to binary PPM (P6) or PGM (P5)";
-      break;
-    case '4':
-      problem = "PBM (P4) is not supported; convert it to binary PGM (P5)";
-      break;
-    default:
-      return;
+  if (start == std::string_view("\x89PNG\r\n\x1a\n", 8) || detail::HasPnmMagic(start)) return;
+  const char* problem =
+      "it is neither a PNG nor a binary PGM/PPM (P5/P6) image; convert it to PGM or PNG";
+  if (start.size() >= 2 && start[0] == 'P') {
+    switch (start[1]) {
+      case '1':
+        problem = "ASCII (P1) PBM is not supported; convert it to binary PGM (P5)";
+        break;
+      case '2':
+        problem = "ASCII (P2) PGM is not supported; convert it to binary PGM (P5)";
+        break;
+      case '3':
+        problem = "ASCII (P3) PPM is not supported; convert it to binary PPM (P6) or PGM (P5)";
+        break;
+      case '4':
+        problem = "PBM (P4) is not supported; convert it to binary PGM (P5)";
+        break;
+      default:
+        break;
+    }
   }
   Fail(image, std::string("cannot decode map image: ") + problem);
 }
@@ -145,8 +138,7 @@ DecodedImage Decode(const MapYaml& meta) {
                     (meta.yaml.empty() ? std::string()
                                        : " (check the 'image' key of " + meta.yaml.string() + ")"));
   }
-  CheckNotPlainPnm(image);
-  CheckPngOrPnm(image);
+  CheckFormat(image);
   const detail::PnmHeaderRead read = detail::ReadPnmHeader(image);
   if (!read.problem.empty()) {
     Fail(image, "cannot decode map image: not a valid PGM/PPM image: " + read.problem);

@@ -73,25 +73,26 @@ OccupancyGrid LoadMapYaml(const fs::path& yaml_path, const MapLoadOptions& optio
 }
 
 OccupancyGrid LoadNpyGrid(const fs::path& path, double resolution, Origin origin) {
-  try {
-    // Dtype and size are checked from the header: a wrong file may be gigabytes.
-    const NpyInfo info = ReadNpyInfo(path);
+  GridGeometry geometry;
+  geometry.resolution = resolution;
+  geometry.origin = origin;
+  // Dtype and size are checked from the header: a wrong file may be gigabytes.
+  auto check_header = [&](const NpyInfo& info) {
     if (info.dtype != "<f4" && info.dtype != "<f8") {
       Fail(path, "dtype '" + info.dtype +
                      "' is not supported for an occupancy grid; use float32 ('<f4') or float64 "
                      "('<f8') probabilities");
     }
-    GridGeometry geometry;
     geometry.width = info.width;
     geometry.height = info.height;
-    geometry.resolution = resolution;
-    geometry.origin = origin;
     try {
       ValidateGeometry(geometry);
     } catch (const std::invalid_argument& e) {
       Fail(path, e.what());
     }
-    const NpyArray array = ReadNpy(path);
+  };
+  try {
+    const NpyArray array = ReadNpy(path, check_header);
     return {geometry, ToCells(path, array)};
   } catch (const MapError&) {
     throw;

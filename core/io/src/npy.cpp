@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdint>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <optional>
 #include <stdexcept>
@@ -391,15 +392,13 @@ OpenedNpy OpenNpy(const fs::path& path) {
 
 }  // namespace
 
-NpyInfo ReadNpyInfo(const fs::path& path) {
-  const OpenedNpy opened = OpenNpy(path);
-  return {opened.header.descr, static_cast<int>(opened.header.shape[0]),
-          static_cast<int>(opened.header.shape[1])};
-}
-
-NpyArray ReadNpy(const fs::path& path) {
+NpyArray ReadNpy(const fs::path& path, const std::function<void(const NpyInfo&)>& check_header) {
   OpenedNpy opened = OpenNpy(path);
   const NpyHeader& header = opened.header;
+  if (check_header) {
+    check_header(
+        {header.descr, static_cast<int>(header.shape[0]), static_cast<int>(header.shape[1])});
+  }
   NpyArray array;
   array.dtype = header.descr;
   array.height = static_cast<int>(header.shape[0]);

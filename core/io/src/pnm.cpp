@@ -76,17 +76,10 @@ struct StbiFree {
   void operator()(std::uint16_t* pixels) const { stbi_image_free(pixels); }
 };
 
-bool HasPnmMagic(std::string_view text) {
-  return text.size() >= 2 && text[0] == 'P' && (text[1] == '5' || text[1] == '6');
-}
-
 }  // namespace
 
-bool IsPnmFile(const std::filesystem::path& path) {
-  std::ifstream in(path, std::ios::binary);
-  char magic[2] = {};
-  in.read(magic, 2);
-  return HasPnmMagic({magic, static_cast<std::size_t>(in.gcount())});
+bool HasPnmMagic(std::string_view text) {
+  return text.size() >= 2 && text[0] == 'P' && (text[1] == '5' || text[1] == '6');
 }
 
 PnmHeaderRead ReadPnmHeader(const std::filesystem::path& path) {

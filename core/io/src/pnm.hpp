@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <string_view>
 
 namespace fcmi::io::detail {
 
@@ -24,8 +25,8 @@ struct PnmHeader {
   }
 };
 
-// Whether the file starts with the binary PGM/PPM magic, P5 or P6.
-[[nodiscard]] bool IsPnmFile(const std::filesystem::path& path);
+// Whether a file's first bytes are the binary PGM/PPM magic, P5 or P6.
+[[nodiscard]] bool HasPnmMagic(std::string_view start);
 
 // The header of a P5/P6 file: neither set when the file is not one, `problem` (what is wrong,
 // to follow "the file is not a valid PGM/PPM image: ") when its header is malformed.

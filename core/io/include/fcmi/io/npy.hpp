@@ -1,6 +1,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <span>
 #include <string>
 #include <vector>
@@ -22,19 +23,20 @@ struct NpyArray {
   }
 };
 
-// Reads a .npy file (format versions 1, 2 and 3) holding a 2-D little-endian array of
-// float32/float64 ('<f4', '<f8') or integers ('|u1', '|i1', '<u2', '<i2', '<u4', '<i4',
-// '<u8', '<i8', '|b1'). Throws IoError for anything else or any inconsistency.
-[[nodiscard]] NpyArray ReadNpy(const std::filesystem::path& path);
-
-// What ReadNpy would return, without the data: read and checked from the header alone, so that a
-// caller can refuse a dtype or size before the whole file is read. Throws IoError.
+// What a .npy header says, checked: its dtype and shape.
 struct NpyInfo {
   std::string dtype;
   int height = 0;
   int width = 0;
 };
-[[nodiscard]] NpyInfo ReadNpyInfo(const std::filesystem::path& path);
+
+// Reads a .npy file (format versions 1, 2 and 3) holding a 2-D little-endian array of
+// float32/float64 ('<f4', '<f8') or integers ('|u1', '|i1', '<u2', '<i2', '<u4', '<i4',
+// '<u8', '<i8', '|b1'). Throws IoError for anything else or any inconsistency.
+// `check_header`, when given, sees the header before any data is read, so that a caller can
+// refuse a dtype or size (by throwing) before a wrong file of gigabytes is read.
+[[nodiscard]] NpyArray ReadNpy(const std::filesystem::path& path,
+                               const std::function<void(const NpyInfo&)>& check_header = {});
 
 // The bytes of a .npy file (version 1.0) of a 2-D array in C order, shape (height, width), as
 // '<f4' or '<f8'. Throws std::invalid_argument when the values do not fill the shape.
