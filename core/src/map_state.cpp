@@ -155,22 +155,28 @@ MapState::~MapState() = default;
 MapState::MapState(MapState&&) noexcept = default;
 MapState& MapState::operator=(MapState&&) noexcept = default;
 
-MapState::MapState(const MapState& other, const CloneOptions& options, CloneTag /*tag*/)
+namespace {
+// The source's options with what the copy runs on.
+MapStateOptions CopyOptions(MapStateOptions source, MapState::CloneOptions options) {
+  source.pool = options.pool;
+  source.threads = options.threads;
+  source.progress = std::move(options.progress);
+  return source;
+}
+}  // namespace
+
+MapState::MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/)
     : grid_(other.grid_),
       params_(other.params_),
-      options_(other.options_),
-      engine_(std::make_unique<Engine>(*other.engine_, options.pool, options.threads)),
+      options_(CopyOptions(other.options_, std::move(options))),
+      engine_(std::make_unique<Engine>(*other.engine_, options_.pool, options_.threads)),
       surface_(other.surface_),
       weights_(other.weights_),
       passes_since_anchor_(other.passes_since_anchor_),
       drift_estimate_(other.drift_estimate_) {}
 
 MapState MapState::Clone(CloneOptions options) const {
-  MapState copy(*this, options, CloneTag{});
-  copy.options_.pool = options.pool;
-  copy.options_.threads = options.threads;
-  copy.options_.progress = std::move(options.progress);
-  return copy;
+  return {*this, std::move(options), CloneTag{}};
 }
 
 void MapState::Submit(const MapUpdate& update) {

@@ -50,11 +50,7 @@ FcmiServer::FcmiServer(ServerOptions options) : options_(std::move(options)) {
     // The listeners go first: calls already let in would use the parts stopped below (the
     // health listener can fail after the main one serves). Restored maps may be computing:
     // their tasks must not outlive the registry.
-    for (grpc::Server* server : {server_.get(), health_server_.get()}) {
-      if (server == nullptr) continue;
-      server->Shutdown(std::chrono::system_clock::now());
-      server->Wait();
-    }
+    StopListeners();
     StopParts();
     throw;
   }
@@ -249,14 +245,17 @@ void FcmiServer::Shutdown(std::chrono::milliseconds grace) {
   while (service_->active_calls() > 0 && std::chrono::steady_clock::now() < deadline) {
     std::this_thread::sleep_for(std::chrono::milliseconds(10));
   }
-  // Connected but idle clients would otherwise hold the server until the deadline.
-  server_->Shutdown(std::chrono::system_clock::now());
-  server_->Wait();
-  if (health_server_) {
-    health_server_->Shutdown(std::chrono::system_clock::now());
-    health_server_->Wait();
-  }
+  StopListeners();
   spdlog::info("fcmi-server stopped");
+}
+
+void FcmiServer::StopListeners() {
+  // At once: connected but idle clients would otherwise hold a listener until the deadline.
+  for (grpc::Server* server : {server_.get(), health_server_.get()}) {
+    if (server == nullptr) continue;
+    server->Shutdown(std::chrono::system_clock::now());
+    server->Wait();
+  }
 }
 
 void FcmiServer::Wait() { server_->Wait(); }

@@ -46,6 +46,8 @@ class FcmiServer {
  private:
   void Open();
   void StartMetrics();
+  // Stops the listeners (main, then health) that were started, cancelling what still runs.
+  void StopListeners();
   void StartHealthListener();
   // Stops the threads that read the other parts, in an order that keeps what each reads.
   void StopParts();

@@ -130,7 +130,7 @@ class MapState {
  private:
   struct Engine;
   struct CloneTag {};
-  MapState(const MapState& other, const CloneOptions& options, CloneTag /*tag*/);
+  MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/);
   struct Changes;
   [[nodiscard]] Changes TakeChanges(RefreshStats& stats);
   void Apply(const Changes& changes);

@@ -34,6 +34,13 @@ void ThrowIfDeleted(const MapEntry& entry) {
   Require(!entry.deleted(), StatusCode::NOT_FOUND, "map " + entry.id() + " was deleted");
 }
 
+void ThrowWhyStreamStopped(const MapEntry& entry, grpc::ServerContext& context,
+                           const std::string& cancelled) {
+  ThrowIfDeleted(entry);
+  ThrowIfEnded(context);
+  Fail(StatusCode::CANCELLED, cancelled);
+}
+
 void ThrowIfNoSurfaceIsComing(const MapEntry& entry) {
   ThrowIfDeleted(entry);
   const std::string failure = entry.failure();

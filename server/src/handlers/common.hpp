@@ -57,6 +57,23 @@ void FillInfo(const MapEntry& entry, v1::MapInfo* info);
 // Whether the call has ended (cancelled, deadline passed or client gone).
 inline bool Ended(grpc::ServerContext& context) { return context.IsCancelled(); }
 
+// One message of a stream: none once the call has ended or its map is deleted (throws
+// NOT_FOUND), and a write that waits too long for the client cancels the call. False when the
+// message was not sent.
+template <typename Message>
+bool WriteWatched(ServiceContext& service, grpc::ServerContext& context, const MapEntry& entry,
+                  grpc::ServerWriter<Message>& writer, const Message& message) {
+  ThrowIfDeleted(entry);
+  if (Ended(context)) return false;
+  const auto watched = service.stalled_writes.Watch(context);
+  return writer.Write(message);
+}
+
+// Why a stream stopped sending: its map was deleted (NOT_FOUND; its stuck streams are
+// cancelled), its deadline passed, or it was cancelled.
+[[noreturn]] void ThrowWhyStreamStopped(const MapEntry& entry, grpc::ServerContext& context,
+                                        const std::string& cancelled);
+
 // The field-of-view surface or viewpoints a request asks for, computed for one snapshot.
 struct SurfaceResult {
   std::uint64_t version = 0;

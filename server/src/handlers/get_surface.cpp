@@ -14,17 +14,9 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
     const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, query);
     const bool sent = SendSurfaceChunks(
         result, query.encoding, service.limits, [&](const v1::SurfaceChunk& chunk) {
-          ThrowIfDeleted(*entry);
-          if (Ended(context)) return false;
-          const auto watched = service.stalled_writes.Watch(context);
-          return writer.Write(chunk);
+          return WriteWatched(service, context, *entry, writer, chunk);
         });
-    if (sent) return;
-    // Why the sending stopped: a deletion (its stuck streams are cancelled), the deadline, or
-    // the caller.
-    ThrowIfDeleted(*entry);
-    ThrowIfEnded(context);
-    Fail(grpc::StatusCode::CANCELLED, "the call ended while the surface was sent");
+    if (!sent) ThrowWhyStreamStopped(*entry, context, "the call ended while the surface was sent");
   });
 }
 

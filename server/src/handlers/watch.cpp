@@ -43,20 +43,16 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
         // Conditioned picks start from the newest state, which may be newer still.
         version = std::max(version, event.viewpoints().version());
         event.set_version(event.viewpoints().version());
-        const auto watched = service.stalled_writes.Watch(context);
-        ok = writer.Write(event);
+        ok = WriteWatched(service, context, *entry, writer, event);
       } else {
         const SurfaceResult result =
             ComputeSurfaceResult(service, context, *entry, *snapshot, *surface_query);
         ok = SendSurfaceChunks(result, surface_query->encoding, service.limits,
                                [&](v1::SurfaceChunk chunk) {
-                                 ThrowIfDeleted(*entry);
                                  v1::WatchEvent event;
                                  event.set_version(chunk.version());
                                  *event.mutable_surface_chunk() = std::move(chunk);
-                                 if (Ended(context)) return false;
-                                 const auto watched = service.stalled_writes.Watch(context);
-                                 return writer.Write(event);
+                                 return WriteWatched(service, context, *entry, writer, event);
                                });
       }
       if (!ok) break;
@@ -64,9 +60,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
     }
     // A watch never ends by itself; say what ended it (and count it so in the metrics).
     ThrowIfStopping(service);
-    ThrowIfDeleted(*entry);
-    ThrowIfEnded(context);
-    Fail(grpc::StatusCode::CANCELLED, "the watcher stopped reading");
+    ThrowWhyStreamStopped(*entry, context, "the watcher stopped reading");
   });
 }
 
