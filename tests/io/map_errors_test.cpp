@@ -5,28 +5,15 @@
 #include <string>
 
 #include "fcmi/io/map_io.hpp"
+#include "map_error_of.hpp"
 #include "test_util.hpp"
 
 namespace fcmi::io {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::MapErrorOf;
 using testing::TempDir;
-
-// The message of the MapError thrown by `load`, or a failure if none is thrown.
-template <typename F>
-std::string MapErrorOf(F load) {
-  try {
-    static_cast<void>(load());
-  } catch (const MapError& e) {
-    return e.what();
-  } catch (const std::exception& e) {
-    ADD_FAILURE() << "expected a MapError, got: " << e.what();
-    return "";
-  }
-  ADD_FAILURE() << "expected a MapError, nothing was thrown";
-  return "";
-}
 
 class MapErrorTest : public ::testing::Test {
  protected:

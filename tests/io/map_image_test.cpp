@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "fcmi/io/map_io.hpp"
+#include "map_error_of.hpp"
 #include "test_util.hpp"
 
 namespace fcmi::io {
@@ -196,13 +197,8 @@ TEST_F(MapImageTest, MalformedPgmHeadersAreRefused) {
   for (const auto& [name, bytes] : files) {
     SCOPED_TRACE(name);
     testing::WriteFile(dir_ / name, bytes);
-    try {
-      (void)LoadMapYaml(Yaml(name));
-      ADD_FAILURE() << "loaded";
-    } catch (const MapError& error) {
-      EXPECT_NE(std::string(error.what()).find("not a valid PGM/PPM image"), std::string::npos)
-          << error.what();
-    }
+    const std::string message = testing::MapErrorOf([&] { return LoadMapYaml(Yaml(name)); });
+    EXPECT_NE(message.find("not a valid PGM/PPM image"), std::string::npos) << message;
   }
 }
 
@@ -212,14 +208,8 @@ TEST_F(MapImageTest, ImagesOtherThanPngAndPgmAreRefused) {
   testing::WriteFile(dir_ / "map.bmp", "BM" + std::string(64, '\0'));
   for (const char* name : {"photo.pgm", "map.bmp"}) {
     SCOPED_TRACE(name);
-    try {
-      (void)LoadMapYaml(Yaml(name));
-      ADD_FAILURE() << "loaded";
-    } catch (const MapError& error) {
-      EXPECT_NE(std::string(error.what()).find("neither a PNG nor a binary PGM/PPM"),
-                std::string::npos)
-          << error.what();
-    }
+    const std::string message = testing::MapErrorOf([&] { return LoadMapYaml(Yaml(name)); });
+    EXPECT_NE(message.find("neither a PNG nor a binary PGM/PPM"), std::string::npos) << message;
   }
 }
 

@@ -115,21 +115,6 @@ struct UnreadStreams {
   }
 };
 
-void OpenUnreadStreams(v1::Fcmi::Stub& stub, const v1::GetSurfaceRequest& request,
-                       UnreadStreams& streams) {
-  for (grpc::ClientContext* context : {&streams.surface_context, &streams.watch_context}) {
-    context->set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
-  }
-  streams.surface = stub.GetSurface(&streams.surface_context, request);
-  ASSERT_TRUE(streams.surface->Read(&streams.chunk));
-  v1::WatchRequest watch_request;
-  watch_request.mutable_surface()->set_map_id(request.map_id());
-  streams.watch = stub.Watch(&streams.watch_context, watch_request);
-  v1::WatchEvent event;
-  ASSERT_TRUE(streams.watch->Read(&event));
-  std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
-}
-
 class Server : public ServerTest {
  protected:
   grpc::Status Update(const v1::UpdateMapRequest& request, std::uint64_t* version = nullptr) {
@@ -172,7 +157,17 @@ class Server : public ServerTest {
                    "m", fcmi::testing::RandomMap(UnreadStreams::kSide, UnreadStreams::kSide, 5), 8))
             .ok());
     AwaitSurface("m", 0);
-    ASSERT_NO_FATAL_FAILURE(OpenUnreadStreams(*stub_, SurfaceOf("m"), streams));
+    for (grpc::ClientContext* context : {&streams.surface_context, &streams.watch_context}) {
+      context->set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
+    }
+    streams.surface = stub_->GetSurface(&streams.surface_context, SurfaceOf("m"));
+    ASSERT_TRUE(streams.surface->Read(&streams.chunk));
+    v1::WatchRequest watch_request;
+    watch_request.mutable_surface()->set_map_id("m");
+    streams.watch = stub_->Watch(&streams.watch_context, watch_request);
+    v1::WatchEvent event;
+    ASSERT_TRUE(streams.watch->Read(&event));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
   }
   // Reads a field-of-view surface of `id` into `read` on a thread of its own, and returns once
   // the call is in its handler: its job is queued or running, and only a deletion, a deadline
