@@ -5,6 +5,7 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(ZLIB REQUIRED)
 find_package(OpenSSL REQUIRED)
 add_library(fcmi_server_lib STATIC
+  src/call_slots.cpp
   src/convert.cpp
   src/compute_scheduler.cpp
   src/map_registry.cpp

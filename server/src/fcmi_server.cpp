@@ -16,6 +16,7 @@
 #include <vector>
 
 #include "access.hpp"
+#include "call_slots.hpp"
 #include "compute_scheduler.hpp"
 #include "fcmi_service.hpp"
 #include "map_registry.hpp"
@@ -73,13 +74,15 @@ void FcmiServer::Open() {
       ++restored_;
     });
   }
+  call_slots_ =
+      std::make_unique<CallSlots>(options_.limits.max_calls, options_.limits.max_calls_per_client);
   if (!options_.metrics_address.empty()) StartMetrics();
   policy_ = std::make_unique<AccessPolicy>(
       options_.tokens_file.empty() ? AccessPolicy() : AccessPolicy::Load(options_.tokens_file));
   stalled_writes_ = std::make_unique<StalledWriteCanceller>(options_.limits.stalled_write_timeout);
   service_ = std::make_unique<FcmiService>(
-      ServiceContext{*registry_, *scheduler_, options_.limits, *stalled_writes_}, metrics_.get(),
-      policy_.get());
+      ServiceContext{*registry_, *scheduler_, options_.limits, *stalled_writes_}, *call_slots_,
+      metrics_.get(), policy_.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -155,6 +158,7 @@ void FcmiServer::StartMetrics() {
     MetricSamples s;
     s.maps = static_cast<double>(registry_->size());
     s.queue_depth = static_cast<double>(scheduler_->queued());
+    s.calls = static_cast<double>(call_slots_->in_progress());
     if (stored) {
       std::error_code error;
       for (const char* name : {"/fcmi.sqlite3", "/fcmi.sqlite3-wal"}) {

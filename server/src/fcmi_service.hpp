@@ -5,6 +5,7 @@
 #include <functional>
 
 #include "access.hpp"
+#include "call_slots.hpp"
 #include "fcmi/v1/fcmi.grpc.pb.h"
 #include "handlers/handlers.hpp"
 #include "metrics.hpp"
@@ -15,8 +16,9 @@ namespace fcmi::server {
 // and is timed for the metrics.
 class FcmiService final : public v1::Fcmi::Service {
  public:
-  FcmiService(ServiceContext context, Metrics* metrics, const AccessPolicy* policy)
-      : context_(context), metrics_(metrics), policy_(policy) {}
+  FcmiService(ServiceContext context, CallSlots& slots, Metrics* metrics,
+              const AccessPolicy* policy)
+      : context_(context), slots_(slots), metrics_(metrics), policy_(policy) {}
 
   grpc::Status CreateMap(grpc::ServerContext* context, const v1::CreateMapRequest* request,
                          v1::MapInfo* reply) override {
@@ -106,7 +108,9 @@ class FcmiService final : public v1::Fcmi::Service {
     const auto start = std::chrono::steady_clock::now();
     grpc::Status status = policy_->Check(context, access, map_id);
     if (status.ok() && context_.scheduler.stopping()) status = ShuttingDownStatus();
-    if (status.ok()) status = handler();
+    const std::optional<CallSlots::Slot> slot =
+        status.ok() ? slots_.TryTake(ClientOfPeer(context.peer()), status) : std::nullopt;
+    if (slot) status = handler();
     if (metrics_ != nullptr) {
       metrics_->ObserveRpc(
           method, status.error_code(),
@@ -116,6 +120,7 @@ class FcmiService final : public v1::Fcmi::Service {
   }
 
   ServiceContext context_;
+  CallSlots& slots_;
   std::atomic<int> active_calls_{0};
   Metrics* metrics_;
   const AccessPolicy* policy_;

@@ -129,6 +129,16 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
          "cancelled (default 60)")
       ->envname("FCMI_STALLED_WRITE_TIMEOUT")
       ->check(fcmi::support::ClosedRange(0.1, 86400.0));
+  app.add_option("--max-calls", l.max_calls,
+                 "Most fcmi.v1 calls in progress at once; each open stream counts")
+      ->envname("FCMI_MAX_CALLS")
+      ->check(fcmi::support::AtLeast(1))
+      ->capture_default_str();
+  app.add_option("--max-calls-per-client", l.max_calls_per_client,
+                 "Most fcmi.v1 calls in progress from one client address")
+      ->envname("FCMI_MAX_CALLS_PER_CLIENT")
+      ->check(fcmi::support::AtLeast(1))
+      ->capture_default_str();
   app.add_option("--max-selection-work", l.max_selection_work,
                  "Most cell-beams one conditioned viewpoint request may sweep (k x cells x "
                  "beams)")

@@ -50,6 +50,11 @@ Metrics::Metrics(const std::string& address, std::function<MetricSamples()> samp
                   .Help("Bytes of the durable store on disk")
                   .Register(*registry_)
                   .Add({})),
+      calls_(&prometheus::BuildGauge()
+                  .Name("fcmi_calls_in_progress")
+                  .Help("fcmi.v1 calls in progress, open streams included (see --max-calls)")
+                  .Register(*registry_)
+                  .Add({})),
       sample_(std::move(sample)) {
   exposer_->RegisterCollectable(registry_);
   sampler_ = std::thread([this] {
@@ -58,6 +63,7 @@ Metrics::Metrics(const std::string& address, std::function<MetricSamples()> samp
       maps_->Set(s.maps);
       queue_->Set(s.queue_depth);
       bytes_->Set(s.bytes_stored);
+      calls_->Set(s.calls);
       for (int i = 0; i < 10 && !stopping_; ++i) {
         std::this_thread::sleep_for(std::chrono::milliseconds(100));
       }

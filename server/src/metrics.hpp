@@ -25,10 +25,12 @@ struct MetricSamples {
   double maps = 0;
   double queue_depth = 0;
   double bytes_stored = 0;
+  double calls = 0;  // fcmi.v1 calls in progress
 };
 
 // Prometheus metrics served on their own address: requests and latencies per RPC and status,
-// compute time, and sampled gauges (maps held, compute queue depth, bytes stored).
+// compute time, and sampled gauges (maps held, compute queue depth, bytes stored, calls in
+// progress).
 class Metrics {
  public:
   // Throws std::runtime_error if the address cannot be bound.
@@ -53,6 +55,7 @@ class Metrics {
   prometheus::Gauge* maps_;
   prometheus::Gauge* queue_;
   prometheus::Gauge* bytes_;
+  prometheus::Gauge* calls_;
   std::function<MetricSamples()> sample_;
   std::atomic<bool> stopping_{false};
   std::thread sampler_;

@@ -317,6 +317,7 @@ TEST_F(DataDirectory, BadFlagsAreRefusedAtTheCommandLine) {
       {"--metrics garbage", "is not host:port"},
       {"--metrics 127.0.0.1:70000", "is not host:port"},
       {"--max-maps 0", "--max-maps: value 0 is outside [1, inf)"},
+      {"--max-calls-per-client 0", "--max-calls-per-client: value 0 is outside [1, inf)"},
       {"--max-message-bytes 1024", "value 1024 is outside [65536, 1073741824]"},
       {"--threads nan", "'nan' is not a number"},
   };

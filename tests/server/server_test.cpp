@@ -14,6 +14,7 @@
 #include <thread>
 
 #include "../core/test_maps.hpp"
+#include "call_slots.hpp"
 #include "fcmi/field_of_view.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/surface.hpp"
@@ -942,6 +943,123 @@ TEST_F(Server, StreamsThatNobodyReadsAreCancelledAfterTheStalledWriteTimeout) {
   EXPECT_EQ(Info("m").map_id(), "m");
 }
 
+// A viewpoint watch of map `id`, open once its first event has come.
+struct OpenWatch {
+  grpc::ClientContext context;
+  std::unique_ptr<grpc::ClientReader<v1::WatchEvent>> reader;
+
+  // Cancels the watch and waits for its end.
+  void Close() {
+    context.TryCancel();
+    v1::WatchEvent event;
+    while (reader->Read(&event)) {
+    }
+    EXPECT_EQ(reader->Finish().error_code(), StatusCode::CANCELLED);
+  }
+};
+
+void Open(v1::Fcmi::Stub& stub, const std::string& id, OpenWatch& watch) {
+  v1::WatchRequest request;
+  request.mutable_viewpoints()->set_map_id(id);
+  request.mutable_viewpoints()->set_k(1);
+  watch.reader = stub.Watch(&watch.context, request);
+  v1::WatchEvent event;
+  ASSERT_TRUE(watch.reader->Read(&event));
+}
+
+// Calls GetMap until it is let in, for up to ten seconds: a cancelled stream's handler gives
+// its slot back only once it notices the cancellation.
+grpc::Status GetMapOnceLetIn(v1::Fcmi::Stub& stub, const std::string& id) {
+  grpc::Status status;
+  for (int i = 0; i < 200; ++i) {
+    grpc::ClientContext context;
+    v1::GetMapRequest request;
+    request.set_map_id(id);
+    v1::GetMapResponse reply;
+    status = stub.GetMap(&context, request, &reply);
+    if (status.error_code() != StatusCode::RESOURCE_EXHAUSTED) return status;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return status;
+}
+
+TEST(CallSlots, CountEachClientAndAllCalls) {
+  CallSlots slots(3, 2);
+  grpc::Status refusal;
+  auto a1 = slots.TryTake("a", refusal);
+  auto a2 = slots.TryTake("a", refusal);
+  ASSERT_TRUE(a1 && a2);
+  EXPECT_FALSE(slots.TryTake("a", refusal));
+  ExpectRefused(refusal, StatusCode::RESOURCE_EXHAUSTED, "a already has 2 calls");
+  EXPECT_NE(refusal.error_message().find("--max-calls-per-client 2"), std::string::npos);
+  auto b1 = slots.TryTake("b", refusal);
+  ASSERT_TRUE(b1);
+  EXPECT_EQ(slots.in_progress(), 3U);
+  EXPECT_FALSE(slots.TryTake("c", refusal));
+  ExpectRefused(refusal, StatusCode::RESOURCE_EXHAUSTED, "--max-calls 3");
+  a1.reset();
+  EXPECT_EQ(slots.in_progress(), 2U);
+  auto a3 = slots.TryTake("a", refusal);  // a's freed slot, and room in all
+  EXPECT_TRUE(a3);
+  EXPECT_FALSE(slots.TryTake("a", refusal));
+  a2.reset();
+  a3.reset();
+  b1.reset();
+  EXPECT_EQ(slots.in_progress(), 0U);
+  EXPECT_TRUE(slots.TryTake("a", refusal) && slots.TryTake("a", refusal));
+}
+
+TEST(CallSlots, AClientIsItsAddressWithoutThePort) {
+  EXPECT_EQ(ClientOfPeer("ipv4:10.0.0.7:53122"), "ipv4:10.0.0.7");
+  EXPECT_EQ(ClientOfPeer("ipv6:[::1]:50051"), "ipv6:[::1]");
+  EXPECT_EQ(ClientOfPeer("ipv6:%5B::1%5D:50051"), "ipv6:%5B::1%5D");
+  EXPECT_EQ(ClientOfPeer("unix:/run/fcmi.sock"), "unix:/run/fcmi.sock");
+  EXPECT_EQ(ClientOfPeer("ipv4:10.0.0.7"), "ipv4:10.0.0.7");
+  EXPECT_EQ(ClientOfPeer(""), "");
+}
+
+// Each open stream holds a server thread: one client's streams must not take them all.
+TEST_F(Server, ACallerIsHeldToItsCallsInProgress) {
+  options_.limits.max_calls_per_client = 2;
+  Start();
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(40, 30, 9))).ok());
+  OpenWatch first;
+  OpenWatch second;
+  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", first));
+  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", second));
+  v1::GetMapResponse reply;
+  v1::GetMapRequest get;
+  get.set_map_id("m");
+  ExpectRefused(GetMap(get, &reply), StatusCode::RESOURCE_EXHAUSTED, "--max-calls-per-client 2");
+  OpenWatch third;
+  v1::WatchRequest request;
+  request.mutable_viewpoints()->set_map_id("m");
+  third.reader = stub_->Watch(&third.context, request);
+  v1::WatchEvent event;
+  EXPECT_FALSE(third.reader->Read(&event));
+  ExpectRefused(third.reader->Finish(), StatusCode::RESOURCE_EXHAUSTED, "--max-calls-per-client");
+  first.Close();
+  EXPECT_TRUE(GetMapOnceLetIn(*stub_, "m").ok());
+  second.Close();
+}
+
+TEST_F(Server, AllCallersTogetherAreHeldToTheServersCallsInProgress) {
+  options_.limits.max_calls = 2;
+  Start();
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(40, 30, 9))).ok());
+  OpenWatch first;
+  OpenWatch second;
+  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", first));
+  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", second));
+  v1::GetMapResponse reply;
+  v1::GetMapRequest get;
+  get.set_map_id("m");
+  ExpectRefused(GetMap(get, &reply), StatusCode::RESOURCE_EXHAUSTED, "--max-calls 2");
+  second.Close();
+  EXPECT_TRUE(GetMapOnceLetIn(*stub_, "m").ok());
+  first.Close();
+}
+
 // A malformed request is refused before any wait for the map's first surface, which here
 // takes many seconds.
 TEST_F(Server, BadRequestsAreRefusedBeforeTheFirstSurface) {
@@ -1507,13 +1625,16 @@ TEST_F(Server, ServesPrometheusMetrics) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(20, 20, 1))).ok());
   EXPECT_EQ(Create(MapRequest("m", fcmi::testing::RandomMap(20, 20, 1))).error_code(),
             StatusCode::ALREADY_EXISTS);
+  OpenWatch watch;  // one call in progress while the sample is taken
+  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", watch));
   std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // one sampling period
   const std::string text = HttpGet(server_->metrics_port(), "/metrics");
-  for (const char* line :
-       {"fcmi_requests_total{code=\"0\",method=\"CreateMap\"} 1",
-        "fcmi_requests_total{code=\"6\",method=\"CreateMap\"} 1",
-        "fcmi_request_seconds_count{method=\"CreateMap\"} 2", "fcmi_maps 1",
-        "fcmi_compute_seconds_count", "fcmi_compute_queue_depth", "fcmi_store_bytes"}) {
+  watch.Close();
+  for (const char* line : {"fcmi_requests_total{code=\"0\",method=\"CreateMap\"} 1",
+                           "fcmi_requests_total{code=\"6\",method=\"CreateMap\"} 1",
+                           "fcmi_request_seconds_count{method=\"CreateMap\"} 2", "fcmi_maps 1",
+                           "fcmi_compute_seconds_count", "fcmi_compute_queue_depth",
+                           "fcmi_store_bytes", "fcmi_calls_in_progress 1"}) {
     EXPECT_NE(text.find(line), std::string::npos) << line << "\n" << text.substr(0, 2000);
   }
 }
