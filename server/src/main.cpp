@@ -35,6 +35,21 @@ CLI::Validator HostPort(bool unix_socket_allowed) {
           "HOST:PORT"};
 }
 
+// A duration flag given in seconds, within [min_s, max_s].
+void AddSecondsOption(CLI::App& app, const std::string& name, const std::string& env,
+                      std::chrono::milliseconds& target, const std::string& help, double min_s,
+                      double max_s) {
+  const auto default_s = static_cast<double>(target.count()) / 1000.0;
+  app.add_option_function<double>(
+         name,
+         [&target](double seconds) {
+           target = std::chrono::milliseconds(std::llround(seconds * 1000));
+         },
+         help + " (default " + CLI::detail::to_string(default_s) + ")")
+      ->envname(env)
+      ->check(fcmi::support::ClosedRange(min_s, max_s));
+}
+
 void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_level) {
   app.add_option("--listen", o.listen_address, "Address to serve gRPC on")
       ->envname("FCMI_LISTEN")
@@ -120,15 +135,17 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->envname("FCMI_MAX_POSE_WORK")
       ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
-  app.add_option_function<double>(
-         "--stalled-write-timeout",
-         [&l](double seconds) {
-           l.stalled_write_timeout = std::chrono::milliseconds(std::llround(seconds * 1000));
-         },
-         "Seconds a streaming call may wait for its client to read one message before it is "
-         "cancelled (default 60)")
-      ->envname("FCMI_STALLED_WRITE_TIMEOUT")
-      ->check(fcmi::support::ClosedRange(0.1, 86400.0));
+  AddSecondsOption(app, "--stalled-write-timeout", "FCMI_STALLED_WRITE_TIMEOUT",
+                   l.stalled_write_timeout,
+                   "Seconds a streaming call may wait for its client to read one message before "
+                   "it is cancelled",
+                   0.1, 86400.0);
+  AddSecondsOption(app, "--keepalive-time", "FCMI_KEEPALIVE_TIME", o.keepalive_time,
+                   "Seconds between the pings the server sends on every connection", 1.0, 86400.0);
+  AddSecondsOption(app, "--keepalive-timeout", "FCMI_KEEPALIVE_TIMEOUT", o.keepalive_timeout,
+                   "Seconds a peer may take to answer a ping before its connection and its "
+                   "streams are dropped",
+                   1.0, 86400.0);
   app.add_option("--max-calls", l.max_calls,
                  "Most fcmi.v1 calls in progress at once; each open stream counts")
       ->envname("FCMI_MAX_CALLS")

@@ -60,7 +60,11 @@ struct ServerOptions {
   bool in_memory = false;         // no store: maps live only as long as the process
   bool drop_damaged_log = false;  // see StoreOptions
   int worker_threads = 0;         // compute threads; 0 means one per core
-  std::string metrics_address;    // host:port for Prometheus metrics; empty for none
+  // The server pings every connection this often, and drops a peer that has not answered
+  // within the timeout: a robot that vanished (out of range, powered off) ends its streams.
+  std::chrono::milliseconds keepalive_time{60000};
+  std::chrono::milliseconds keepalive_timeout{20000};
+  std::string metrics_address;  // host:port for Prometheus metrics; empty for none
   // host:port of a plaintext listener that serves only grpc.health.v1 (probes that cannot
   // speak TLS or send tokens); empty for none.
   std::string health_address;

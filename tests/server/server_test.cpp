@@ -20,6 +20,7 @@
 #include "fcmi/surface.hpp"
 #include "fcmi/viewpoints.hpp"
 #include "server_fixture.hpp"
+#include "tcp_relay.hpp"
 
 namespace fcmi::server {
 namespace {
@@ -1041,6 +1042,32 @@ TEST_F(Server, ACallerIsHeldToItsCallsInProgress) {
   first.Close();
   EXPECT_TRUE(GetMapOnceLetIn(*stub_, "m").ok());
   second.Close();
+}
+
+// A peer that vanishes without closing its connection (a robot out of range) stops answering
+// the server's pings: the connection is dropped and its streams end within the keepalive time
+// and timeout, not when TCP gives up many minutes later.
+TEST_F(Server, AVanishedPeersStreamsEndAfterTheKeepaliveTimeout) {
+  options_.keepalive_time = std::chrono::milliseconds(500);
+  options_.keepalive_timeout = std::chrono::milliseconds(500);
+  Start();
+  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(40, 30, 9))).ok());
+  testing::TcpRelay relay(server_->port());
+  const auto stub = v1::Fcmi::NewStub(grpc::CreateChannel(
+      "127.0.0.1:" + std::to_string(relay.port()), grpc::InsecureChannelCredentials()));
+  OpenWatch watch;
+  ASSERT_NO_FATAL_FAILURE(Open(*stub, "m", watch));
+  std::this_thread::sleep_for(std::chrono::seconds(2));  // answered pings keep it open
+  EXPECT_EQ(server_->active_calls(), 1);
+  relay.GoSilent();
+  const auto silent = std::chrono::steady_clock::now();
+  for (int i = 0; i < 400 && server_->active_calls() > 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  EXPECT_EQ(server_->active_calls(), 0);
+  EXPECT_LT(std::chrono::steady_clock::now() - silent, std::chrono::seconds(10));
+  watch.context.TryCancel();
+  EXPECT_FALSE(watch.reader->Finish().ok());
 }
 
 TEST_F(Server, AllCallersTogetherAreHeldToTheServersCallsInProgress) {
