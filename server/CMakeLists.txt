@@ -7,6 +7,7 @@ find_package(OpenSSL REQUIRED)
 add_library(fcmi_server_lib STATIC
   src/call_slots.cpp
   src/convert.cpp
+  src/deadline_timer.cpp
   src/compute_scheduler.cpp
   src/map_registry.cpp
   src/stalled_writes.cpp

@@ -110,37 +110,9 @@ StreamRegistration::~StreamRegistration() {
   entry_->streams_.erase(key_);
 }
 
-StuckStreamReaper::StuckStreamReaper(std::chrono::milliseconds grace)
-    : grace_(grace), thread_([this](const std::stop_token& stop) { Loop(stop); }) {}
-
-StuckStreamReaper::~StuckStreamReaper() {
-  thread_.request_stop();
-  thread_.join();
-}
-
 void StuckStreamReaper::Schedule(std::shared_ptr<MapEntry> entry) {
-  {
-    const std::scoped_lock lock(mutex_);
-    due_.emplace_back(Clock::now() + grace_, std::move(entry));
-  }
-  wake_.notify_one();
-}
-
-void StuckStreamReaper::Loop(const std::stop_token& stop) {
-  std::unique_lock lock(mutex_);
-  while (!stop.stop_requested()) {
-    if (due_.empty()) {
-      wake_.wait(lock, stop, [&] { return !due_.empty(); });
-      continue;
-    }
-    if (wake_.wait_until(lock, stop, due_.front().first, [] { return false; })) continue;
-    if (stop.stop_requested() || Clock::now() < due_.front().first) continue;
-    const std::shared_ptr<MapEntry> entry = std::move(due_.front().second);
-    due_.pop_front();
-    lock.unlock();
-    entry->CancelStreams();
-    lock.lock();
-  }
+  timer_.Post(DeadlineTimer::Clock::now() + grace_,
+              [entry = std::move(entry)] { entry->CancelStreams(); });
 }
 
 MapRegistry::MapRegistry(const ServerLimits& limits, ComputeScheduler& scheduler, Store* store)

@@ -4,21 +4,19 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
-#include <deque>
 #include <functional>
 #include <map>
 #include <memory>
 #include <mutex>
 #include <optional>
 #include <set>
-#include <stop_token>
 #include <string>
-#include <thread>
 #include <utility>
 #include <vector>
 
 #include "compute_scheduler.hpp"
 #include "convert.hpp"
+#include "deadline_timer.hpp"
 #include "fcmi/map_state.hpp"
 #include "server_options.hpp"
 
@@ -127,22 +125,13 @@ class MapEntry {
 // as long as the connection lives.
 class StuckStreamReaper {
  public:
-  explicit StuckStreamReaper(std::chrono::milliseconds grace);
-  ~StuckStreamReaper();
-  StuckStreamReaper(const StuckStreamReaper&) = delete;
-  StuckStreamReaper& operator=(const StuckStreamReaper&) = delete;
+  explicit StuckStreamReaper(std::chrono::milliseconds grace) : grace_(grace) {}
 
   void Schedule(std::shared_ptr<MapEntry> entry);
 
  private:
-  void Loop(const std::stop_token& stop);
-
-  using Clock = std::chrono::steady_clock;
   const std::chrono::milliseconds grace_;
-  std::mutex mutex_;
-  std::condition_variable_any wake_;
-  std::deque<std::pair<Clock::time_point, std::shared_ptr<MapEntry>>> due_;  // in time order
-  std::jthread thread_;  // last: it uses the members above
+  DeadlineTimer timer_;
 };
 
 // Maps by ID, their updates in order, and the refreshes that keep their surfaces current.

@@ -3,12 +3,8 @@
 #include <grpcpp/grpcpp.h>
 
 #include <chrono>
-#include <condition_variable>
-#include <cstdint>
-#include <map>
-#include <mutex>
-#include <stop_token>
-#include <thread>
+
+#include "deadline_timer.hpp"
 
 namespace fcmi::server {
 
@@ -18,37 +14,17 @@ namespace fcmi::server {
 // the connection lives; no check of the call's state reaches it there.
 class StalledWriteCanceller {
  public:
-  explicit StalledWriteCanceller(std::chrono::milliseconds timeout);
-  ~StalledWriteCanceller();
-  StalledWriteCanceller(const StalledWriteCanceller&) = delete;
-  StalledWriteCanceller& operator=(const StalledWriteCanceller&) = delete;
+  explicit StalledWriteCanceller(std::chrono::milliseconds timeout) : timeout_(timeout) {}
 
   // One write being watched, until destroyed (before the write's call ends).
-  class Watched {
-   public:
-    Watched(StalledWriteCanceller& owner, std::uint64_t key) : owner_(&owner), key_(key) {}
-    ~Watched();
-    Watched(const Watched&) = delete;
-    Watched& operator=(const Watched&) = delete;
-
-   private:
-    StalledWriteCanceller* owner_;
-    std::uint64_t key_;
-  };
+  using Watched = DeadlineTimer::Pending;
 
   // Watches the write `context`'s call is about to make.
   [[nodiscard]] Watched Watch(grpc::ServerContext& context);
 
  private:
-  using Clock = std::chrono::steady_clock;
-  void Loop(const std::stop_token& stop);
-
   const std::chrono::milliseconds timeout_;
-  std::mutex mutex_;
-  std::condition_variable_any wake_;
-  std::map<std::uint64_t, std::pair<Clock::time_point, grpc::ServerContext*>> watched_;
-  std::uint64_t next_key_ = 0;
-  std::jthread thread_;  // last: it uses the members above
+  DeadlineTimer timer_;
 };
 
 }  // namespace fcmi::server
