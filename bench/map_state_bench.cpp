@@ -20,22 +20,29 @@ struct MeasuredState {
   double full_seconds = 0.0;
 };
 
-// One map state per side, with the time of one full recompute measured once.
-// With `forced`, every pass stays incremental however much work it plans.
-MeasuredState& StateFor(int side, bool forced) {
-  static std::map<std::pair<int, bool>, MeasuredState> cache;
-  auto it = cache.find({side, forced});
+// How a benchmark's map state runs its passes.
+enum class PassMode {
+  kDefault,
+  kForced,   // every pass stays incremental however much work it plans
+  kRebuilt,  // no layouts kept: each pass builds them
+};
+
+// One map state per side and mode, with the time of one full recompute measured once.
+MeasuredState& StateFor(int side, PassMode mode) {
+  static std::map<std::pair<int, PassMode>, MeasuredState> cache;
+  auto it = cache.find({side, mode});
   if (it == cache.end()) {
     MeasuredState measured;
     MapStateOptions options;
-    if (forced) options.max_work_fraction = 1e9;
+    if (mode == PassMode::kForced) options.max_work_fraction = 1e9;
+    if (mode == PassMode::kRebuilt) options.max_kept_layout_bytes = 0;
     measured.state = std::make_unique<MapState>(bench::RandomGrid(side),
                                                 MiParams{.beams = bench::kBeams}, options);
     const auto start = std::chrono::steady_clock::now();
     measured.state->Recompute();
     measured.full_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-    it = cache.emplace(std::make_pair(side, forced), std::move(measured)).first;
+    it = cache.emplace(std::make_pair(side, mode), std::move(measured)).first;
   }
   return it->second;
 }
@@ -76,7 +83,7 @@ MapUpdate MakeUpdate(UpdateKind kind, int side, std::mt19937_64& rng) {
 void BM_Incremental(benchmark::State& state) {
   const int side = static_cast<int>(state.range(0));
   const auto kind = static_cast<UpdateKind>(state.range(1));
-  MeasuredState& measured = StateFor(side, state.range(2) != 0);
+  MeasuredState& measured = StateFor(side, static_cast<PassMode>(state.range(2)));
   std::mt19937_64 rng(static_cast<std::uint64_t>(state.range(1)));
   double work = 0.0;
   double seconds = 0.0;
@@ -103,9 +110,12 @@ void BM_Incremental(benchmark::State& state) {
 }  // namespace fcmi
 
 // Args: side, kind (0: 64 x 64 patch, 1: disc of radius 200, 2: 0.1% of cells scattered),
-// forced (1: incremental whatever the planned work, instead of falling back to a full pass).
+// mode (0: as configured by default; 1: incremental whatever the planned work, instead of
+// falling back to a full pass; 2: the layouts built for each pass instead of kept).
 BENCHMARK(fcmi::BM_Incremental)
     ->ArgsProduct({{500, 2000}, {0, 1, 2}, {0}})
     ->Args({2000, 2, 1})
+    ->Args({500, 0, 2})
+    ->Args({2000, 0, 2})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

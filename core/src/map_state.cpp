@@ -1,6 +1,7 @@
 #include "fcmi/map_state.hpp"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -93,34 +94,63 @@ struct MapState::Engine {
   Engine(const OccupancyGrid& grid, const MiParams& params, const MapStateOptions& options)
       : pool(options.pool != nullptr ? options.pool : &own_pool.emplace(options.threads)),
         x_major(grid, params, true, *pool),
-        y_major(grid, params, false, *pool) {
-    // Every change touches nearly every angle, so the layouts are built once.
-    const double dtheta = kFullCircle / params.beams;
-    layouts.resize(static_cast<std::size_t>(params.beams));
-    pool->ParallelFor(layouts.size(), [&](std::size_t j) {
-      const int beam = static_cast<int>(j);
-      layouts[j] =
-          BuildAngleLayout(grid.width(), grid.height(), dtheta * beam, options.rays_per_cell,
-                           options.sample_rule, BeamIsXMajor(beam, params.beams));
+        y_major(grid, params, false, *pool),
+        width(grid.width()),
+        height(grid.height()),
+        beams(params.beams),
+        rays_per_cell(options.rays_per_cell),
+        sample_rule(options.sample_rule) {
+    // Every change touches nearly every angle, so the layouts are kept when they fit.
+    const bool keep = LayoutBytes() <= options.max_kept_layout_bytes;
+    if (keep) layouts.resize(static_cast<std::size_t>(beams));
+    std::vector<double> work(static_cast<std::size_t>(beams));
+    pool->ParallelFor(work.size(), [&](std::size_t j) {
+      AngleLayout layout = Build(j);
+      work[j] = detail::WindowWork(layout, detail::FullWindows(layout));
+      if (keep) layouts[j] = std::move(layout);
     });
-    for (const AngleLayout& layout : layouts) {
-      full_work += detail::WindowWork(layout, detail::FullWindows(layout));
-    }
+    for (const double w : work) full_work += w;  // in beam order, for any thread count
   }
   Engine(const Engine& other, ThreadPool* given_pool, int threads)
       : pool(given_pool != nullptr ? given_pool : &own_pool.emplace(threads)),
         x_major(other.x_major),
         y_major(other.y_major),
+        width(other.width),
+        height(other.height),
+        beams(other.beams),
+        rays_per_cell(other.rays_per_cell),
+        sample_rule(other.sample_rule),
         layouts(other.layouts),
         full_work(other.full_work) {}
 
   detail::AxisClassBuffers<double>& Buffers(bool x) { return x ? x_major : y_major; }
 
+  // About what every beam's layout takes.
+  [[nodiscard]] std::size_t LayoutBytes() const {
+    return static_cast<std::size_t>(beams) * static_cast<std::size_t>(rays_per_cell) *
+           static_cast<std::size_t>(std::max(width, height)) * sizeof(LayoutStep);
+  }
+  [[nodiscard]] AngleLayout Build(std::size_t j) const {
+    const int beam = static_cast<int>(j);
+    return BuildAngleLayout(width, height, kFullCircle / beams * beam, rays_per_cell, sample_rule,
+                            BeamIsXMajor(beam, beams));
+  }
+  // Beam j's layout: the kept one, or one built into `built`.
+  const AngleLayout& Layout(std::size_t j, std::optional<AngleLayout>& built) const {
+    if (!layouts.empty()) return layouts[j];
+    return built.emplace(Build(j));
+  }
+
   std::optional<ThreadPool> own_pool;
   ThreadPool* pool;
   detail::AxisClassBuffers<double> x_major;
   detail::AxisClassBuffers<double> y_major;
-  std::vector<AngleLayout> layouts;  // one per beam
+  int width;
+  int height;
+  int beams;
+  int rays_per_cell;
+  SampleRule sample_rule;
+  std::vector<AngleLayout> layouts;  // one per beam, or none when they are built per pass
   double full_work = 0.0;            // WindowWork of a full pass
 };
 
@@ -174,6 +204,10 @@ MapState::MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/
       weights_(other.weights_),
       passes_since_anchor_(other.passes_since_anchor_),
       drift_estimate_(other.drift_estimate_) {}
+
+std::size_t MapState::kept_layout_bytes() const {
+  return engine_->layouts.empty() ? 0 : engine_->LayoutBytes();
+}
 
 MapState MapState::Clone(CloneOptions options) const {
   return {*this, std::move(options), CloneTag{}};
@@ -298,7 +332,8 @@ constexpr std::size_t kPlanSample = 10;
 
 // The windows of one beam for an incremental pass.
 struct BeamPlan {
-  const AngleLayout* layout;
+  std::size_t beam = 0;
+  bool x_major = true;
   std::vector<detail::SweepWindow> windows;
 };
 
@@ -322,14 +357,16 @@ RefreshStats MapState::Refresh() {
   if (!anchor_due) {
     const detail::ChangedColumns by_x(indices, grid_.width(), true);
     const detail::ChangedColumns by_y(indices, grid_.width(), false);
-    plans.resize(engine_->layouts.size());
+    plans.resize(static_cast<std::size_t>(params_.beams));
     const double work_limit = options_.max_work_fraction * engine_->full_work;
     std::atomic<double> planned{0.0};
     auto plan = [&](std::size_t j) {
       if (planned.load(std::memory_order_relaxed) > work_limit) return;
-      const AngleLayout& layout = engine_->layouts[j];
-      plans[j] = {&layout, detail::PlanWindows(layout, layout.x_major ? by_x : by_y,
-                                               engine_->Buffers(layout.x_major).Rates())};
+      std::optional<AngleLayout> built;
+      const AngleLayout& layout = engine_->Layout(j, built);
+      plans[j] = {j, layout.x_major,
+                  detail::PlanWindows(layout, layout.x_major ? by_x : by_y,
+                                      engine_->Buffers(layout.x_major).Rates())};
       planned.fetch_add(2.0 * detail::WindowWork(layout, plans[j].windows),
                         std::memory_order_relaxed);
     };
@@ -361,7 +398,7 @@ RefreshStats MapState::Refresh() {
   // go in order. Half the loops, whose handing out costs more than the work of a small change.
   std::vector<const BeamPlan*> by_class[2];
   for (const BeamPlan& plan : plans) {
-    if (!plan.windows.empty()) by_class[plan.layout->x_major ? 0 : 1].push_back(&plan);
+    if (!plan.windows.empty()) by_class[plan.x_major ? 0 : 1].push_back(&plan);
   }
   const std::size_t loops = std::max(by_class[0].size(), by_class[1].size());
   std::size_t swept = 0;
@@ -369,11 +406,21 @@ RefreshStats MapState::Refresh() {
     std::vector<detail::SweepJob<double>> jobs;
     for (std::size_t i = 0; i < loops; ++i) {
       jobs.clear();
+      std::array<const BeamPlan*, 2> loop_plans{};
+      std::size_t count = 0;
       for (const std::vector<const BeamPlan*>& plans_of_class : by_class) {
-        if (i >= plans_of_class.size()) continue;
-        const BeamPlan& plan = *plans_of_class[i];
-        jobs.push_back(
-            {std::span(plan.layout, 1), plan.windows, &engine_->Buffers(plan.layout->x_major), {}});
+        if (i < plans_of_class.size()) loop_plans[count++] = plans_of_class[i];
+      }
+      // Layouts not kept are built for the loop, side by side.
+      std::array<std::optional<AngleLayout>, 2> built;
+      if (engine_->layouts.empty()) {
+        engine_->pool->ParallelFor(
+            count, [&](std::size_t k) { built[k].emplace(engine_->Build(loop_plans[k]->beam)); });
+      }
+      for (std::size_t k = 0; k < count; ++k) {
+        const BeamPlan& plan = *loop_plans[k];
+        const AngleLayout* layout = built[k] ? &*built[k] : &engine_->layouts[plan.beam];
+        jobs.push_back({std::span(layout, 1), plan.windows, &engine_->Buffers(plan.x_major), {}});
       }
       detail::SweepJobs<double>(jobs, weight, blocked_b1, *engine_->pool);
       if (options_.progress) {

@@ -156,6 +156,11 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->envname("FCMI_MAX_CALLS_PER_CLIENT")
       ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
+  app.add_option("--max-kept-layout-bytes", l.max_kept_layout_bytes,
+                 "Most bytes of ray layouts a map keeps between incremental passes (about beams x "
+                 "2 x the longer side x 48); a map that needs more builds them for each pass")
+      ->envname("FCMI_MAX_KEPT_LAYOUT_BYTES")
+      ->capture_default_str();
   app.add_option("--max-selection-work", l.max_selection_work,
                  "Most cell-beams one conditioned viewpoint request may sweep (k x cells x "
                  "beams)")

@@ -387,6 +387,7 @@ void MapRegistry::Refresh(MapEntry& entry) {
   }
   MapStateOptions options;
   options.pool = &scheduler_.pool();
+  options.max_kept_layout_bytes = limits_.max_kept_layout_bytes;
   // A shutdown does not wait for a long pass (the surface is recomputed at the next start),
   // nor does a deleted map keep the compute thread from the others.
   options.progress = [this, &entry](double /*done*/) {

@@ -35,6 +35,8 @@ struct ServerLimits {
   // and a stream holds it while it stays open.
   std::uint32_t max_calls = 1024;
   std::uint32_t max_calls_per_client = 256;
+  // A map's ray layouts are kept between passes up to this size, else built for each pass.
+  std::uint64_t max_kept_layout_bytes = std::uint64_t{256} << 20;
   // How long a streaming call of a deleted map may stay open before it is cancelled.
   std::chrono::milliseconds stuck_stream_grace{10000};
 

@@ -359,6 +359,42 @@ TEST(MapState, IncrementalPassesMatchTheFullPassForEveryLayout) {
   }
 }
 
+// Layouts above the memory budget are built again for each pass: the same layouts, so the
+// same sums, bit for bit, in the state and in its copies.
+TEST(MapState, LayoutsBuiltForEachPassGiveWhatKeptLayoutsGive) {
+  const OccupancyGrid grid = testing::RandomRooms(60, 45, 21);
+  const MiParams params{.beams = 24};
+  MapStateOptions rebuilt_options = NeverReanchor();
+  rebuilt_options.max_kept_layout_bytes = 0;
+  MapState kept(grid, params, NeverReanchor());
+  MapState rebuilt(grid, params, rebuilt_options);
+  EXPECT_GT(kept.kept_layout_bytes(), 0U);
+  EXPECT_EQ(rebuilt.kept_layout_bytes(), 0U);
+  std::mt19937 random(8);
+  std::uniform_real_distribution<float> occupancy(0.0F, 1.0F);
+  auto same_update = [&](MapState& a, MapState& b) {
+    const int x = static_cast<int>(random() % 50);
+    const int y = static_cast<int>(random() % 35);
+    std::vector<float> values(30);
+    for (float& v : values) v = occupancy(random);
+    const MapUpdate update{{CellPatch{x, y, 6, 5, values}}, {{1, 2, occupancy(random)}}};
+    a.Submit(update);
+    b.Submit(update);
+    const RefreshStats sa = a.Refresh();
+    const RefreshStats sb = b.Refresh();
+    EXPECT_EQ(sa.full, sb.full);
+    EXPECT_EQ(sa.work_fraction, sb.work_fraction);
+    EXPECT_EQ(a.surface().mi, b.surface().mi);
+  };
+  for (int pass = 0; pass < 4; ++pass) same_update(kept, rebuilt);
+  EXPECT_FALSE(rebuilt.Refresh().full);  // nothing queued
+  MapState kept_copy = kept.Clone({});
+  MapState rebuilt_copy = rebuilt.Clone({});
+  for (int pass = 0; pass < 2; ++pass) same_update(kept_copy, rebuilt_copy);
+  EXPECT_EQ(kept.surface().mi, rebuilt.surface().mi);  // the copies changed alone
+  ExpectMatchesFullRecompute(rebuilt_copy, 1e-6);
+}
+
 // A map made fully known by incremental passes is as explored as one computed whole: what
 // the passes leave of the old sums stays below the least MI a viewpoint needs.
 TEST(MapState, AMapRevealedIncrementallyHasNoViewpointsLeft) {

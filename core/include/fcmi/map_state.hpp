@@ -60,6 +60,10 @@ struct MapStateOptions {
   // touch most rays) runs as a full pass instead, which is then cheaper: an incremental ray-step
   // costs about 2.5 times a full pass's (narrow windows, two halves).
   double max_work_fraction = 0.35;
+  // Incremental passes need every beam's ray layout (about beams x rays_per_cell x the longer
+  // side x 48 bytes). Up to this size they are built once and kept; above it each pass builds
+  // them again, a few at a time, which bounds the memory at the cost of some time per pass.
+  std::size_t max_kept_layout_bytes = std::size_t{256} << 20;
   // Called with the fraction done after each beam of a full pass (the first one included) and
   // each beam of an incremental pass. Something it throws abandons the pass and propagates;
   // the MapState is then unusable and must be destroyed (a shutdown's way to stop a long pass).
@@ -124,6 +128,8 @@ class MapState {
   [[nodiscard]] const Surface<double>& surface() const { return surface_; }
   [[nodiscard]] const MiParams& params() const { return params_; }
   [[nodiscard]] int passes_since_anchor() const { return passes_since_anchor_; }
+  // The bytes of the ray layouts kept between passes (0 when each pass builds them).
+  [[nodiscard]] std::size_t kept_layout_bytes() const;
   // Empty until weights are first submitted; then one per cell, row-major.
   [[nodiscard]] std::span<const float> information_weights() const { return weights_; }
 
