@@ -9,10 +9,7 @@ DeadlineTimer::~DeadlineTimer() {
   thread_.join();
 }
 
-DeadlineTimer::Pending::~Pending() {
-  const std::scoped_lock lock(owner_->mutex_);
-  owner_->actions_.erase(key_);
-}
+DeadlineTimer::Pending::~Pending() { owner_->Withdraw(key_); }
 
 DeadlineTimer::Pending DeadlineTimer::At(Clock::time_point due, std::function<void()> action) {
   return {*this, Add(due, std::move(action))};
@@ -24,32 +21,50 @@ void DeadlineTimer::Post(Clock::time_point due, std::function<void()> action) {
 
 DeadlineTimer::Key DeadlineTimer::Add(Clock::time_point due, std::function<void()> action) {
   Key key;
-  bool earliest = false;
+  bool sooner = false;
   {
     const std::scoped_lock lock(mutex_);
     key = {due, next_++};
-    earliest = actions_.empty() || key < actions_.begin()->first;
+    sooner = due < wake_at_;
     actions_.emplace(key, std::move(action));
   }
-  // The loop sleeps until the earliest deadline it knows of.
-  if (earliest) wake_.notify_one();
+  if (sooner) wake_.notify_one();
   return key;
+}
+
+void DeadlineTimer::Withdraw(const Key& key) {
+  std::unique_lock lock(mutex_);
+  actions_.erase(key);
+  ran_.wait(lock, [&] { return running_ != key; });
 }
 
 void DeadlineTimer::Loop(const std::stop_token& stop) {
   std::unique_lock lock(mutex_);
   while (!stop.stop_requested()) {
-    if (actions_.empty()) {
-      wake_.wait(lock, stop, [&] { return !actions_.empty(); });
+    const Clock::time_point now = Clock::now();
+    if (!actions_.empty() && actions_.begin()->first.first <= now) {
+      auto node = actions_.extract(actions_.begin());
+      running_ = node.key();
+      lock.unlock();
+      node.mapped()();
+      lock.lock();
+      running_.reset();
+      ran_.notify_all();
       continue;
     }
-    const Key next = actions_.begin()->first;
-    const bool changed = wake_.wait_until(lock, stop, next.first, [&] {
-      return actions_.empty() || actions_.begin()->first != next;
-    });
-    if (changed || stop.stop_requested() || Clock::now() < next.first) continue;
-    auto node = actions_.extract(actions_.begin());
-    node.mapped()();
+    if (!actions_.empty()) {
+      wake_at_ = actions_.begin()->first.first;
+    } else if (wake_at_ <= now) {
+      wake_at_ = Clock::time_point::max();
+    }
+    const auto sooner = [&] {
+      return !actions_.empty() && actions_.begin()->first.first < wake_at_;
+    };
+    if (wake_at_ == Clock::time_point::max()) {
+      wake_.wait(lock, stop, sooner);
+    } else {
+      wake_.wait_until(lock, stop, wake_at_, sooner);
+    }
   }
 }
 

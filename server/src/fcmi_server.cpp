@@ -90,7 +90,8 @@ void FcmiServer::Open() {
   // start and take half the connections instead of failing.
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   // A peer that vanished without closing (a robot out of range, a dropped link) is found within
-  // about a minute and a half, and its watch streams end, instead of waiting for TCP to notice.
+  // the keepalive time and timeout (80 s by default), and its watch streams end, instead of
+  // waiting for TCP to notice.
   // The pings go on however long a watch stays quiet (gRPC would stop after two without data,
   // and space them five minutes apart), and on connections with no call open.
   const int keepalive_ms = static_cast<int>(options_.keepalive_time.count());

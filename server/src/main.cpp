@@ -141,11 +141,11 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
                    "it is cancelled",
                    0.1, 86400.0);
   AddSecondsOption(app, "--keepalive-time", "FCMI_KEEPALIVE_TIME", o.keepalive_time,
-                   "Seconds between the pings the server sends on every connection", 1.0, 86400.0);
+                   "Seconds between the pings the server sends on every connection", 10.0, 86400.0);
   AddSecondsOption(app, "--keepalive-timeout", "FCMI_KEEPALIVE_TIMEOUT", o.keepalive_timeout,
                    "Seconds a peer may take to answer a ping before its connection and its "
                    "streams are dropped",
-                   1.0, 86400.0);
+                   5.0, 86400.0);
   app.add_option("--max-calls", l.max_calls,
                  "Most fcmi.v1 calls in progress at once; each open stream counts")
       ->envname("FCMI_MAX_CALLS")

@@ -318,7 +318,7 @@ TEST_F(DataDirectory, BadFlagsAreRefusedAtTheCommandLine) {
       {"--metrics 127.0.0.1:70000", "is not host:port"},
       {"--max-maps 0", "--max-maps: value 0 is outside [1, inf)"},
       {"--max-calls-per-client 0", "--max-calls-per-client: value 0 is outside [1, inf)"},
-      {"--keepalive-time 0.5", "--keepalive-time: value 0.5 is outside [1, 86400]"},
+      {"--keepalive-time 5", "--keepalive-time: value 5 is outside [10, 86400]"},
       {"--max-message-bytes 1024", "value 1024 is outside [65536, 1073741824]"},
       {"--threads nan", "'nan' is not a number"},
   };

@@ -4,6 +4,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <memory>
 #include <mutex>
 #include <thread>
 #include <vector>
@@ -14,15 +15,40 @@ namespace {
 using Clock = DeadlineTimer::Clock;
 using std::chrono::milliseconds;
 
-// Waits up to two seconds for `done`.
+// Waits up to ten seconds for `done`.
 template <typename Done>
 bool Await(Done done) {
-  for (int i = 0; i < 400 && !done(); ++i) std::this_thread::sleep_for(milliseconds(5));
+  for (int i = 0; i < 2000 && !done(); ++i) std::this_thread::sleep_for(milliseconds(5));
   return done();
 }
 
+// Holds the timer's thread in an action until released (at the latest when destroyed), so that
+// what the test sets up meanwhile cannot run early however slowly the test runs.
+class Latch {
+ public:
+  explicit Latch(DeadlineTimer& timer) {
+    timer.Post(Clock::now(), [state = state_] {
+      state->entered = true;
+      while (!state->released) std::this_thread::sleep_for(milliseconds(1));
+    });
+    EXPECT_TRUE(Await([this] { return state_->entered.load(); }));
+  }
+  ~Latch() { Release(); }
+  Latch(const Latch&) = delete;
+  Latch& operator=(const Latch&) = delete;
+  void Release() { state_->released = true; }
+
+ private:
+  struct State {
+    std::atomic<bool> entered{false};
+    std::atomic<bool> released{false};
+  };
+  std::shared_ptr<State> state_ = std::make_shared<State>();
+};
+
 TEST(DeadlineTimer, RunsActionsInDeadlineOrderNotBeforeTheirDeadlines) {
   DeadlineTimer timer;
+  Latch latch(timer);
   std::mutex mutex;
   std::vector<int> order;
   std::vector<bool> on_time;
@@ -35,6 +61,7 @@ TEST(DeadlineTimer, RunsActionsInDeadlineOrderNotBeforeTheirDeadlines) {
       on_time.push_back(Clock::now() >= due);
     });
   }
+  latch.Release();
   ASSERT_TRUE(Await([&] {
     const std::scoped_lock lock(mutex);
     return order.size() == 3;
@@ -54,16 +81,28 @@ TEST(DeadlineTimer, AnEarlierDeadlineWakesATimerWaitingForALaterOne) {
   EXPECT_FALSE(late);
 }
 
+// With nothing pending the loop sleeps to its last deadline: an action due before that still
+// wakes it.
+TEST(DeadlineTimer, AnActionAfterAWithdrawnOneRunsOnTime) {
+  DeadlineTimer timer;
+  {
+    const DeadlineTimer::Pending withdrawn = timer.At(Clock::now() + std::chrono::hours(1), [] {});
+  }
+  std::atomic<bool> ran{false};
+  timer.Post(Clock::now() + milliseconds(10), [&] { ran = true; });
+  EXPECT_TRUE(Await([&] { return ran.load(); }));
+}
+
 TEST(DeadlineTimer, AWithdrawnActionNeverRuns) {
   DeadlineTimer timer;
+  Latch latch(timer);
   std::atomic<bool> ran{false};
   std::atomic<bool> kept{false};
   {
-    const DeadlineTimer::Pending withdrawn =
-        timer.At(Clock::now() + milliseconds(30), [&] { ran = true; });
+    const DeadlineTimer::Pending withdrawn = timer.At(Clock::now(), [&] { ran = true; });
   }
-  const DeadlineTimer::Pending pending =
-      timer.At(Clock::now() + milliseconds(60), [&] { kept = true; });
+  const DeadlineTimer::Pending pending = timer.At(Clock::now(), [&] { kept = true; });
+  latch.Release();
   EXPECT_TRUE(Await([&] { return kept.load(); }));
   EXPECT_FALSE(ran);
 }
@@ -84,13 +123,31 @@ TEST(DeadlineTimer, WithdrawingWaitsForTheActionRunningNow) {
   EXPECT_TRUE(finished);
 }
 
+// Actions run without the timer's lock: a slow one does not hold up making or withdrawing
+// others.
+TEST(DeadlineTimer, ARunningActionDoesNotBlockTheTimersUsers) {
+  DeadlineTimer timer;
+  Latch latch(timer);
+  // Were actions run under the timer's lock, the handle below would wait for this.
+  std::atomic<bool> measured{false};
+  const std::jthread release([&] {
+    for (int i = 0; i < 300 && !measured; ++i) std::this_thread::sleep_for(milliseconds(10));
+    latch.Release();
+  });
+  const auto start = Clock::now();
+  {
+    const DeadlineTimer::Pending other = timer.At(Clock::now() + milliseconds(1), [] {});
+  }
+  EXPECT_LT(Clock::now() - start, std::chrono::seconds(2));
+  measured = true;
+}
+
 TEST(DeadlineTimer, ActionsStillPendingAtTheEndNeverRun) {
   std::atomic<bool> ran{false};
   {
     DeadlineTimer timer;
-    timer.Post(Clock::now() + milliseconds(100), [&] { ran = true; });
+    timer.Post(Clock::now() + std::chrono::hours(1), [&] { ran = true; });
   }
-  std::this_thread::sleep_for(milliseconds(200));
   EXPECT_FALSE(ran);
 }
 

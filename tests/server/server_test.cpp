@@ -1048,8 +1048,9 @@ TEST_F(Server, ACallerIsHeldToItsCallsInProgress) {
 // the server's pings: the connection is dropped and its streams end within the keepalive time
 // and timeout, not when TCP gives up many minutes later.
 TEST_F(Server, AVanishedPeersStreamsEndAfterTheKeepaliveTimeout) {
+  // Shorter than the flags allow: the client here is in-process, read by the server's threads.
   options_.keepalive_time = std::chrono::milliseconds(500);
-  options_.keepalive_timeout = std::chrono::milliseconds(500);
+  options_.keepalive_timeout = std::chrono::seconds(2);
   Start();
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(40, 30, 9))).ok());
   testing::TcpRelay relay(server_->port());
@@ -1652,10 +1653,14 @@ TEST_F(Server, ServesPrometheusMetrics) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(20, 20, 1))).ok());
   EXPECT_EQ(Create(MapRequest("m", fcmi::testing::RandomMap(20, 20, 1))).error_code(),
             StatusCode::ALREADY_EXISTS);
-  OpenWatch watch;  // one call in progress while the sample is taken
+  OpenWatch watch;  // one call in progress while a sample is taken
   ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", watch));
-  std::this_thread::sleep_for(std::chrono::milliseconds(1200));  // one sampling period
-  const std::string text = HttpGet(server_->metrics_port(), "/metrics");
+  std::string text;
+  for (int i = 0; i < 100; ++i) {  // samples come about once a second
+    text = HttpGet(server_->metrics_port(), "/metrics");
+    if (text.find("fcmi_calls_in_progress 1") != std::string::npos) break;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
   watch.Close();
   for (const char* line : {"fcmi_requests_total{code=\"0\",method=\"CreateMap\"} 1",
                            "fcmi_requests_total{code=\"6\",method=\"CreateMap\"} 1",

@@ -82,7 +82,9 @@ class TcpRelay {
     const ssize_t n = read(from.fd, buffer.data(), buffer.size());
     if (n <= 0) return false;
     for (ssize_t sent = 0; sent < n;) {
-      const ssize_t m = write(to, buffer.data() + sent, static_cast<std::size_t>(n - sent));
+      // Not write(): a peer that has closed would raise SIGPIPE and end the test binary.
+      const ssize_t m =
+          send(to, buffer.data() + sent, static_cast<std::size_t>(n - sent), MSG_NOSIGNAL);
       if (m <= 0) return false;
       sent += m;
     }
