@@ -117,6 +117,50 @@ struct UnreadStreams {
   }
 };
 
+// A viewpoint watch of map `id`, open once its first event has come.
+struct OpenWatch {
+  grpc::ClientContext context;
+  std::unique_ptr<grpc::ClientReader<v1::WatchEvent>> reader;
+
+  // Cancels the watch and waits for its end.
+  void Close() {
+    context.TryCancel();
+    v1::WatchEvent event;
+    while (reader->Read(&event)) {
+    }
+    EXPECT_EQ(reader->Finish().error_code(), StatusCode::CANCELLED);
+  }
+};
+
+void Open(v1::Fcmi::Stub& stub, const std::string& id, OpenWatch& watch) {
+  v1::WatchRequest request;
+  request.mutable_viewpoints()->set_map_id(id);
+  request.mutable_viewpoints()->set_k(1);
+  watch.reader = stub.Watch(&watch.context, request);
+  v1::WatchEvent event;
+  ASSERT_TRUE(watch.reader->Read(&event));
+}
+
+grpc::Status GetMapStatus(v1::Fcmi::Stub& stub, const std::string& id) {
+  grpc::ClientContext context;
+  v1::GetMapRequest request;
+  request.set_map_id(id);
+  v1::GetMapResponse reply;
+  return stub.GetMap(&context, request, &reply);
+}
+
+// Calls GetMap until it is let in, for up to ten seconds: a cancelled stream's handler gives
+// its slot back only once it notices the cancellation.
+grpc::Status GetMapOnceLetIn(v1::Fcmi::Stub& stub, const std::string& id) {
+  grpc::Status status;
+  for (int i = 0; i < 200; ++i) {
+    status = GetMapStatus(stub, id);
+    if (status.error_code() != StatusCode::RESOURCE_EXHAUSTED) return status;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return status;
+}
+
 class Server : public ServerTest {
  protected:
   grpc::Status Update(const v1::UpdateMapRequest& request, std::uint64_t* version = nullptr) {
@@ -151,6 +195,13 @@ class Server : public ServerTest {
     v1::GetSurfaceRequest request;
     request.set_map_id(id);
     return request;
+  }
+  // Map "m" with two watches of it open, after which a GetMap is refused naming `limit`.
+  void OpenTwoWatchesUpTo(const std::string& limit, OpenWatch& first, OpenWatch& second) {
+    ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(40, 30, 9))).ok());
+    ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", first));
+    ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", second));
+    ExpectRefused(GetMapStatus(*stub_, "m"), StatusCode::RESOURCE_EXHAUSTED, limit);
   }
   // A 2048 x 2048 map "m" with its first surface, and unread streams of it.
   void CreateMapWithUnreadStreams(UnreadStreams& streams) {
@@ -944,46 +995,6 @@ TEST_F(Server, StreamsThatNobodyReadsAreCancelledAfterTheStalledWriteTimeout) {
   EXPECT_EQ(Info("m").map_id(), "m");
 }
 
-// A viewpoint watch of map `id`, open once its first event has come.
-struct OpenWatch {
-  grpc::ClientContext context;
-  std::unique_ptr<grpc::ClientReader<v1::WatchEvent>> reader;
-
-  // Cancels the watch and waits for its end.
-  void Close() {
-    context.TryCancel();
-    v1::WatchEvent event;
-    while (reader->Read(&event)) {
-    }
-    EXPECT_EQ(reader->Finish().error_code(), StatusCode::CANCELLED);
-  }
-};
-
-void Open(v1::Fcmi::Stub& stub, const std::string& id, OpenWatch& watch) {
-  v1::WatchRequest request;
-  request.mutable_viewpoints()->set_map_id(id);
-  request.mutable_viewpoints()->set_k(1);
-  watch.reader = stub.Watch(&watch.context, request);
-  v1::WatchEvent event;
-  ASSERT_TRUE(watch.reader->Read(&event));
-}
-
-// Calls GetMap until it is let in, for up to ten seconds: a cancelled stream's handler gives
-// its slot back only once it notices the cancellation.
-grpc::Status GetMapOnceLetIn(v1::Fcmi::Stub& stub, const std::string& id) {
-  grpc::Status status;
-  for (int i = 0; i < 200; ++i) {
-    grpc::ClientContext context;
-    v1::GetMapRequest request;
-    request.set_map_id(id);
-    v1::GetMapResponse reply;
-    status = stub.GetMap(&context, request, &reply);
-    if (status.error_code() != StatusCode::RESOURCE_EXHAUSTED) return status;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return status;
-}
-
 TEST(CallSlots, CountEachClientAndAllCalls) {
   CallSlots slots(3, 2);
   grpc::Status refusal;
@@ -1023,15 +1034,9 @@ TEST(CallSlots, AClientIsItsAddressWithoutThePort) {
 TEST_F(Server, ACallerIsHeldToItsCallsInProgress) {
   options_.limits.max_calls_per_client = 2;
   Start();
-  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(40, 30, 9))).ok());
   OpenWatch first;
   OpenWatch second;
-  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", first));
-  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", second));
-  v1::GetMapResponse reply;
-  v1::GetMapRequest get;
-  get.set_map_id("m");
-  ExpectRefused(GetMap(get, &reply), StatusCode::RESOURCE_EXHAUSTED, "--max-calls-per-client 2");
+  ASSERT_NO_FATAL_FAILURE(OpenTwoWatchesUpTo("--max-calls-per-client 2", first, second));
   OpenWatch third;
   v1::WatchRequest request;
   request.mutable_viewpoints()->set_map_id("m");
@@ -1074,15 +1079,9 @@ TEST_F(Server, AVanishedPeersStreamsEndAfterTheKeepaliveTimeout) {
 TEST_F(Server, AllCallersTogetherAreHeldToTheServersCallsInProgress) {
   options_.limits.max_calls = 2;
   Start();
-  ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(40, 30, 9))).ok());
   OpenWatch first;
   OpenWatch second;
-  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", first));
-  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", second));
-  v1::GetMapResponse reply;
-  v1::GetMapRequest get;
-  get.set_map_id("m");
-  ExpectRefused(GetMap(get, &reply), StatusCode::RESOURCE_EXHAUSTED, "--max-calls 2");
+  ASSERT_NO_FATAL_FAILURE(OpenTwoWatchesUpTo("--max-calls 2", first, second));
   second.Close();
   EXPECT_TRUE(GetMapOnceLetIn(*stub_, "m").ok());
   first.Close();
