@@ -402,27 +402,38 @@ RefreshStats MapState::Refresh() {
   }
   const std::size_t loops = std::max(by_class[0].size(), by_class[1].size());
   std::size_t swept = 0;
+  // The plans of loop i, one per axis class that has a beam left.
+  auto loop_plans = [&](std::size_t i) {
+    std::vector<const BeamPlan*> of_loop;
+    for (const std::vector<const BeamPlan*>& plans_of_class : by_class) {
+      if (i < plans_of_class.size()) of_loop.push_back(plans_of_class[i]);
+    }
+    return of_loop;
+  };
+  // Layouts not kept: each loop's are built while the loop before is swept, as a full pass
+  // builds its next group's (1.66-1.73 -> 1.45-1.58 times the kept layouts' time for a
+  // 64 x 64 patch at 2000 x 2000).
+  const bool build = engine_->layouts.empty();
+  auto build_layouts = [&](std::size_t i) {
+    std::vector<AngleLayout> built;
+    for (const BeamPlan* plan : loop_plans(i)) built.push_back(engine_->Build(plan->beam));
+    return built;
+  };
   auto sweep = [&](double weight) {
-    std::vector<detail::SweepJob<double>> jobs;
+    std::vector<AngleLayout> current =
+        build && loops > 0 ? build_layouts(0) : std::vector<AngleLayout>();
+    std::vector<AngleLayout> next;
     for (std::size_t i = 0; i < loops; ++i) {
-      jobs.clear();
-      std::array<const BeamPlan*, 2> loop_plans{};
-      std::size_t count = 0;
-      for (const std::vector<const BeamPlan*>& plans_of_class : by_class) {
-        if (i < plans_of_class.size()) loop_plans[count++] = plans_of_class[i];
-      }
-      // Layouts not kept are built for the loop, side by side.
-      std::array<std::optional<AngleLayout>, 2> built;
-      if (engine_->layouts.empty()) {
-        engine_->pool->ParallelFor(
-            count, [&](std::size_t k) { built[k].emplace(engine_->Build(loop_plans[k]->beam)); });
-      }
-      for (std::size_t k = 0; k < count; ++k) {
-        const BeamPlan& plan = *loop_plans[k];
-        const AngleLayout* layout = built[k] ? &*built[k] : &engine_->layouts[plan.beam];
+      const std::vector<const BeamPlan*> plans_of_loop = loop_plans(i);
+      std::vector<detail::SweepJob<double>> jobs;
+      for (std::size_t k = 0; k < plans_of_loop.size(); ++k) {
+        const BeamPlan& plan = *plans_of_loop[k];
+        const AngleLayout* layout = build ? &current[k] : &engine_->layouts[plan.beam];
         jobs.push_back({std::span(layout, 1), plan.windows, &engine_->Buffers(plan.x_major), {}});
       }
+      if (build && i + 1 < loops) jobs[0].alongside = [&] { next = build_layouts(i + 1); };
       detail::SweepJobs<double>(jobs, weight, blocked_b1, *engine_->pool);
+      current = std::exchange(next, {});
       if (options_.progress) {
         options_.progress(0.5 * static_cast<double>(++swept) / static_cast<double>(loops));
       }

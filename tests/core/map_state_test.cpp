@@ -382,6 +382,7 @@ TEST(MapState, LayoutsBuiltForEachPassGiveWhatKeptLayoutsGive) {
     b.Submit(update);
     const RefreshStats sa = a.Refresh();
     const RefreshStats sb = b.Refresh();
+    EXPECT_FALSE(sa.full);  // incremental passes, where the layouts are used
     EXPECT_EQ(sa.full, sb.full);
     EXPECT_EQ(sa.work_fraction, sb.work_fraction);
     EXPECT_EQ(a.surface().mi, b.surface().mi);

@@ -62,7 +62,8 @@ struct MapStateOptions {
   double max_work_fraction = 0.35;
   // Incremental passes need every beam's ray layout (about beams x rays_per_cell x the longer
   // side x 48 bytes). Up to this size they are built once and kept; above it each pass builds
-  // them again, a few at a time, which bounds the memory at the cost of some time per pass.
+  // them again, a few at a time, which bounds the memory at the cost of some time per pass
+  // (and a pass can then also fail for want of memory, as a sweep can).
   std::size_t max_kept_layout_bytes = std::size_t{256} << 20;
   // Called with the fraction done after each beam of a full pass (the first one included) and
   // each beam of an incremental pass. Something it throws abandons the pass and propagates;
