@@ -90,22 +90,37 @@ void ApplyUpdate(const MapUpdate& update, OccupancyGrid& grid) {
   for (const CellValue& c : update.cells) grid.Set(c.x, c.y, c.value);
 }
 
+namespace {
+
+// Beam j's ray layout; the same for every pass over a map.
+AngleLayout BeamLayout(const OccupancyGrid& grid, const MiParams& params,
+                       const MapStateOptions& options, std::size_t j) {
+  const int beam = static_cast<int>(j);
+  return BuildAngleLayout(grid.width(), grid.height(), kFullCircle / params.beams * beam,
+                          options.rays_per_cell, options.sample_rule,
+                          BeamIsXMajor(beam, params.beams));
+}
+
+// About what every beam's layout takes.
+std::size_t LayoutBytes(const OccupancyGrid& grid, const MiParams& params,
+                        const MapStateOptions& options) {
+  return static_cast<std::size_t>(params.beams) * static_cast<std::size_t>(options.rays_per_cell) *
+         static_cast<std::size_t>(std::max(grid.width(), grid.height())) * sizeof(LayoutStep);
+}
+
+}  // namespace
+
 struct MapState::Engine {
   Engine(const OccupancyGrid& grid, const MiParams& params, const MapStateOptions& options)
       : pool(options.pool != nullptr ? options.pool : &own_pool.emplace(options.threads)),
         x_major(grid, params, true, *pool),
-        y_major(grid, params, false, *pool),
-        width(grid.width()),
-        height(grid.height()),
-        beams(params.beams),
-        rays_per_cell(options.rays_per_cell),
-        sample_rule(options.sample_rule) {
+        y_major(grid, params, false, *pool) {
     // Every change touches nearly every angle, so the layouts are kept when they fit.
-    const bool keep = LayoutBytes() <= options.max_kept_layout_bytes;
-    if (keep) layouts.resize(static_cast<std::size_t>(beams));
-    std::vector<double> work(static_cast<std::size_t>(beams));
+    const bool keep = LayoutBytes(grid, params, options) <= options.max_kept_layout_bytes;
+    if (keep) layouts.resize(static_cast<std::size_t>(params.beams));
+    std::vector<double> work(static_cast<std::size_t>(params.beams));
     pool->ParallelFor(work.size(), [&](std::size_t j) {
-      AngleLayout layout = Build(j);
+      AngleLayout layout = BeamLayout(grid, params, options, j);
       work[j] = detail::WindowWork(layout, detail::FullWindows(layout));
       if (keep) layouts[j] = std::move(layout);
     });
@@ -115,41 +130,15 @@ struct MapState::Engine {
       : pool(given_pool != nullptr ? given_pool : &own_pool.emplace(threads)),
         x_major(other.x_major),
         y_major(other.y_major),
-        width(other.width),
-        height(other.height),
-        beams(other.beams),
-        rays_per_cell(other.rays_per_cell),
-        sample_rule(other.sample_rule),
         layouts(other.layouts),
         full_work(other.full_work) {}
 
   detail::AxisClassBuffers<double>& Buffers(bool x) { return x ? x_major : y_major; }
 
-  // About what every beam's layout takes.
-  [[nodiscard]] std::size_t LayoutBytes() const {
-    return static_cast<std::size_t>(beams) * static_cast<std::size_t>(rays_per_cell) *
-           static_cast<std::size_t>(std::max(width, height)) * sizeof(LayoutStep);
-  }
-  [[nodiscard]] AngleLayout Build(std::size_t j) const {
-    const int beam = static_cast<int>(j);
-    return BuildAngleLayout(width, height, kFullCircle / beams * beam, rays_per_cell, sample_rule,
-                            BeamIsXMajor(beam, beams));
-  }
-  // Beam j's layout: the kept one, or one built into `built`.
-  const AngleLayout& Layout(std::size_t j, std::optional<AngleLayout>& built) const {
-    if (!layouts.empty()) return layouts[j];
-    return built.emplace(Build(j));
-  }
-
   std::optional<ThreadPool> own_pool;
   ThreadPool* pool;
   detail::AxisClassBuffers<double> x_major;
   detail::AxisClassBuffers<double> y_major;
-  int width;
-  int height;
-  int beams;
-  int rays_per_cell;
-  SampleRule sample_rule;
   std::vector<AngleLayout> layouts;  // one per beam, or none when they are built per pass
   double full_work = 0.0;            // WindowWork of a full pass
 };
@@ -206,7 +195,7 @@ MapState::MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/
       drift_estimate_(other.drift_estimate_) {}
 
 std::size_t MapState::kept_layout_bytes() const {
-  return engine_->layouts.empty() ? 0 : engine_->LayoutBytes();
+  return engine_->layouts.empty() ? 0 : LayoutBytes(grid_, params_, options_);
 }
 
 MapState MapState::Clone(CloneOptions options) const {
@@ -363,7 +352,9 @@ RefreshStats MapState::Refresh() {
     auto plan = [&](std::size_t j) {
       if (planned.load(std::memory_order_relaxed) > work_limit) return;
       std::optional<AngleLayout> built;
-      const AngleLayout& layout = engine_->Layout(j, built);
+      const AngleLayout& layout = engine_->layouts.empty()
+                                      ? built.emplace(BeamLayout(grid_, params_, options_, j))
+                                      : engine_->layouts[j];
       plans[j] = {j, layout.x_major,
                   detail::PlanWindows(layout, layout.x_major ? by_x : by_y,
                                       engine_->Buffers(layout.x_major).Rates())};
@@ -394,48 +385,45 @@ RefreshStats MapState::Refresh() {
     return stats;
   }
   const double blocked_b1 = BeamState<double>::Blocked(params_.ln_lambda).b1;
-  // A beam of each axis class per loop: they write separate sums, and each class's beams still
-  // go in order. Half the loops, whose handing out costs more than the work of a small change.
+  // Each loop sweeps a beam of each axis class that has one left: they write separate sums,
+  // and each class's beams still go in order. Half the loops, whose handing out costs more than
+  // the work of a small change.
   std::vector<const BeamPlan*> by_class[2];
   for (const BeamPlan& plan : plans) {
     if (!plan.windows.empty()) by_class[plan.x_major ? 0 : 1].push_back(&plan);
   }
-  const std::size_t loops = std::max(by_class[0].size(), by_class[1].size());
+  std::vector<std::vector<const BeamPlan*>> loops(std::max(by_class[0].size(), by_class[1].size()));
+  for (const std::vector<const BeamPlan*>& plans_of_class : by_class) {
+    for (std::size_t i = 0; i < plans_of_class.size(); ++i) loops[i].push_back(plans_of_class[i]);
+  }
   std::size_t swept = 0;
-  // The plans of loop i, one per axis class that has a beam left.
-  auto loop_plans = [&](std::size_t i) {
-    std::vector<const BeamPlan*> of_loop;
-    for (const std::vector<const BeamPlan*>& plans_of_class : by_class) {
-      if (i < plans_of_class.size()) of_loop.push_back(plans_of_class[i]);
-    }
-    return of_loop;
-  };
   // Layouts not kept: each loop's are built while the loop before is swept, as a full pass
   // builds its next group's (1.66-1.73 -> 1.45-1.58 times the kept layouts' time for a
   // 64 x 64 patch at 2000 x 2000).
   const bool build = engine_->layouts.empty();
   auto build_layouts = [&](std::size_t i) {
     std::vector<AngleLayout> built;
-    for (const BeamPlan* plan : loop_plans(i)) built.push_back(engine_->Build(plan->beam));
+    for (const BeamPlan* plan : loops[i]) {
+      built.push_back(BeamLayout(grid_, params_, options_, plan->beam));
+    }
     return built;
   };
   auto sweep = [&](double weight) {
     std::vector<AngleLayout> current =
-        build && loops > 0 ? build_layouts(0) : std::vector<AngleLayout>();
+        build && !loops.empty() ? build_layouts(0) : std::vector<AngleLayout>();
     std::vector<AngleLayout> next;
-    for (std::size_t i = 0; i < loops; ++i) {
-      const std::vector<const BeamPlan*> plans_of_loop = loop_plans(i);
+    for (std::size_t i = 0; i < loops.size(); ++i) {
       std::vector<detail::SweepJob<double>> jobs;
-      for (std::size_t k = 0; k < plans_of_loop.size(); ++k) {
-        const BeamPlan& plan = *plans_of_loop[k];
+      for (std::size_t k = 0; k < loops[i].size(); ++k) {
+        const BeamPlan& plan = *loops[i][k];
         const AngleLayout* layout = build ? &current[k] : &engine_->layouts[plan.beam];
         jobs.push_back({std::span(layout, 1), plan.windows, &engine_->Buffers(plan.x_major), {}});
       }
-      if (build && i + 1 < loops) jobs[0].alongside = [&] { next = build_layouts(i + 1); };
+      if (build && i + 1 < loops.size()) jobs[0].alongside = [&] { next = build_layouts(i + 1); };
       detail::SweepJobs<double>(jobs, weight, blocked_b1, *engine_->pool);
       current = std::exchange(next, {});
       if (options_.progress) {
-        options_.progress(0.5 * static_cast<double>(++swept) / static_cast<double>(loops));
+        options_.progress(0.5 * static_cast<double>(++swept) / static_cast<double>(loops.size()));
       }
     }
   };

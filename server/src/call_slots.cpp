@@ -48,10 +48,8 @@ std::size_t CallSlots::in_progress() const {
 
 std::string ClientOfPeer(std::string_view peer) {
   const bool has_port = peer.starts_with("ipv4:") || peer.starts_with("ipv6:");
-  const std::size_t colon = peer.rfind(':');
-  if (!has_port || colon == std::string_view::npos || colon + 1 == peer.size()) {
-    return std::string(peer);
-  }
+  const std::size_t colon = peer.rfind(':');  // there is one: the scheme's
+  if (!has_port || colon + 1 == peer.size()) return std::string(peer);
   const std::string_view port = peer.substr(colon + 1);
   const bool digits = std::all_of(
       port.begin(), port.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });

@@ -110,13 +110,8 @@ StreamRegistration::~StreamRegistration() {
   entry_->streams_.erase(key_);
 }
 
-void StuckStreamReaper::Schedule(std::shared_ptr<MapEntry> entry) {
-  timer_.Post(DeadlineTimer::Clock::now() + grace_,
-              [entry = std::move(entry)] { entry->CancelStreams(); });
-}
-
 MapRegistry::MapRegistry(const ServerLimits& limits, ComputeScheduler& scheduler, Store* store)
-    : limits_(limits), scheduler_(scheduler), store_(store), reaper_(limits.stuck_stream_grace) {}
+    : limits_(limits), scheduler_(scheduler), store_(store) {}
 
 std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapConfig& config,
                                               OccupancyGrid grid) {
@@ -223,7 +218,8 @@ void MapRegistry::Delete(const std::string& id) {
   // The map state is the compute thread's: a task there, ahead of those queued, drops it once
   // the task running now (perhaps this map's refresh, which stops at its next check) is done.
   scheduler_.PostFirst([entry] { entry->state_.reset(); });
-  reaper_.Schedule(entry);
+  stuck_streams_.Post(DeadlineTimer::Clock::now() + limits_.stuck_stream_grace,
+                      [entry] { entry->CancelStreams(); });
   {
     // Until here the ID stays taken, so a new map of it cannot start before the old is gone.
     const std::scoped_lock lock(mutex_);

@@ -119,21 +119,6 @@ class MapEntry {
   std::map<std::uint64_t, std::function<void()>> streams_;
 };
 
-// Cancels the streaming calls of deleted maps that are still open a grace period after the
-// deletion. A client that stops reading leaves its call blocked in a write, which no check of
-// the deletion reaches; the call would keep the map's entry (and the snapshot it sends) for
-// as long as the connection lives.
-class StuckStreamReaper {
- public:
-  explicit StuckStreamReaper(std::chrono::milliseconds grace) : grace_(grace) {}
-
-  void Schedule(std::shared_ptr<MapEntry> entry);
-
- private:
-  const std::chrono::milliseconds grace_;
-  DeadlineTimer timer_;
-};
-
 // Maps by ID, their updates in order, and the refreshes that keep their surfaces current.
 class MapRegistry {
  public:
@@ -178,7 +163,11 @@ class MapRegistry {
   // IDs whose creation is writing to the store: taken, but not yet served.
   std::set<std::string> creating_;
   std::uint64_t total_cells_ = 0;  // of the maps served and being created
-  StuckStreamReaper reaper_;
+  // Cancels a deleted map's streams still open limits_.stuck_stream_grace after the deletion.
+  // A client that stops reading leaves its call blocked in a write, which no check of the
+  // deletion reaches; the call would keep the map's entry (and the snapshot it sends) for as
+  // long as the connection lives.
+  DeadlineTimer stuck_streams_;
 };
 
 }  // namespace fcmi::server

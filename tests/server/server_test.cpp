@@ -117,11 +117,19 @@ struct UnreadStreams {
   }
 };
 
-// A viewpoint watch of map `id`, open once its first event has come.
-struct OpenWatch {
+// A viewpoint watch, open once its first event has come.
+struct ViewpointWatch {
   grpc::ClientContext context;
   std::unique_ptr<grpc::ClientReader<v1::WatchEvent>> reader;
 
+  void Open(v1::Fcmi::Stub& stub, const std::string& id) {
+    v1::WatchRequest request;
+    request.mutable_viewpoints()->set_map_id(id);
+    request.mutable_viewpoints()->set_k(1);
+    reader = stub.Watch(&context, request);
+    v1::WatchEvent event;
+    ASSERT_TRUE(reader->Read(&event));
+  }
   // Cancels the watch and waits for its end.
   void Close() {
     context.TryCancel();
@@ -132,35 +140,6 @@ struct OpenWatch {
   }
 };
 
-void Open(v1::Fcmi::Stub& stub, const std::string& id, OpenWatch& watch) {
-  v1::WatchRequest request;
-  request.mutable_viewpoints()->set_map_id(id);
-  request.mutable_viewpoints()->set_k(1);
-  watch.reader = stub.Watch(&watch.context, request);
-  v1::WatchEvent event;
-  ASSERT_TRUE(watch.reader->Read(&event));
-}
-
-grpc::Status GetMapStatus(v1::Fcmi::Stub& stub, const std::string& id) {
-  grpc::ClientContext context;
-  v1::GetMapRequest request;
-  request.set_map_id(id);
-  v1::GetMapResponse reply;
-  return stub.GetMap(&context, request, &reply);
-}
-
-// Calls GetMap until it is let in, for up to ten seconds: a cancelled stream's handler gives
-// its slot back only once it notices the cancellation.
-grpc::Status GetMapOnceLetIn(v1::Fcmi::Stub& stub, const std::string& id) {
-  grpc::Status status;
-  for (int i = 0; i < 200; ++i) {
-    status = GetMapStatus(stub, id);
-    if (status.error_code() != StatusCode::RESOURCE_EXHAUSTED) return status;
-    std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  }
-  return status;
-}
-
 class Server : public ServerTest {
  protected:
   grpc::Status Update(const v1::UpdateMapRequest& request, std::uint64_t* version = nullptr) {
@@ -170,13 +149,27 @@ class Server : public ServerTest {
     if (version != nullptr) *version = reply.version();
     return status;
   }
-  v1::MapInfo Info(const std::string& id) {
-    grpc::ClientContext context;
+  grpc::Status GetMapOf(const std::string& id, v1::GetMapResponse* reply) {
     v1::GetMapRequest request;
     request.set_map_id(id);
+    return GetMap(request, reply);
+  }
+  v1::MapInfo Info(const std::string& id) {
     v1::GetMapResponse reply;
-    EXPECT_TRUE(stub_->GetMap(&context, request, &reply).ok());
+    EXPECT_TRUE(GetMapOf(id, &reply).ok());
     return reply.info();
+  }
+  // GetMap of `id` until it is let in, for up to ten seconds: a cancelled stream's handler
+  // gives its slot back only once it notices the cancellation.
+  grpc::Status GetMapOnceLetIn(const std::string& id) {
+    grpc::Status status;
+    for (int i = 0; i < 200; ++i) {
+      v1::GetMapResponse reply;
+      status = GetMapOf(id, &reply);
+      if (status.error_code() != StatusCode::RESOURCE_EXHAUSTED) return status;
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+    return status;
   }
   // Waits until the map's surface has caught up with `version`.
   void AwaitSurface(const std::string& id, std::uint64_t version) {
@@ -197,11 +190,12 @@ class Server : public ServerTest {
     return request;
   }
   // Map "m" with two watches of it open, after which a GetMap is refused naming `limit`.
-  void OpenTwoWatchesUpTo(const std::string& limit, OpenWatch& first, OpenWatch& second) {
+  void OpenTwoWatchesUpTo(const std::string& limit, ViewpointWatch& first, ViewpointWatch& second) {
     ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(40, 30, 9))).ok());
-    ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", first));
-    ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", second));
-    ExpectRefused(GetMapStatus(*stub_, "m"), StatusCode::RESOURCE_EXHAUSTED, limit);
+    ASSERT_NO_FATAL_FAILURE(first.Open(*stub_, "m"));
+    ASSERT_NO_FATAL_FAILURE(second.Open(*stub_, "m"));
+    v1::GetMapResponse reply;
+    ExpectRefused(GetMapOf("m", &reply), StatusCode::RESOURCE_EXHAUSTED, limit);
   }
   // A 2048 x 2048 map "m" with its first surface, and unread streams of it.
   void CreateMapWithUnreadStreams(UnreadStreams& streams) {
@@ -1003,7 +997,7 @@ TEST(CallSlots, CountEachClientAndAllCalls) {
   ASSERT_TRUE(a1 && a2);
   EXPECT_FALSE(slots.TryTake("a", refusal));
   ExpectRefused(refusal, StatusCode::RESOURCE_EXHAUSTED, "a already has 2 calls");
-  EXPECT_NE(refusal.error_message().find("--max-calls-per-client 2"), std::string::npos);
+  ExpectRefused(refusal, StatusCode::RESOURCE_EXHAUSTED, "--max-calls-per-client 2");
   auto b1 = slots.TryTake("b", refusal);
   ASSERT_TRUE(b1);
   EXPECT_EQ(slots.in_progress(), 3U);
@@ -1034,10 +1028,10 @@ TEST(CallSlots, AClientIsItsAddressWithoutThePort) {
 TEST_F(Server, ACallerIsHeldToItsCallsInProgress) {
   options_.limits.max_calls_per_client = 2;
   Start();
-  OpenWatch first;
-  OpenWatch second;
+  ViewpointWatch first;
+  ViewpointWatch second;
   ASSERT_NO_FATAL_FAILURE(OpenTwoWatchesUpTo("--max-calls-per-client 2", first, second));
-  OpenWatch third;
+  ViewpointWatch third;
   v1::WatchRequest request;
   request.mutable_viewpoints()->set_map_id("m");
   third.reader = stub_->Watch(&third.context, request);
@@ -1045,7 +1039,7 @@ TEST_F(Server, ACallerIsHeldToItsCallsInProgress) {
   EXPECT_FALSE(third.reader->Read(&event));
   ExpectRefused(third.reader->Finish(), StatusCode::RESOURCE_EXHAUSTED, "--max-calls-per-client");
   first.Close();
-  EXPECT_TRUE(GetMapOnceLetIn(*stub_, "m").ok());
+  EXPECT_TRUE(GetMapOnceLetIn("m").ok());
   second.Close();
 }
 
@@ -1061,8 +1055,8 @@ TEST_F(Server, AVanishedPeersStreamsEndAfterTheKeepaliveTimeout) {
   testing::TcpRelay relay(server_->port());
   const auto stub = v1::Fcmi::NewStub(grpc::CreateChannel(
       "127.0.0.1:" + std::to_string(relay.port()), grpc::InsecureChannelCredentials()));
-  OpenWatch watch;
-  ASSERT_NO_FATAL_FAILURE(Open(*stub, "m", watch));
+  ViewpointWatch watch;
+  ASSERT_NO_FATAL_FAILURE(watch.Open(*stub, "m"));
   std::this_thread::sleep_for(std::chrono::seconds(2));  // answered pings keep it open
   EXPECT_EQ(server_->active_calls(), 1);
   relay.GoSilent();
@@ -1079,11 +1073,11 @@ TEST_F(Server, AVanishedPeersStreamsEndAfterTheKeepaliveTimeout) {
 TEST_F(Server, AllCallersTogetherAreHeldToTheServersCallsInProgress) {
   options_.limits.max_calls = 2;
   Start();
-  OpenWatch first;
-  OpenWatch second;
+  ViewpointWatch first;
+  ViewpointWatch second;
   ASSERT_NO_FATAL_FAILURE(OpenTwoWatchesUpTo("--max-calls 2", first, second));
   second.Close();
-  EXPECT_TRUE(GetMapOnceLetIn(*stub_, "m").ok());
+  EXPECT_TRUE(GetMapOnceLetIn("m").ok());
   first.Close();
 }
 
@@ -1652,8 +1646,8 @@ TEST_F(Server, ServesPrometheusMetrics) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomMap(20, 20, 1))).ok());
   EXPECT_EQ(Create(MapRequest("m", fcmi::testing::RandomMap(20, 20, 1))).error_code(),
             StatusCode::ALREADY_EXISTS);
-  OpenWatch watch;  // one call in progress while a sample is taken
-  ASSERT_NO_FATAL_FAILURE(Open(*stub_, "m", watch));
+  ViewpointWatch watch;  // one call in progress while a sample is taken
+  ASSERT_NO_FATAL_FAILURE(watch.Open(*stub_, "m"));
   std::string text;
   for (int i = 0; i < 100; ++i) {  // samples come about once a second
     text = HttpGet(server_->metrics_port(), "/metrics");
