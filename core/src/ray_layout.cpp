@@ -4,6 +4,7 @@
 #include <cmath>
 #include <numbers>
 #include <stdexcept>
+#include <string>
 
 namespace fcmi {
 
@@ -143,6 +144,17 @@ PhaseLayout BuildPhase(const PhaseGeometry& g, int major_size, int minor_size) {
   return phase;
 }
 
+// A forced axis must be the angle's major one: the geometry needs |slope| <= 1, and clamping a
+// steeper slope would silently build rays at another angle. Rounding may put theta and
+// theta + pi at 45 degrees on either side, so a hair past 1 is allowed.
+void CheckForcedAxis(double along, double across, bool x_major) {
+  constexpr double kTolerance = 1e-9;
+  if (!(std::abs(across) <= std::abs(along) * (1.0 + kTolerance))) {
+    throw std::invalid_argument(std::string("layout forced to the ") + (x_major ? "x" : "y") +
+                                " axis at an angle whose major axis is the other one");
+  }
+}
+
 }  // namespace
 
 bool IsXMajor(double theta) { return std::abs(std::cos(theta)) >= std::abs(std::sin(theta)); }
@@ -169,6 +181,8 @@ AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_c
   layout.minor_size = layout.x_major ? height : width;
   const double along = layout.x_major ? std::cos(theta) : std::sin(theta);
   const double across = layout.x_major ? std::sin(theta) : std::cos(theta);
+  if (x_major) CheckForcedAxis(along, across, *x_major);
+  // The clamp only absorbs rounding at 45 degrees.
   const double slope = std::clamp(across / along, -1.0, 1.0);
   for (int p = 0; p < rays_per_cell; ++p) {
     // Beams point along +direction, so the walk starts at the far end of that direction.

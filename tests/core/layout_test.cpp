@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <numbers>
+#include <stdexcept>
 #include <vector>
 
 #include "fcmi/ray_layout.hpp"
@@ -110,6 +111,39 @@ TEST(RayLayout, RejectsBadArguments) {
   EXPECT_THROW((void)BuildAngleLayout(0, 5, 0.0, 1), std::invalid_argument);
   EXPECT_THROW((void)BuildAngleLayout(5, 5, 0.0, 0), std::invalid_argument);
   EXPECT_THROW((void)BuildAngleLayout(5, 5, 0.0, 9), std::invalid_argument);
+}
+
+// Clamping the slope of a forced wrong axis would build rays at 45 degrees instead.
+TEST(RayLayout, RefusesAForcedAxisThatIsNotTheMajorOne) {
+  const double pi = std::numbers::pi;
+  for (const double theta : {pi / 2, -pi / 2, pi / 3, 0.6 * pi}) {
+    EXPECT_THROW((void)BuildAngleLayout(8, 6, theta, 2, SampleRule::kCentreLine, true),
+                 std::invalid_argument)
+        << theta;
+  }
+  for (const double theta : {0.0, pi, pi / 6, 1.2 * pi}) {
+    EXPECT_THROW((void)BuildAngleLayout(8, 6, theta, 2, SampleRule::kCentreLine, false),
+                 std::invalid_argument)
+        << theta;
+  }
+  // Either axis at 45 degrees.
+  for (const double theta : {pi / 4, 3 * pi / 4, 5 * pi / 4, 7 * pi / 4}) {
+    for (const bool x_major : {true, false}) {
+      EXPECT_NO_THROW((void)BuildAngleLayout(8, 6, theta, 2, SampleRule::kCentreLine, x_major))
+          << theta << " " << x_major;
+    }
+  }
+}
+
+TEST(RayLayout, AcceptsTheAxisOfEveryBeam) {
+  for (const int beams : {7, 8, 200, 360}) {
+    for (int j = 0; j < beams; ++j) {
+      const double theta = 2.0 * std::numbers::pi / beams * j;
+      EXPECT_NO_THROW(
+          (void)BuildAngleLayout(9, 5, theta, 2, SampleRule::kCentreLine, BeamIsXMajor(j, beams)))
+          << j << " of " << beams;
+    }
+  }
 }
 
 }  // namespace

@@ -83,7 +83,8 @@ void ValidateRaysPerCell(int rays_per_cell);
 
 // Throws std::invalid_argument for a bad size or rays_per_cell outside 1..8. `x_major` forces
 // the axis (either is valid at 45 degrees, where rounding could pick differently for theta
-// and theta + pi).
+// and theta + pi); forcing the axis that is not theta's major one (beyond rounding at 45
+// degrees) throws std::invalid_argument too. BeamIsXMajor always gives a valid choice.
 [[nodiscard]] AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_cell,
                                            SampleRule rule = SampleRule::kCentreLine,
                                            std::optional<bool> x_major = std::nullopt);
