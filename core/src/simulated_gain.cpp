@@ -6,6 +6,7 @@
 #include <string>
 #include <vector>
 
+#include "fcmi/cell_rates.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/ray_trace.hpp"
 
@@ -16,6 +17,12 @@ namespace {
 double BinaryEntropy(double p) {
   if (p <= 0.0 || p >= 1.0) return 0.0;
   return -p * std::log(p) - (1.0 - p) * std::log1p(-p);
+}
+
+// The chance that a cell stops a beam: one minus the vacancy per cell the engine gives it, so
+// that per-metre semantics scale with the resolution here as they do in the surface.
+double StopProbability(float occupancy, const MiParams& params, double resolution) {
+  return -std::expm1(-CellLambda(occupancy, params, resolution));
 }
 
 }  // namespace
@@ -40,8 +47,7 @@ double SimulatedJointInformationGain(const OccupancyGrid& grid, const MiParams& 
   std::vector<double> probability(cells);
   std::vector<double> entropy(cells);
   for (std::size_t i = 0; i < cells; ++i) {
-    const float v = grid.cells()[i];
-    probability[i] = OccupancyGrid::IsUnknown(v) ? params.p_unknown : v;
+    probability[i] = StopProbability(grid.cells()[i], params, geometry.resolution);
     entropy[i] = BinaryEntropy(probability[i]);
   }
   std::mt19937_64 rng(options.seed);

@@ -6,8 +6,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <iterator>
 #include <numeric>
 #include <random>
+#include <utility>
+#include <vector>
 
 #include "fcmi/surface.hpp"
 #include "fcmi/thread_pool.hpp"
@@ -64,6 +67,37 @@ TEST(SimulatedGain, RefusesBadOptionsAndParameters) {
     EXPECT_THROW((void)SimulatedInformationGain(grid, MiParams{}, {5.5, 5.5}, options),
                  std::invalid_argument)
         << beams;
+  }
+}
+
+// Per metre, a cell of side r is stopped with 1 - (1 - p)^r. At r = 0.5 these per-metre values
+// convert exactly (the square roots of 1, 0.5625, 0.25 and 0.0625), so a per-metre run must
+// draw the same worlds as a per-cell run on the converted map.
+TEST(SimulatedGain, PerMetreMatchesPerCellOnTheConvertedMap) {
+  constexpr double kResolution = 0.5;
+  const std::pair<float, float> per_metre_to_cell[] = {
+      {0.0F, 0.0F}, {0.4375F, 0.25F}, {0.75F, 0.5F}, {0.9375F, 0.75F}, {1.0F, 1.0F}};
+  constexpr int kSide = 24;
+  std::mt19937_64 rng(5);
+  std::vector<float> per_metre;
+  std::vector<float> per_cell;
+  for (int i = 0; i < kSide * kSide; ++i) {
+    const std::size_t pick = rng() % (std::size(per_metre_to_cell) + 1);
+    const bool unknown = pick == std::size(per_metre_to_cell);
+    per_metre.push_back(unknown ? OccupancyGrid::kUnknown : per_metre_to_cell[pick].first);
+    per_cell.push_back(unknown ? OccupancyGrid::kUnknown : per_metre_to_cell[pick].second);
+  }
+  const GridGeometry geometry{kSide, kSide, kResolution, {}};
+  const OccupancyGrid metre_grid(geometry, std::move(per_metre));
+  const OccupancyGrid cell_grid(geometry, std::move(per_cell));
+  const MiParams metre_params{.p_unknown = 0.75, .semantics = Semantics::kPerMetre};
+  const MiParams cell_params{.p_unknown = 0.5, .semantics = Semantics::kPerCell};
+  const SimulationOptions options{.samples = 40, .beams = 90, .seed = 3};
+  for (const GridPoint start : {GridPoint{12.5, 12.5}, GridPoint{3.25, 20.75}}) {
+    const double metre = SimulatedInformationGain(metre_grid, metre_params, start, options);
+    const double cell = SimulatedInformationGain(cell_grid, cell_params, start, options);
+    EXPECT_GT(cell, 0.0);
+    EXPECT_NEAR(metre, cell, 1e-9 * cell) << start.x << ", " << start.y;
   }
 }
 

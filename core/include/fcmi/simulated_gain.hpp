@@ -17,8 +17,10 @@ struct SimulationOptions {
 // Monte Carlo information gain of a 360 degree scan from `start` (the paper's Fig. 5): draw a
 // world with each cell occupied with its probability, cast the scan until each beam hits an
 // occupied cell or leaves the map, and add up the binary entropies (nats) of the cells the scan
-// observed. Averaged over samples. Per-cell semantics. Throws std::invalid_argument for bad
-// parameters (Validate) and for samples or beams below 1.
+// observed. Averaged over samples. A cell's probability is read under params.semantics, as the
+// surface reads it (per metre: the cell's vacancy is (1 - p)^resolution), and its entropy is
+// that of the resulting per-cell probability. Throws std::invalid_argument for bad parameters
+// (Validate) and for samples or beams below 1.
 [[nodiscard]] double SimulatedInformationGain(const OccupancyGrid& grid, const MiParams& params,
                                               GridPoint start, const SimulationOptions& options);
 
