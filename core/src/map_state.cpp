@@ -192,7 +192,8 @@ MapState::MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/
       surface_(other.surface_),
       weights_(other.weights_),
       passes_since_anchor_(other.passes_since_anchor_),
-      drift_estimate_(other.drift_estimate_) {}
+      drift_estimate_(other.drift_estimate_),
+      sums_unfinished_(other.sums_unfinished_) {}
 
 std::size_t MapState::kept_layout_bytes() const {
   return engine_->layouts.empty() ? 0 : LayoutBytes(grid_, params_, options_);
@@ -271,6 +272,13 @@ MapState::Changes MapState::TakeChanges(RefreshStats& stats) {
   return changes;
 }
 
+void MapState::Requeue(const Changes& changes, std::size_t updates) {
+  const std::scoped_lock lock(queue_->mutex);
+  for (const auto& [index, value] : changes.values) queue_->values.try_emplace(index, value);
+  for (const auto& [index, weight] : changes.weights) queue_->weights.try_emplace(index, weight);
+  queue_->updates += std::max<std::size_t>(updates, 1);
+}
+
 void MapState::Apply(const Changes& changes) {
   const auto width = static_cast<std::size_t>(grid_.width());
   for (const auto& [index, value] : changes.values) {
@@ -301,6 +309,7 @@ void MapState::Compose() {
 
 void MapState::Recompute() {
   const detail::LayoutOptions layout{options_.rays_per_cell, options_.sample_rule};
+  sums_unfinished_ = true;
   engine_->x_major.ClearOut(*engine_->pool);
   engine_->y_major.ClearOut(*engine_->pool);
   detail::SweepBeamsInBothClasses(
@@ -310,6 +319,7 @@ void MapState::Recompute() {
         if (options_.progress) options_.progress(static_cast<double>(beams_swept) / params_.beams);
       });
   Compose();
+  sums_unfinished_ = false;
   passes_since_anchor_ = 0;
   drift_estimate_ = 0.0;
 }
@@ -331,14 +341,24 @@ struct BeamPlan {
 RefreshStats MapState::Refresh() {
   RefreshStats stats;
   const Changes changes = TakeChanges(stats);
+  try {
+    return RefreshWith(changes, stats);
+  } catch (...) {
+    Requeue(changes, stats.merged_updates);
+    throw;
+  }
+}
+
+RefreshStats MapState::RefreshWith(const Changes& changes, RefreshStats stats) {
   stats.changed_cells = changes.cells.size();
-  if (changes.cells.empty()) {
+  if (changes.cells.empty() && !sums_unfinished_) {
     stats.drift_estimate = drift_estimate_;
     return stats;
   }
   const std::vector<std::size_t>& indices = changes.cells;
 
-  const bool anchor_due = passes_since_anchor_ >= options_.max_incremental_passes ||
+  const bool anchor_due = sums_unfinished_ ||
+                          passes_since_anchor_ >= options_.max_incremental_passes ||
                           drift_estimate_ >= options_.max_relative_drift;
   const double dtheta = kFullCircle / params_.beams;
   std::vector<BeamPlan> plans;
@@ -427,10 +447,12 @@ RefreshStats MapState::Refresh() {
       }
     }
   };
+  sums_unfinished_ = true;
   sweep(-dtheta);  // the old samples, with the old rates
   Apply(changes);
   sweep(dtheta);
   Compose();
+  sums_unfinished_ = false;
   ++passes_since_anchor_;
   // Each pass rounds every touched sample twice, and cuts each stretch where the change has
   // decayed by e^-40 (times a state of at most the map's size).

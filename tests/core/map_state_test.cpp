@@ -126,6 +126,53 @@ TEST(MapState, AnIncrementalPassReportsUpToOne) {
   EXPECT_TRUE(std::is_sorted(reports.begin(), reports.end()));
 }
 
+// A pass abandoned by its progress callback, in either half of an incremental pass or in a
+// full one, loses nothing: the next Refresh applies the update and gives what a full pass
+// gives, and incremental passes after it stay right.
+TEST(MapState, APassAbandonedHalfWayIsRedoneByTheNext) {
+  MiParams params;
+  params.beams = 24;
+  struct Stop {};
+  enum class StopAt { kFirstHalf, kSecondHalf, kFullPass };
+  for (const StopAt at : {StopAt::kFirstHalf, StopAt::kSecondHalf, StopAt::kFullPass}) {
+    SCOPED_TRACE(static_cast<int>(at));
+    bool armed = false;
+    MapStateOptions options = NeverReanchor();
+    options.progress = [&](double done) {
+      const bool second_half = done > 0.5;
+      if (armed && (at != StopAt::kFirstHalf || !second_half) &&
+          (at != StopAt::kSecondHalf || second_half)) {
+        armed = false;
+        throw Stop{};
+      }
+    };
+    if (at == StopAt::kFullPass) options.max_work_fraction = 0.0;
+    MapState state(testing::RandomRooms(60, 40, 3), params, options);
+    std::mt19937_64 rng(11);
+    MapUpdate update;
+    update.patches.push_back(RandomPatch(rng, state.grid().geometry(), 6));
+    state.Submit(update);
+    armed = true;
+    EXPECT_THROW(state.Refresh(), Stop);
+    ASSERT_FALSE(armed);
+    EXPECT_TRUE(state.HasPending());
+
+    const RefreshStats redone = state.Refresh();
+    EXPECT_TRUE(redone.full);
+    OccupancyGrid expected = testing::RandomRooms(60, 40, 3);
+    ApplyUpdate(update, expected);
+    EXPECT_TRUE(
+        std::equal(expected.cells().begin(), expected.cells().end(), state.grid().cells().begin()));
+    ExpectMatchesFullRecompute(state, 1e-12);
+
+    MapUpdate next;
+    next.patches.push_back(RandomPatch(rng, state.grid().geometry(), 6));
+    state.Submit(next);
+    EXPECT_EQ(state.Refresh().full, at == StopAt::kFullPass);
+    ExpectMatchesFullRecompute(state);
+  }
+}
+
 TEST(MapState, OptionsThatWouldTurnItsChecksOffAreRefused) {
   const OccupancyGrid grid = testing::RandomRooms(20, 20, 3);
   const double nan = std::nan("");

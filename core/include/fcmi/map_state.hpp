@@ -66,8 +66,8 @@ struct MapStateOptions {
   // (and a pass can then also fail for want of memory, as a sweep can).
   std::size_t max_kept_layout_bytes = std::size_t{256} << 20;
   // Called with the fraction done after each beam of a full pass (the first one included) and
-  // each beam of an incremental pass. Something it throws abandons the pass and propagates;
-  // the MapState is then unusable and must be destroyed (a shutdown's way to stop a long pass).
+  // each beam of an incremental pass. Something it throws abandons the pass and propagates (a
+  // shutdown's way to stop a long pass); see Refresh for what the state is then.
   std::function<void(double)> progress;
 };
 
@@ -120,9 +120,12 @@ class MapState {
   void SubmitInformationWeights(const std::vector<CellValue>& weights);
   [[nodiscard]] bool HasPending() const;
 
-  // Applies everything queued and brings the surface up to date.
+  // Applies everything queued and brings the surface up to date. If it throws (a progress
+  // callback, or want of memory), what it took from the queue goes back in, surface() stays the
+  // last finished pass's, and the next Refresh recomputes in full: a pass abandoned half-way
+  // leaves the per-angle sums half-subtracted, which no incremental pass could build on.
   RefreshStats Refresh();
-  // A full recompute from the grid (re-anchoring).
+  // A full recompute from the grid (re-anchoring). If it throws, the next Refresh recomputes.
   void Recompute();
 
   [[nodiscard]] const OccupancyGrid& grid() const { return grid_; }
@@ -140,6 +143,9 @@ class MapState {
   MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/);
   struct Changes;
   [[nodiscard]] Changes TakeChanges(RefreshStats& stats);
+  // Puts changes taken by a failed pass back, behind anything submitted since.
+  void Requeue(const Changes& changes, std::size_t updates);
+  RefreshStats RefreshWith(const Changes& changes, RefreshStats stats);
   void Apply(const Changes& changes);
   void Compose();
 
@@ -151,6 +157,9 @@ class MapState {
   std::vector<float> weights_;
   int passes_since_anchor_ = 0;
   double drift_estimate_ = 0.0;
+  // Set while a pass changes the per-angle sums, cleared when it finishes: still set, the
+  // sums are a failed pass's, and only a full recompute is right.
+  bool sums_unfinished_ = false;
 
   struct Queue {
     std::mutex mutex;
