@@ -278,7 +278,7 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
     entry.logged_bytes_ += LoggedBytes(update);
     QueueForRefresh(entry, std::move(update));
     const std::uint64_t grid_bytes = entry.config().geometry.CellCount() * 4;
-    if (store_ != nullptr && !entry.compacting_ &&
+    if (store_ != nullptr && !entry.compacting_ && version >= entry.compaction_not_before_ &&
         (version >= entry.compacted_version_ + kCompactEvery ||
          entry.logged_bytes_ >= kCompactAtGridSizes * grid_bytes)) {
       try {
@@ -341,6 +341,10 @@ void MapRegistry::CompactStored(MapEntry& entry, const OccupancyGrid& grid, std:
     entry.compacted_version_ = std::max(entry.compacted_version_, version);
     // Updates logged while it was written still count.
     entry.logged_bytes_ -= std::min(entry.logged_bytes_, entry.bytes_compacting_);
+    entry.compaction_backoff_ = 1;
+  } else {
+    entry.compaction_not_before_ = version + entry.compaction_backoff_;
+    entry.compaction_backoff_ = std::min(2 * entry.compaction_backoff_, kCompactEvery);
   }
 }
 
@@ -364,10 +368,13 @@ void MapRegistry::Refresh(MapEntry& entry) {
   std::vector<MapUpdate> pending;
   std::uint64_t version = 0;
   std::optional<OccupancyGrid> initial;
-  {
+  // The copies taken under the lock can run out of memory too: inside the try, so that the
+  // callers waiting for this surface hear of it.
+  try {
     const std::scoped_lock lock(entry.mutex_);
     entry.refresh_queued_ = false;
     if (entry.deleted_) return;
+    version = entry.version_;
     pending.swap(entry.pending_);
     if (entry.pending_whole_) {
       const GridGeometry& g = entry.config().geometry;
@@ -378,8 +385,10 @@ void MapRegistry::Refresh(MapEntry& entry) {
     }
     entry.pending_cells_ = 0;
     entry.pending_whole_ = false;
-    version = entry.version_;
     if (!entry.state_) initial = entry.latest_;
+  } catch (const std::bad_alloc&) {
+    RecordFailure(entry, version, "the server ran out of memory");
+    return;
   }
   MapStateOptions options;
   options.pool = &scheduler_.pool();
@@ -408,13 +417,21 @@ void MapRegistry::Refresh(MapEntry& entry) {
     entry.state_.reset();
     return;
   } catch (const std::exception& e) {
-    // One map's failure must not take the others down; its next update starts it afresh.
-    entry.state_.reset();
-    const std::string reason = dynamic_cast<const std::bad_alloc*>(&e) != nullptr
-                                   ? std::string("the server ran out of memory")
-                                   : std::string(e.what());
-    spdlog::error("map {}: the surface at version {} could not be computed: {}", entry.id(),
-                  version, reason);
+    RecordFailure(entry, version,
+                  dynamic_cast<const std::bad_alloc*>(&e) != nullptr
+                      ? std::string("the server ran out of memory")
+                      : std::string(e.what()));
+    return;
+  }
+  entry.changed_.notify_all();
+}
+
+void MapRegistry::RecordFailure(MapEntry& entry, std::uint64_t version, const std::string& reason) {
+  // One map's failure must not take the others down; its next update starts it afresh.
+  entry.state_.reset();
+  spdlog::error("map {}: the surface at version {} could not be computed: {}", entry.id(), version,
+                reason);
+  {
     const std::scoped_lock lock(entry.mutex_);
     entry.failure_ = "the surface of map " + entry.id() + " at version " + std::to_string(version) +
                      " could not be computed: " + reason;

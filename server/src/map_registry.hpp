@@ -93,7 +93,12 @@ class MapEntry {
   // its whole map with every update fills the log long before kCompactEvery updates.
   std::uint64_t logged_bytes_ = 0;
   std::uint64_t bytes_compacting_ = 0;  // of those, what the compaction being written covers
-  std::mutex compaction_mutex_;         // held while one is, and by the deletion
+  // After failed compactions (a disk with room for updates but not for a grid) the next is
+  // tried only from this version on, further off each time: else every update would rewrite
+  // the grid under the store's lock, holding up every map's writes.
+  std::uint64_t compaction_not_before_ = 0;
+  std::uint64_t compaction_backoff_ = 1;
+  std::mutex compaction_mutex_;  // held while one is, and by the deletion
   // Held by an update across its store write, and by the deletion: the map's writers take
   // turns without holding mutex_ while the store works. Taken after compaction_mutex_ and
   // before mutex_.
@@ -150,6 +155,8 @@ class MapRegistry {
  private:
   void ScheduleRefresh(const std::shared_ptr<MapEntry>& entry);
   void Refresh(MapEntry& entry);
+  // Drops the entry's map state and tells the callers waiting for its surface why.
+  void RecordFailure(MapEntry& entry, std::uint64_t version, const std::string& reason);
   // Keeps an accepted update for the next refresh; entry.mutex_ held.
   static void QueueForRefresh(MapEntry& entry, MapUpdate update);
   // Replaces the map's stored snapshot with `grid` at `version`; entry.mutex_ not held.

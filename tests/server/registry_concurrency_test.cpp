@@ -392,6 +392,12 @@ class GatedStore : public Store {
     inner_->DeleteMap(id);
   }
   void Compact(const std::string& id, const OccupancyGrid& grid, std::uint64_t version) override {
+    if (id == gated_id_) {
+      ++compactions_tried_;
+      if (compactions_fail_) {
+        throw StoreError(StoreFailure::kFull, "no space for a grid (a test's failure)");
+      }
+    }
     inner_->Compact(id, grid, version);
   }
   void LoadAll(const Visitor& visit) override { inner_->LoadAll(visit); }
@@ -411,6 +417,9 @@ class GatedStore : public Store {
     closed_ = false;
     changed_.notify_all();
   }
+  // Compactions of the gated ID fail as on a disk with room for updates but not for a grid.
+  void FailCompactions(bool fail) { compactions_fail_ = fail; }
+  [[nodiscard]] int compactions_tried() const { return compactions_tried_; }
   // The next write of the gated ID fails as on a full disk.
   void FailNextWrite() {
     const std::scoped_lock lock(mutex_);
@@ -437,6 +446,8 @@ class GatedStore : public Store {
   bool closed_ = false;
   bool waiting_ = false;
   bool fail_next_ = false;
+  std::atomic<bool> compactions_fail_ = false;
+  std::atomic<int> compactions_tried_ = 0;
 };
 
 grpc::StatusCode CodeOf(const std::function<void()>& call) {
@@ -542,6 +553,28 @@ TEST(RegistryConcurrency, AFailedCreationLeavesTheIdFree) {
             grpc::StatusCode::RESOURCE_EXHAUSTED);
   EXPECT_EQ(registry.size(), 0U);
   EXPECT_EQ(registry.Create("unlucky", SmallConfig(), RandomGrid(1))->id(), "unlucky");
+}
+
+// A compaction that fails is tried again further and further apart, not with every update
+// (each try rewrites the whole grid under the store's lock), and once it succeeds the updates
+// count towards the next one as before.
+TEST(RegistryConcurrency, FailedCompactionsBackOff) {
+  const TempDir dir;
+  GatedStore store(Store::Open(dir.path.string()), "full");
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(ServerLimits{}, scheduler, &store);
+  const auto entry = registry.Create("full", SmallConfig(), RandomGrid(1));
+  store.FailCompactions(true);
+  std::mt19937 rng(9);
+  constexpr int kUpdates = 600;  // past the count that compacts (256) by far
+  for (int i = 0; i < kUpdates; ++i) (void)registry.Update(entry, RandomPatch(rng), std::nullopt);
+  const int failed = store.compactions_tried();
+  EXPECT_GE(failed, 4);
+  EXPECT_LE(failed, 16) << "a failing compaction was retried with (nearly) every update";
+  store.FailCompactions(false);
+  for (int i = 0; i < 300; ++i) (void)registry.Update(entry, RandomPatch(rng), std::nullopt);
+  EXPECT_GE(store.compactions_tried(), failed + 1);
+  EXPECT_LE(store.compactions_tried(), failed + 3);
 }
 
 // A cancelled call whose job waits behind a long task returns at once; its job never runs.
