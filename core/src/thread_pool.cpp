@@ -1,7 +1,23 @@
 #include "fcmi/thread_pool.hpp"
 
 #include <algorithm>
+#include <cctype>
+#include <charconv>
 #include <chrono>
+#include <climits>
+#include <cstdint>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+#include <system_error>
+#include <utility>
+
+#if defined(__linux__)
+#include <sched.h>
+
+#include <cerrno>
+#endif
 
 namespace fcmi {
 
@@ -9,22 +25,167 @@ namespace {
 // A surface runs a few hundred short parallel loops back to back; workers wait this long for
 // the next one before they sleep, so handing out work costs microseconds, not a wake-up.
 constexpr auto kSpinBeforeSleep = std::chrono::microseconds(500);
-}  // namespace
 
-int DefaultThreadCount() {
-  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-}
+// The pool whose loop body this thread is running, if any: a ParallelFor from inside a body
+// must not publish a loop over the one whose items are running.
+thread_local const ThreadPool* running_body_of = nullptr;
 
-ThreadPool::ThreadPool(int threads) {
-  const int total = threads > 0 ? threads : DefaultThreadCount();
-  shares_.resize(static_cast<std::size_t>(total));
-  workers_.reserve(static_cast<std::size_t>(total - 1));
-  for (int i = 1; i < total; ++i) {
-    workers_.emplace_back([this, i] { WorkerLoop(static_cast<std::size_t>(i)); });
+// Sets running_body_of for a scope (the caller of a loop may itself run another pool's body).
+class RunningBodyOf {
+ public:
+  explicit RunningBodyOf(const ThreadPool* pool)
+      : previous_(std::exchange(running_body_of, pool)) {}
+  ~RunningBodyOf() { running_body_of = previous_; }
+  RunningBodyOf(const RunningBodyOf&) = delete;
+  RunningBodyOf& operator=(const RunningBodyOf&) = delete;
+
+ private:
+  const ThreadPool* previous_;
+};
+
+// Holds a pool's loop flag, which a second concurrent loop would find set.
+class LoopClaim {
+ public:
+  explicit LoopClaim(std::atomic<bool>& looping) : looping_(looping) {
+    if (looping_.exchange(true, std::memory_order_acq_rel)) {
+      throw std::logic_error(
+          "ThreadPool::ParallelFor called from another thread while a loop runs: a pool runs "
+          "one loop at a time");
+    }
+  }
+  ~LoopClaim() { looping_.store(false, std::memory_order_release); }
+  LoopClaim(const LoopClaim&) = delete;
+  LoopClaim& operator=(const LoopClaim&) = delete;
+
+ private:
+  std::atomic<bool>& looping_;
+};
+
+std::thread StartThread(std::function<void()> work) { return std::thread(std::move(work)); }
+
+// Rethrows the exception being handled, a failed thread start named for the user.
+[[noreturn]] void RethrowStartFailure(int total, std::size_t started) {
+  try {
+    throw;
+  } catch (const std::system_error& e) {
+    throw std::system_error(e.code(), "could not start " + std::to_string(total) +
+                                          " threads (only " + std::to_string(started + 1) +
+                                          " started); ask for fewer threads");
   }
 }
 
-ThreadPool::~ThreadPool() {
+// The whitespace-separated words of `text`.
+std::vector<std::string_view> Words(std::string_view text) {
+  std::vector<std::string_view> words;
+  std::size_t i = 0;
+  while (i < text.size()) {
+    while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i])) != 0) ++i;
+    const std::size_t begin = i;
+    while (i < text.size() && std::isspace(static_cast<unsigned char>(text[i])) == 0) ++i;
+    if (i > begin) words.push_back(text.substr(begin, i - begin));
+  }
+  return words;
+}
+
+std::optional<std::int64_t> ParseInteger(std::string_view word) {
+  std::int64_t value = 0;
+  const auto [end, error] = std::from_chars(word.data(), word.data() + word.size(), value);
+  if (error != std::errc() || end != word.data() + word.size()) return std::nullopt;
+  return value;
+}
+
+// ceil(quota / period) CPUs; nullopt unless both are positive integers.
+std::optional<int> QuotaCpus(std::string_view quota, std::string_view period) {
+  const std::optional<std::int64_t> q = ParseInteger(quota);
+  const std::optional<std::int64_t> p = ParseInteger(period);
+  if (!q || !p || *q <= 0 || *p <= 0) return std::nullopt;
+  const std::int64_t cpus = *q / *p + (*q % *p != 0 ? 1 : 0);
+  return static_cast<int>(std::min<std::int64_t>(cpus, INT_MAX));
+}
+
+// The one word of a file like cpu.cfs_quota_us, or an empty view when it holds another count.
+std::string_view OnlyWord(std::string_view text) {
+  const std::vector<std::string_view> words = Words(text);
+  return words.size() == 1 ? words[0] : std::string_view();
+}
+
+std::optional<std::string> ReadFile(const char* path) {
+  const std::ifstream in(path);
+  if (!in) return std::nullopt;
+  std::ostringstream text;
+  text << in.rdbuf();
+  return std::move(text).str();
+}
+
+// The CPUs in this thread's affinity mask; nullopt where it cannot be read.
+std::optional<int> AffinityCpuCount() {
+#if defined(__linux__)
+  // A fixed cpu_set_t holds 1024 CPUs; the kernel refuses a mask smaller than its own.
+  for (std::size_t sets = 1; sets <= 64; sets *= 2) {
+    std::vector<cpu_set_t> mask(sets);
+    const std::size_t bytes = sets * sizeof(cpu_set_t);
+    if (sched_getaffinity(0, bytes, mask.data()) == 0) return CPU_COUNT_S(bytes, mask.data());
+    if (errno != EINVAL) break;
+  }
+#endif
+  return std::nullopt;
+}
+
+// The CPU quota of this process's cgroup. A container with its own cgroup namespace (the
+// default under cgroup v2) sees its own cgroup at the root of /sys/fs/cgroup.
+std::optional<int> CgroupCpuQuota() {
+  if (const auto cpu_max = ReadFile("/sys/fs/cgroup/cpu.max")) {
+    return CpuQuotaFromCgroupV2(*cpu_max);
+  }
+  const auto quota = ReadFile("/sys/fs/cgroup/cpu/cpu.cfs_quota_us");
+  const auto period = ReadFile("/sys/fs/cgroup/cpu/cpu.cfs_period_us");
+  if (quota && period) return CpuQuotaFromCgroupV1(*quota, *period);
+  return std::nullopt;
+}
+}  // namespace
+
+std::optional<int> CpuQuotaFromCgroupV2(std::string_view cpu_max) {
+  const std::vector<std::string_view> words = Words(cpu_max);
+  if (words.size() != 2 || words[0] == "max") return std::nullopt;
+  return QuotaCpus(words[0], words[1]);
+}
+
+std::optional<int> CpuQuotaFromCgroupV1(std::string_view quota_us, std::string_view period_us) {
+  return QuotaCpus(OnlyWord(quota_us), OnlyWord(period_us));
+}
+
+int DefaultThreadCount() {
+  // hardware_concurrency() counts every core of the host, whatever the process may use.
+  int cpus = AffinityCpuCount().value_or(static_cast<int>(std::thread::hardware_concurrency()));
+  if (const std::optional<int> quota = CgroupCpuQuota()) cpus = std::min(cpus, *quota);
+  return std::max(1, cpus);
+}
+
+ThreadPool::ThreadPool(int threads) : ThreadPool(threads, StartThread) {}
+
+ThreadPool::ThreadPool(int threads, const ThreadStarter& start) {
+  const int total = threads > 0 ? threads : DefaultThreadCount();
+  shares_.resize(static_cast<std::size_t>(total));
+  try {
+    StartWorkers(total, start);
+  } catch (...) {
+    // No destructor runs for a constructor that throws: the workers started (which point at
+    // this pool) must be stopped here, or destroying them joinable would terminate.
+    StopWorkers();
+    RethrowStartFailure(total, workers_.size());
+  }
+}
+
+void ThreadPool::StartWorkers(int total, const ThreadStarter& start) {
+  workers_.reserve(static_cast<std::size_t>(total - 1));
+  for (int i = 1; i < total; ++i) {
+    workers_.push_back(start([this, i] { WorkerLoop(static_cast<std::size_t>(i)); }));
+  }
+}
+
+ThreadPool::~ThreadPool() { StopWorkers(); }
+
+void ThreadPool::StopWorkers() {
   {
     std::lock_guard lock(mutex_);
     stopping_ = true;
@@ -81,6 +242,8 @@ void ThreadPool::SpinForWork(std::size_t seen) const {
 }
 
 void ThreadPool::WorkerLoop(std::size_t self) {
+  // A worker runs only this pool's bodies.
+  running_body_of = this;
   std::size_t seen = 0;
   for (;;) {
     SpinForWork(seen);
@@ -103,7 +266,18 @@ void ThreadPool::WorkerLoop(std::size_t self) {
 }
 
 void ThreadPool::ParallelFor(std::size_t count, const std::function<void(std::size_t)>& body) {
+  if (running_body_of == this) {
+    // Every thread of the pool is running the outer loop, this one included.
+    for (std::size_t i = 0; i < count; ++i) body(i);
+    return;
+  }
+  const LoopClaim claim(looping_);
   if (count == 0) return;
+  const RunningBodyOf running(this);
+  RunLoop(count, body);
+}
+
+void ThreadPool::RunLoop(std::size_t count, const std::function<void(std::size_t)>& body) {
   {
     std::lock_guard lock(mutex_);
     body_ = &body;

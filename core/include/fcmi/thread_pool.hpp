@@ -5,6 +5,8 @@
 #include <cstddef>
 #include <functional>
 #include <mutex>
+#include <optional>
+#include <string_view>
 #include <thread>
 #include <vector>
 
@@ -18,8 +20,15 @@ namespace fcmi {
 // must make each item's effect independent of it.
 class ThreadPool {
  public:
-  // threads <= 0 means one per hardware core.
+  // Starts a thread that runs `work`: how the pool starts its workers.
+  using ThreadStarter = std::function<std::thread(std::function<void()> work)>;
+
+  // threads <= 0 means DefaultThreadCount(). Throws std::system_error, naming the count, when
+  // the system will not start that many threads (a process or container thread limit).
   explicit ThreadPool(int threads = 0);
+  // The same with the workers started by `start`, which may throw std::system_error as
+  // std::thread's constructor does: lets a test fail a start part-way.
+  ThreadPool(int threads, const ThreadStarter& start);
   ~ThreadPool();
   ThreadPool(const ThreadPool&) = delete;
   ThreadPool& operator=(const ThreadPool&) = delete;
@@ -28,7 +37,9 @@ class ThreadPool {
 
   // Runs body(i) for i in [0, count) on all threads (the caller's included) and waits.
   // The caller's share is the first. The first exception thrown by body is rethrown here
-  // after the loop drains.
+  // after the loop drains. One loop at a time: a call from another thread while a loop runs
+  // throws std::logic_error. A call from inside a body of this pool runs its items on the
+  // calling thread, in order (every thread of the pool is already busy with the outer loop).
   void ParallelFor(std::size_t count, const std::function<void(std::size_t)>& body);
 
  private:
@@ -39,6 +50,9 @@ class ThreadPool {
     [[nodiscard]] std::size_t size() const { return end - begin; }
   };
 
+  void StartWorkers(int total, const ThreadStarter& start);
+  void StopWorkers();
+  void RunLoop(std::size_t count, const std::function<void(std::size_t)>& body);
   void WorkerLoop(std::size_t self);
   void RunItems(std::size_t self);
   // The next item for thread `self`, under the lock; false when none is left.
@@ -59,8 +73,19 @@ class ThreadPool {
   int active_ = 0;
   bool stopping_ = false;
   std::exception_ptr error_;
+  std::atomic<bool> looping_{false};  // a ParallelFor is running
 };
 
+// One thread per CPU this process may use: the CPUs of its affinity mask, capped by a cgroup
+// CPU quota (v2 cpu.max, or v1 cpu.cfs_quota_us / cpu.cfs_period_us) where one is set; at
+// least 1. A container limited to 2 CPUs on a 64-core host gets 2.
 [[nodiscard]] int DefaultThreadCount();
+
+// The CPUs a cgroup CPU quota allows, rounded up: from cgroup v2's cpu.max ("max 100000" for no
+// quota, or "<quota> <period>"), and from cgroup v1's cpu.cfs_quota_us (-1 for no quota) and
+// cpu.cfs_period_us. nullopt for no quota and for contents that are not a valid quota.
+[[nodiscard]] std::optional<int> CpuQuotaFromCgroupV2(std::string_view cpu_max);
+[[nodiscard]] std::optional<int> CpuQuotaFromCgroupV1(std::string_view quota_us,
+                                                      std::string_view period_us);
 
 }  // namespace fcmi
