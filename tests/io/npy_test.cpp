@@ -305,5 +305,47 @@ TEST_F(NpyTest, WriteErrors) {
   EXPECT_THROW(WriteNpy(dir_ / "x.npy", data, 2, 2), std::invalid_argument);
 }
 
+// A header alone must not make the loader allocate a grid past the cap images have: (65536,
+// 65536) of f4 is 16 GiB of cells, refused before any data is read.
+TEST_F(NpyTest, AGridPastTheCellCapIsRefusedFromItsHeader) {
+  for (const char* shape : {"(65536, 65536)", "(8193, 8192)"}) {
+    SCOPED_TRACE(shape);
+    const std::string message = GridError(NpyBytes(1, Dict("<f4", shape), FloatBytes({0.0F})));
+    EXPECT_NE(message.find("the most this loader takes is 67108864"), std::string::npos) << message;
+  }
+  // The cap itself still loads (the data is checked, and here missing, only after the header).
+  EXPECT_NE(
+      GridError(NpyBytes(1, Dict("<f4", "(8192, 8192)"), FloatBytes({0.0F}))).find("truncated"),
+      std::string::npos);
+}
+
+// The grid loader decodes to float directly: float64 probabilities land as the nearest floats,
+// in C and Fortran order, and an out-of-range one is named as the float it became.
+TEST_F(NpyTest, Float64GridsAreDecodedStraightToFloat) {
+  const std::vector<double> values = {0.1, 0.2, 0.3, 0.4, 0.7, kNaN};
+  for (const bool fortran : {false, true}) {
+    SCOPED_TRACE(fortran);
+    const fs::path path =
+        Write("f8.npy", NpyBytes(1, Dict("<f8", "(2, 3)", fortran), DoubleBytes(values)));
+    const OccupancyGrid grid = LoadNpyGrid(path);
+    const NpyFloatArray array = ReadNpyFloat(path);
+    ASSERT_EQ(array.values.size(), 6U);
+    for (int y = 0; y < 2; ++y) {
+      for (int x = 0; x < 3; ++x) {
+        const double expected = fortran ? values[x * 2 + y] : values[y * 3 + x];
+        if (std::isnan(expected)) {
+          EXPECT_TRUE(OccupancyGrid::IsUnknown(grid.at(x, y)));
+          EXPECT_TRUE(std::isnan(array.at(y, x)));
+        } else {
+          EXPECT_EQ(grid.at(x, y), static_cast<float>(expected));
+          EXPECT_EQ(array.at(y, x), static_cast<float>(expected));
+        }
+      }
+    }
+  }
+  EXPECT_NE(GridError(NpyBytes(1, Dict("<f8", "(1, 2)"), DoubleBytes({0.5, 2.3}))).find("= 2.3 "),
+            std::string::npos);
+}
+
 }  // namespace
 }  // namespace fcmi::io

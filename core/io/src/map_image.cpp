@@ -77,9 +77,8 @@ void ScaleToMaxval(DecodedImage& image, const detail::PnmHeader& header) {
   }
 }
 
-// The most pixels a map image may have (8192 x 8192): stb_image allocates the whole image
-// before it reads the data, so a few header bytes could otherwise ask for gigabytes.
-constexpr std::uint64_t kMaxImagePixels = std::uint64_t{1} << 26;
+// stb_image allocates the whole image before it reads the data: the cap is checked first.
+constexpr std::uint64_t kMaxImagePixels = kMaxMapCells;
 
 // Checked on the dimensions stb_image itself reads, so that no header it accepts escapes.
 void CheckImageSize(const fs::path& image) {
@@ -194,6 +193,8 @@ float PixelToOccupancy(const std::uint16_t* pixel, int channels, const MapYaml& 
     sum += pixel[c] >> 8;
   }
   const double average = static_cast<double>(sum) / colours;
+  // Raw mode reads the value as it is, without `negate`: ROS 2 nav2's map_server does so (ROS 1's
+  // map_server negates first), and maps written for nav2 are the ones met today.
   if (meta.mode == MapMode::kRaw) {
     const long percent = std::lround(average);
     return percent > 100 ? OccupancyGrid::kUnknown : static_cast<float>(percent) / 100.0F;

@@ -1,15 +1,17 @@
 #include "fcmi/io/map_io.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cctype>
+#include <charconv>
 #include <cmath>
 #include <optional>
 #include <stdexcept>
 #include <string>
 #include <system_error>
+#include <utility>
 
 #include "fcmi/io/npy.hpp"
-#include "fcmi/number_text.hpp"
 #include "files.hpp"
 
 namespace fcmi::io {
@@ -40,19 +42,25 @@ bool IsMapFile(const fs::path& path) { return IsMapYaml(path) || LowerExtension(
 
 namespace {
 
-// NaN marks unknown cells; anything else must already be a probability.
-std::vector<float> ToCells(const fs::path& path, const NpyArray& array) {
-  std::vector<float> cells(array.values.size());
+// The shortest text that reads back as `value`, as the float it was decoded to.
+std::string FloatText(float value) {
+  std::array<char, 32> text{};
+  const auto result = std::to_chars(text.data(), text.data() + text.size(), value);
+  return {text.data(), result.ptr};
+}
+
+// NaN marks unknown cells; anything else must already be a probability. Checked in place, on
+// the values as decoded to float.
+std::vector<float> ToCells(const fs::path& path, NpyFloatArray array) {
+  std::vector<float> cells = std::move(array.values);
   for (std::size_t i = 0; i < cells.size(); ++i) {
-    const double value = array.values[i];
+    const float value = cells[i];
     if (std::isnan(value)) {
       cells[i] = OccupancyGrid::kUnknown;
-    } else if (value >= 0.0 && value <= 1.0) {
-      cells[i] = static_cast<float>(value);
-    } else {
+    } else if (!(value >= 0.0F && value <= 1.0F)) {
       const auto width = static_cast<std::size_t>(array.width);
       Fail(path, "element [" + std::to_string(i / width) + "][" + std::to_string(i % width) +
-                     "] = " + NumberText(value) +
+                     "] = " + FloatText(value) +
                      " is not an occupancy probability in [0, 1] (use NaN for unknown cells)");
     }
   }
@@ -83,6 +91,13 @@ OccupancyGrid LoadNpyGrid(const fs::path& path, double resolution, Origin origin
                      "' is not supported for an occupancy grid; use float32 ('<f4') or float64 "
                      "('<f8') probabilities");
     }
+    const std::uint64_t cells =
+        static_cast<std::uint64_t>(info.width) * static_cast<std::uint64_t>(info.height);
+    if (cells > kMaxMapCells) {
+      Fail(path, "array shape (" + std::to_string(info.height) + ", " + std::to_string(info.width) +
+                     ") has " + std::to_string(cells) + " cells; the most this loader takes is " +
+                     std::to_string(kMaxMapCells) + " (8192 x 8192)");
+    }
     geometry.width = info.width;
     geometry.height = info.height;
     try {
@@ -92,8 +107,8 @@ OccupancyGrid LoadNpyGrid(const fs::path& path, double resolution, Origin origin
     }
   };
   try {
-    const NpyArray array = ReadNpy(path, check_header);
-    return {geometry, ToCells(path, array)};
+    std::vector<float> cells = ToCells(path, ReadNpyFloat(path, check_header));  // sets geometry
+    return {geometry, std::move(cells)};
   } catch (const MapError&) {
     throw;
   } catch (const IoError& e) {

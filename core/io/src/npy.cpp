@@ -1,5 +1,6 @@
 #include "fcmi/io/npy.hpp"
 
+#include <algorithm>
 #include <array>
 #include <bit>
 #include <cmath>
@@ -292,8 +293,11 @@ NpyHeader ReadHeader(std::ifstream& in, const fs::path& path, std::uint64_t file
   return HeaderParser(path, text).Parse();
 }
 
-std::vector<double> DecodeData(std::ifstream& in, const fs::path& path, const Dtype& dtype,
-                               std::uint64_t count, std::uint64_t available) {
+// Decodes the data straight into T, a block of bytes at a time, so that the file's bytes are
+// never held whole beside the values.
+template <typename T>
+std::vector<T> DecodeData(std::ifstream& in, const fs::path& path, const Dtype& dtype,
+                          std::uint64_t count, std::uint64_t available) {
   const std::uint64_t needed = count * dtype.size;
   if (available < needed) {
     Fail(path, "truncated .npy file: expected " + std::to_string(needed) + " data bytes, found " +
@@ -303,17 +307,23 @@ std::vector<double> DecodeData(std::ifstream& in, const fs::path& path, const Dt
     Fail(path, "corrupt .npy file: " + std::to_string(available - needed) +
                    " unexpected bytes after the data");
   }
-  const std::string bytes = ReadBytes(in, path, needed, "the data");
-  const auto* raw = reinterpret_cast<const unsigned char*>(bytes.data());
-  std::vector<double> values(count);
-  for (std::uint64_t i = 0; i < count; ++i) {
-    values[i] = dtype.decode(raw + i * dtype.size);
+  constexpr std::uint64_t kBlockElements = 1U << 16;
+  std::vector<T> values;
+  values.reserve(count);
+  for (std::uint64_t first = 0; first < count; first += kBlockElements) {
+    const std::uint64_t n = std::min(kBlockElements, count - first);
+    const std::string bytes = ReadBytes(in, path, n * dtype.size, "the data");
+    const auto* raw = reinterpret_cast<const unsigned char*>(bytes.data());
+    for (std::uint64_t i = 0; i < n; ++i) {
+      values.push_back(static_cast<T>(dtype.decode(raw + i * dtype.size)));
+    }
   }
   return values;
 }
 
-std::vector<double> RowMajor(const std::vector<double>& column_major, int height, int width) {
-  std::vector<double> out(column_major.size());
+template <typename T>
+std::vector<T> RowMajor(const std::vector<T>& column_major, int height, int width) {
+  std::vector<T> out(column_major.size());
   const auto h = static_cast<std::size_t>(height);
   const auto w = static_cast<std::size_t>(width);
   for (std::size_t x = 0; x < w; ++x) {
@@ -392,22 +402,37 @@ OpenedNpy OpenNpy(const fs::path& path) {
 
 }  // namespace
 
-NpyArray ReadNpy(const fs::path& path, const std::function<void(const NpyInfo&)>& check_header) {
+namespace {
+
+template <typename T>
+BasicNpyArray<T> ReadTyped(const fs::path& path,
+                           const std::function<void(const NpyInfo&)>& check_header) {
   OpenedNpy opened = OpenNpy(path);
   const NpyHeader& header = opened.header;
   if (check_header) {
     check_header(
         {header.descr, static_cast<int>(header.shape[0]), static_cast<int>(header.shape[1])});
   }
-  NpyArray array;
+  BasicNpyArray<T> array;
   array.dtype = header.descr;
   array.height = static_cast<int>(header.shape[0]);
   array.width = static_cast<int>(header.shape[1]);
-  array.values = DecodeData(opened.in, path, *opened.dtype, header.shape[0] * header.shape[1],
-                            opened.file_size - opened.data_offset);
+  array.values = DecodeData<T>(opened.in, path, *opened.dtype, header.shape[0] * header.shape[1],
+                               opened.file_size - opened.data_offset);
   // Column-major data (np.save of a transposed array): element [y][x] is at x * height + y.
   if (header.fortran_order) array.values = RowMajor(array.values, array.height, array.width);
   return array;
+}
+
+}  // namespace
+
+NpyArray ReadNpy(const fs::path& path, const std::function<void(const NpyInfo&)>& check_header) {
+  return ReadTyped<double>(path, check_header);
+}
+
+NpyFloatArray ReadNpyFloat(const fs::path& path,
+                           const std::function<void(const NpyInfo&)>& check_header) {
+  return ReadTyped<float>(path, check_header);
 }
 
 std::string EncodeNpy(std::span<const float> data, int height, int width) {

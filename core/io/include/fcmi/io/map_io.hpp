@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 
@@ -8,11 +9,16 @@
 
 namespace fcmi::io {
 
+// The most cells a map file may have (8192 x 8192), image or .npy: the loaders allocate the whole
+// grid from a few header bytes, which could otherwise ask for gigabytes.
+inline constexpr std::uint64_t kMaxMapCells = std::uint64_t{1} << 26;
+
 // How map_server turns a pixel into occupancy.
 enum class MapMode {
   kTrinary,  // occupied, free or unknown
   kScale,    // occupied, free, or a probability scaled between the thresholds
-  kRaw,      // the pixel value is a percentage 0..100; larger values are unknown
+  kRaw,      // the pixel value is a percentage 0..100; larger values are unknown. `negate` is
+             // ignored, as by ROS 2 nav2's map_server (ROS 1's applies it first)
 };
 
 // The fields of a map_server YAML file.

@@ -10,18 +10,21 @@
 
 namespace fcmi::io {
 
-// A 2-D NumPy array in C order, converted to double.
-struct NpyArray {
-  std::string dtype;           // as written in the header, e.g. "<f4"
-  int height = 0;              // shape[0]
-  int width = 0;               // shape[1]
-  std::vector<double> values;  // row-major: values[y * width + x] is element [y][x]
+// A 2-D NumPy array in C order, converted to T (double, or float).
+template <typename T>
+struct BasicNpyArray {
+  std::string dtype;      // as written in the header, e.g. "<f4"
+  int height = 0;         // shape[0]
+  int width = 0;          // shape[1]
+  std::vector<T> values;  // row-major: values[y * width + x] is element [y][x]
 
-  [[nodiscard]] double at(int y, int x) const {
+  [[nodiscard]] T at(int y, int x) const {
     return values[static_cast<std::size_t>(y) * static_cast<std::size_t>(width) +
                   static_cast<std::size_t>(x)];
   }
 };
+using NpyArray = BasicNpyArray<double>;
+using NpyFloatArray = BasicNpyArray<float>;
 
 // What a .npy header says, checked: its dtype and shape.
 struct NpyInfo {
@@ -37,6 +40,10 @@ struct NpyInfo {
 // refuse a dtype or size (by throwing) before a wrong file of gigabytes is read.
 [[nodiscard]] NpyArray ReadNpy(const std::filesystem::path& path,
                                const std::function<void(const NpyInfo&)>& check_header = {});
+// The same, each value rounded to float as it is decoded: no double copy of a large array.
+[[nodiscard]] NpyFloatArray ReadNpyFloat(
+    const std::filesystem::path& path,
+    const std::function<void(const NpyInfo&)>& check_header = {});
 
 // The bytes of a .npy file (version 1.0) of a 2-D array in C order, shape (height, width), as
 // '<f4' or '<f8'. Throws std::invalid_argument when the values do not fill the shape.
