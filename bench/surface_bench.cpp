@@ -74,9 +74,7 @@ void BM_FcmiOneRayPerCell(benchmark::State& state) { TimeEngine<Precision::kFloa
 
 // Every cell evaluated by the per-pose oracle: O(ray length) per cell-beam, as FSMI-style
 // methods are.
-void BM_PerPose(benchmark::State& state) {
-  const OccupancyGrid& grid = RandomGrid(static_cast<int>(state.range(0)));
-  const PoseEvaluator oracle(grid, MiParams{.beams = kBeams});
+void TimePerPose(benchmark::State& state, const OccupancyGrid& grid, const PoseEvaluator& oracle) {
   for (auto _ : state) {
     double sum = 0.0;
     for (int y = 0; y < grid.height(); ++y) {
@@ -85,6 +83,18 @@ void BM_PerPose(benchmark::State& state) {
     benchmark::DoNotOptimize(sum);
   }
   SetCellBeamCounters(state, grid, 1);
+}
+
+void BM_PerPose(benchmark::State& state) {
+  const OccupancyGrid& grid = RandomGrid(static_cast<int>(state.range(0)));
+  TimePerPose(state, grid, PoseEvaluator(grid, MiParams{.beams = kBeams}));
+}
+
+// The same with rates computed as the rays cross their cells (the server's per-pose calls),
+// on a random map, where no two neighbours share a rate.
+void BM_PerPoseBorrowing(benchmark::State& state) {
+  const OccupancyGrid& grid = RandomGrid(static_cast<int>(state.range(0)));
+  TimePerPose(state, grid, PoseEvaluator::OverBorrowedGrid(grid, MiParams{.beams = kBeams}));
 }
 
 void BM_ShippedMap(benchmark::State& state, const std::string& name) {
@@ -177,6 +187,7 @@ BENCHMARK(fcmi::BM_Baseline)
     ->Iterations(1);
 BENCHMARK(fcmi::BM_Baseline)->Args({1000, 1})->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(fcmi::BM_PerPose)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations(1);
+BENCHMARK(fcmi::BM_PerPoseBorrowing)->Arg(100)->Unit(benchmark::kMillisecond)->Iterations(1);
 BENCHMARK(fcmi::BM_StraightRays)->Arg(250)->Arg(1000)->Unit(benchmark::kMillisecond);
 BENCHMARK(fcmi::BM_Fcmi<Precision::kFloat32>)
     ->ArgsProduct({{100, 250, 500, 1000, 2000}, {1, 0}})

@@ -1,6 +1,8 @@
 #include "fcmi/oracle.hpp"
 
+#include <bit>
 #include <cmath>
+#include <cstdint>
 #include <stdexcept>
 
 #include "fcmi/cell_rates.hpp"
@@ -27,6 +29,29 @@ PoseEvaluator::PoseEvaluator(const OccupancyGrid& grid, const MiParams& params,
   ValidateInformationWeights(information_weights, geometry_);
 }
 
+PoseEvaluator::PoseEvaluator(const OccupancyGrid* borrowed, const MiParams& params)
+    : geometry_(borrowed->geometry()), params_(params), borrowed_(borrowed) {
+  Validate(params_);
+}
+
+PoseEvaluator PoseEvaluator::OverBorrowedGrid(const OccupancyGrid& grid, const MiParams& params) {
+  return {&grid, params};
+}
+
+CellRate<double> PoseEvaluator::RateOf(std::size_t cell, LastRate& last) const {
+  if (borrowed_ == nullptr) return rates_[cell];
+  // Neighbouring cells of real maps mostly hold equal values: the rate is computed again only
+  // where the value changes along the ray (compared as bits: unknown is a NaN).
+  const float value = borrowed_->cells()[cell];
+  const auto bits = std::bit_cast<std::uint32_t>(value);
+  if (!last.valid || bits != last.bits) {
+    last = {
+        true, bits,
+        MakeCellRate<double>(CellLambda(value, params_, geometry_.resolution), params_.ln_lambda)};
+  }
+  return last.rate;
+}
+
 double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
   thread_local std::vector<Piece> pieces;
   pieces.clear();
@@ -34,11 +59,12 @@ double PoseEvaluator::BeamDensity(GridPoint start, double theta) const {
     pieces.push_back({cell, length});
   });
   auto state = BeamState<double>::Blocked(params_.ln_lambda);
+  LastRate last;
   // From the far end back to the pose (clang 14 cannot compile views::reverse here).
   for (std::size_t k = pieces.size(); k-- > 0;) {
     const Piece& piece = pieces[k];
     const double rho = weights_.empty() ? 1.0 : weights_[piece.cell];
-    Advance(state, rates_[piece.cell], piece.length, rho);
+    Advance(state, RateOf(piece.cell, last), piece.length, rho);
   }
   return pieces.empty() ? 0.0 : std::max(0.0, state.d1);
 }

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <limits>
 #include <numbers>
+#include <random>
 #include <stdexcept>
 
 #include "fcmi/ray_trace.hpp"
@@ -80,6 +81,40 @@ TEST(TraceRay, ACornerIsNotACrossing) {
   }
   EXPECT_GT(mi[0], 1.0);
   EXPECT_NEAR(mi[0], mi[1], 1e-9 * mi[0]);
+}
+
+// Rates computed as the rays cross their cells give what the table of every cell's rate gives,
+// bit for bit: on a real map (runs of equal values, unknown cells), on a random one (every
+// cell its own value), and with per-metre semantics.
+TEST(PoseEvaluator, ABorrowingEvaluatorGivesWhatTheRateTableGives) {
+  struct Case {
+    OccupancyGrid grid;
+    MiParams params;
+  };
+  const std::vector<Case> cases = {
+      {testing::ShippedMap("classroom_incomplete_small"), MiParams{.beams = 90}},
+      {testing::RandomMap(40, 30, 4), MiParams{.beams = 64, .p_unknown = 0.3}},
+      {testing::RandomRooms(50, 40, 2),
+       MiParams{.beams = 48, .p_unknown = 0.6, .semantics = Semantics::kPerMetre}},
+  };
+  std::mt19937_64 rng(6);
+  for (const Case& c : cases) {
+    const PoseEvaluator table(c.grid, c.params);
+    const PoseEvaluator borrowing = PoseEvaluator::OverBorrowedGrid(c.grid, c.params);
+    const GridGeometry& g = c.grid.geometry();
+    std::uniform_real_distribution<double> x(0.0, g.width);
+    std::uniform_real_distribution<double> y(0.0, g.height);
+    std::uniform_real_distribution<double> turn(0.0, kFullCircle);
+    double sum = 0.0;
+    for (int i = 0; i < 40; ++i) {
+      const GridPoint pose{x(rng), y(rng)};
+      const double heading = turn(rng);
+      const double expected = table.Evaluate(pose, heading, 2.0);
+      EXPECT_EQ(borrowing.Evaluate(pose, heading, 2.0), expected) << pose.x << ", " << pose.y;
+      sum += expected;
+    }
+    EXPECT_GT(sum, 0.0);
+  }
 }
 
 TEST(PoseEvaluator, BeamsAreHeldToTheLimitOfTheParameters) {

@@ -740,6 +740,25 @@ TEST_F(Server, FieldOfViewSurfacesAndViewpoints) {
       ComputeBestHeading(grid, MiParams{.beams = 40}, std::numbers::pi / 2);
   ASSERT_EQ(best.values, expected.mi);
   ASSERT_EQ(best.headings.size(), expected.mi.size());
+  // A region of it: the same values and headings, cell by cell.
+  const CellRect rect{5, 7, 20, 9};
+  request.mutable_region()->set_x(static_cast<std::uint32_t>(rect.x));
+  request.mutable_region()->set_y(static_cast<std::uint32_t>(rect.y));
+  request.mutable_region()->set_width(static_cast<std::uint32_t>(rect.width));
+  request.mutable_region()->set_height(static_cast<std::uint32_t>(rect.height));
+  const SurfaceRead part = ReadSurface(*stub_, request);
+  ASSERT_TRUE(part.status.ok()) << part.status.error_message();
+  ASSERT_EQ(part.values.size(), 180U);
+  ASSERT_EQ(part.headings.size(), 180U);
+  for (int y = 0; y < rect.height; ++y) {
+    for (int x = 0; x < rect.width; ++x) {
+      const std::size_t at = static_cast<std::size_t>(y) * rect.width + x;
+      const std::size_t cell = grid.geometry().Index(rect.x + x, rect.y + y);
+      EXPECT_EQ(part.values[at], expected.mi[cell]) << x << ", " << y;
+      EXPECT_EQ(part.headings[at], best.headings[cell]) << x << ", " << y;
+    }
+  }
+  request.clear_region();
 
   grpc::ClientContext context;
   v1::GetViewpointsRequest vp;

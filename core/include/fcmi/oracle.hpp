@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cmath>
+#include <cstdint>
 #include <numbers>
 #include <span>
 #include <vector>
@@ -60,8 +61,14 @@ inline constexpr double kFieldOfViewTolerance = 1e-6;
 class PoseEvaluator {
  public:
   // `information_weights`: empty, or one per cell (see SurfaceOptions::information_weights).
+  // Computes every cell's rate up front (24 bytes per cell): for many poses.
   PoseEvaluator(const OccupancyGrid& grid, const MiParams& params,
                 std::span<const float> information_weights = {});
+  // Computes each rate as a ray crosses its cell, from `grid`, which must outlive the
+  // evaluator: for a few poses on a large map, with no memory in proportion to the map (a
+  // server answering many such calls at once). The same results, more time per crossing.
+  [[nodiscard]] static PoseEvaluator OverBorrowedGrid(const OccupancyGrid& grid,
+                                                      const MiParams& params);
 
   // MI density of one beam (d1, before multiplying by the beam width).
   [[nodiscard]] double BeamDensity(GridPoint start, double theta) const;
@@ -81,9 +88,19 @@ class PoseEvaluator {
   [[nodiscard]] const GridGeometry& geometry() const { return geometry_; }
 
  private:
+  PoseEvaluator(const OccupancyGrid* borrowed, const MiParams& params);
+  // The rate last computed along a ray, for a borrowing evaluator.
+  struct LastRate {
+    bool valid = false;
+    std::uint32_t bits = 0;
+    CellRate<double> rate{};
+  };
+  [[nodiscard]] CellRate<double> RateOf(std::size_t cell, LastRate& last) const;
+
   GridGeometry geometry_;
   MiParams params_;
-  std::vector<CellRate<double>> rates_;
+  std::vector<CellRate<double>> rates_;  // empty when borrowing
+  const OccupancyGrid* borrowed_ = nullptr;
   std::vector<float> weights_;  // empty: all 1
 };
 

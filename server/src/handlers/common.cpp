@@ -120,16 +120,20 @@ SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request, const MapConfi
 }
 
 SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext& context,
-                                   MapEntry& entry, const MapSnapshot& snapshot,
+                                   MapEntry& entry,
+                                   const std::shared_ptr<const MapSnapshot>& snapshot_ptr,
                                    const SurfaceQuery& query) {
+  const MapSnapshot& snapshot = *snapshot_ptr;
   const MapConfig& config = entry.config();
   const GridGeometry& geometry = config.geometry;
   SurfaceResult result;
   result.version = snapshot.version;
   result.region = query.region;
+  result.map_width = geometry.width;
   const FieldOfViewRequest& fov = query.fov;
   if (fov.fov >= kFullCircle) {
-    result.mi = Crop(snapshot.surface.mi, geometry.width, result.region);
+    result.owner = snapshot_ptr;
+    result.mi = snapshot.surface.mi;
     return result;
   }
   // A limited field of view is computed for this snapshot on the compute thread.
@@ -137,29 +141,28 @@ SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext&
     std::vector<float> mi;
     std::vector<float> headings;
   };
-  const auto computed =
-      RunForCall<Computed>(service, context, [&](const std::atomic<bool>& cancelled) {
-        SurfaceOptions options;
-        options.pool = &service.scheduler.pool();
-        options.progress = AbortWhen(cancelled, entry);
-        Computed out;
-        if (fov.heading) {
-          const int index =
-              NearestHeadingIndex(config.params.beams, GridHeading(geometry, *fov.heading));
-          out.mi = ComputeHeadingSurface(snapshot.grid, config.params, fov.fov, index, options).mi;
-        } else {
-          const BestHeadingSurface best =
-              ComputeBestHeading(snapshot.grid, config.params, fov.fov, 1, options);
-          out.mi = best.mi;
-          out.headings = best.WorldHeadings();
-        }
-        return out;
-      });
+  auto computed = RunForCall<Computed>(service, context, [&](const std::atomic<bool>& cancelled) {
+    SurfaceOptions options;
+    options.pool = &service.scheduler.pool();
+    options.progress = AbortWhen(cancelled, entry);
+    Computed out;
+    if (fov.heading) {
+      const int index =
+          NearestHeadingIndex(config.params.beams, GridHeading(geometry, *fov.heading));
+      out.mi = ComputeHeadingSurface(snapshot.grid, config.params, fov.fov, index, options).mi;
+    } else {
+      const BestHeadingSurface best =
+          ComputeBestHeading(snapshot.grid, config.params, fov.fov, 1, options);
+      out.mi = best.mi;
+      out.headings = best.WorldHeadings();
+    }
+    return out;
+  });
   ThrowIfDeleted(entry);  // during the last stretch, after the last progress report
-  result.mi = Crop(computed.mi, geometry.width, result.region);
-  if (!computed.headings.empty()) {
-    result.best_heading = Crop(computed.headings, geometry.width, result.region);
-  }
+  const auto owned = std::make_shared<const Computed>(std::move(computed));
+  result.mi = owned->mi;
+  result.best_heading = owned->headings;
+  result.owner = owned;
   return result;
 }
 

@@ -74,12 +74,23 @@ bool WriteWatched(ServiceContext& service, grpc::ServerContext& context, const M
 [[noreturn]] void ThrowWhyStreamStopped(const MapEntry& entry, grpc::ServerContext& context,
                                         const std::string& cancelled);
 
-// The field-of-view surface or viewpoints a request asks for, computed for one snapshot.
+// The surface a request asks for, for one snapshot: whole-map arrays, of which the region is
+// sent. A 360 degree surface is the snapshot's own, not a copy (a stream per client of a large
+// map would otherwise hold a copy each); `owner` keeps the arrays alive.
 struct SurfaceResult {
   std::uint64_t version = 0;
   CellRect region;
-  std::vector<float> mi;            // region, row-major
-  std::vector<float> best_heading;  // region, row-major; empty unless best-heading
+  int map_width = 0;
+  std::shared_ptr<const void> owner;
+  std::span<const float> mi;            // the whole map, row-major
+  std::span<const float> best_heading;  // the same; empty unless best-heading
+  // Row y of the region, of `values` (mi or best_heading).
+  [[nodiscard]] std::span<const float> RegionRow(std::span<const float> values, int y) const {
+    return values.subspan(
+        static_cast<std::size_t>(region.y + y) * static_cast<std::size_t>(map_width) +
+            static_cast<std::size_t>(region.x),
+        static_cast<std::size_t>(region.width));
+  }
 };
 // The bytes one row of a surface takes in a chunk.
 inline std::size_t SurfaceRowBytes(int width, v1::SurfaceEncoding encoding, bool headings) {
@@ -97,7 +108,8 @@ struct SurfaceQuery {
 [[nodiscard]] SurfaceQuery ToSurfaceQuery(const v1::GetSurfaceRequest& request,
                                           const MapConfig& config, const ServerLimits& limits);
 SurfaceResult ComputeSurfaceResult(ServiceContext& service, grpc::ServerContext& context,
-                                   MapEntry& entry, const MapSnapshot& snapshot,
+                                   MapEntry& entry,
+                                   const std::shared_ptr<const MapSnapshot>& snapshot,
                                    const SurfaceQuery& query);
 // Sends a result as chunks of at most 1 MiB; false if the stream broke.
 template <typename Send>

@@ -16,7 +16,8 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
     const MapConfig& config = entry->config();
     const double fov = ToFieldOfViewAngle(request.fov(), config, "fov");
     // The bound counts every ray at its longest, so a request within it takes at most about
-    // max_pose_work times 30 ns of one core.
+    // max_pose_work times 30 ns of one core (70 ns where every cell holds its own value, as
+    // each crossing then computes its rate: see below).
     RequireTraceWork(static_cast<std::uint64_t>(request.poses_size()),
                      FieldOfViewWindow(config.params.beams, fov).count, config.geometry,
                      service.limits, "poses per request");
@@ -29,7 +30,9 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
               "poses[" + std::to_string(i) + "] needs a heading with a limited field of view");
     }
     const auto snapshot = AwaitSnapshot(service, *entry, context);
-    const PoseEvaluator oracle(snapshot->grid, config.params);
+    // Rates computed as the rays cross their cells, not a table of the whole map's: many such
+    // calls at once on a large map would each hold 24 bytes per cell.
+    const auto oracle = PoseEvaluator::OverBorrowedGrid(snapshot->grid, config.params);
     reply->set_version(snapshot->version);
     for (int i = 0; i < request.poses_size(); ++i) {
       // Each pose is an exact evaluation on this thread: a deadline, a shutdown and a deleted

@@ -11,7 +11,7 @@ grpc::Status GetSurface(ServiceContext& service, grpc::ServerContext& context,
     const SurfaceQuery query = ToSurfaceQuery(request, entry->config(), service.limits);
     const auto registration = entry->OpenStream([&context] { context.TryCancel(); });
     const auto snapshot = AwaitSnapshot(service, *entry, context);
-    const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, *snapshot, query);
+    const SurfaceResult result = ComputeSurfaceResult(service, context, *entry, snapshot, query);
     const bool sent = SendSurfaceChunks(
         result, query.encoding, service.limits, [&](const v1::SurfaceChunk& chunk) {
           return WriteWatched(service, context, *entry, writer, chunk);

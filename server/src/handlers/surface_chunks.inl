@@ -17,10 +17,12 @@ bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding
   // ToGeometry's side limit makes a row fit.
   const std::size_t rows_per_chunk =
       std::max<std::size_t>(1, limits.ChunkPayloadBytes() / bytes_per_row);
-  float peak = 0.0F;
-  for (const float v : result.mi) peak = std::max(peak, v);
-  const double scale = peak > 0.0F ? peak / 65535.0 : 1.0;
   const auto rows = static_cast<std::size_t>(result.region.height);
+  float peak = 0.0F;
+  for (std::size_t y = 0; y < rows; ++y) {
+    for (const float v : result.RegionRow(result.mi, static_cast<int>(y))) peak = std::max(peak, v);
+  }
+  const double scale = peak > 0.0F ? peak / 65535.0 : 1.0;
   for (std::size_t first = 0; first < rows; first += rows_per_chunk) {
     const std::size_t count = std::min(rows_per_chunk, rows - first);
     v1::SurfaceChunk chunk;
@@ -32,25 +34,28 @@ bool SendSurfaceChunks(const SurfaceResult& result, v1::SurfaceEncoding encoding
     region->set_height(static_cast<std::uint32_t>(result.region.height));
     chunk.set_first_row(static_cast<std::uint32_t>(first));
     chunk.set_rows(static_cast<std::uint32_t>(count));
-    const auto begin = result.mi.begin() + static_cast<std::ptrdiff_t>(first * width);
-    const auto end = begin + static_cast<std::ptrdiff_t>(count * width);
-    if (uint16) {
-      std::string codes(count * width * 2, '\0');
-      std::size_t at = 0;
-      for (auto it = begin; it != end; ++it) {
-        const auto code =
-            static_cast<std::uint16_t>(std::clamp(std::lround(*it / scale), 0L, 65535L));
-        codes[at++] = static_cast<char>(code & 0xFF);
-        codes[at++] = static_cast<char>(code >> 8);
+    std::string codes;
+    if (uint16) codes.reserve(count * width * 2);
+    for (std::size_t y = first; y < first + count; ++y) {
+      const std::span<const float> row = result.RegionRow(result.mi, static_cast<int>(y));
+      if (uint16) {
+        for (const float v : row) {
+          const auto code =
+              static_cast<std::uint16_t>(std::clamp(std::lround(v / scale), 0L, 65535L));
+          codes.push_back(static_cast<char>(code & 0xFF));
+          codes.push_back(static_cast<char>(code >> 8));
+        }
+      } else {
+        chunk.mutable_values()->Add(row.begin(), row.end());
       }
+      if (headings) {
+        const std::span<const float> h = result.RegionRow(result.best_heading, static_cast<int>(y));
+        chunk.mutable_best_heading()->Add(h.begin(), h.end());
+      }
+    }
+    if (uint16) {
       chunk.set_uint16_le(std::move(codes));
       chunk.set_scale(scale);
-    } else {
-      chunk.mutable_values()->Add(begin, end);
-    }
-    if (headings) {
-      const auto hb = result.best_heading.begin() + static_cast<std::ptrdiff_t>(first * width);
-      chunk.mutable_best_heading()->Add(hb, hb + static_cast<std::ptrdiff_t>(count * width));
     }
     chunk.set_last(first + count >= rows);
     if (!send(std::move(chunk))) return false;

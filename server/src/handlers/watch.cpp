@@ -46,7 +46,7 @@ grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
         ok = WriteWatched(service, context, *entry, writer, event);
       } else {
         const SurfaceResult result =
-            ComputeSurfaceResult(service, context, *entry, *snapshot, *surface_query);
+            ComputeSurfaceResult(service, context, *entry, snapshot, *surface_query);
         ok = SendSurfaceChunks(result, surface_query->encoding, service.limits,
                                [&](v1::SurfaceChunk chunk) {
                                  v1::WatchEvent event;
