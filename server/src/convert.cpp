@@ -118,10 +118,12 @@ void FillSettings(const MapConfig& config, v1::MapSettings* settings) {
 
 std::vector<float> ToOccupancy(const v1::CellValues& cells, std::size_t count,
                                const std::string& field) {
-  std::vector<float> out(count);
+  std::vector<float> out;
+  // Checked before the values are given memory: a few bytes claiming a large patch take none.
   auto expect_count = [&](std::size_t got) {
     Require(got == count, StatusCode::INVALID_ARGUMENT,
             field + " has " + Str(got) + " values, expected " + Str(count));
+    out.resize(count);
   };
   switch (cells.encoding_case()) {
     case v1::CellValues::kOccupancy: {

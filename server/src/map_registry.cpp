@@ -113,18 +113,27 @@ StreamRegistration::~StreamRegistration() {
 MapRegistry::MapRegistry(const ServerLimits& limits, ComputeScheduler& scheduler, Store* store)
     : limits_(limits), scheduler_(scheduler), store_(store) {}
 
+void MapRegistry::RequireRoomLocked(const std::string& id, std::uint64_t cells) const {
+  Require(!maps_.contains(id) && !creating_.contains(id), StatusCode::ALREADY_EXISTS,
+          "map " + id + " already exists");
+  Require(maps_.size() + creating_.size() < limits_.max_maps, StatusCode::RESOURCE_EXHAUSTED,
+          "the server already holds the limit of " + std::to_string(limits_.max_maps) + " maps");
+  Require(total_cells_ + cells <= limits_.max_total_cells, StatusCode::RESOURCE_EXHAUSTED,
+          "map " + id + " would take the server past its budget of " +
+              std::to_string(limits_.max_total_cells) + " cells");
+}
+
+void MapRegistry::RequireRoomFor(const std::string& id, const MapConfig& config) const {
+  const std::scoped_lock lock(mutex_);
+  RequireRoomLocked(id, config.geometry.CellCount());
+}
+
 std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapConfig& config,
                                               OccupancyGrid grid) {
   const std::uint64_t cells = config.geometry.CellCount();
   {
     const std::scoped_lock lock(mutex_);
-    Require(!maps_.contains(id) && !creating_.contains(id), StatusCode::ALREADY_EXISTS,
-            "map " + id + " already exists");
-    Require(maps_.size() + creating_.size() < limits_.max_maps, StatusCode::RESOURCE_EXHAUSTED,
-            "the server already holds the limit of " + std::to_string(limits_.max_maps) + " maps");
-    Require(total_cells_ + cells <= limits_.max_total_cells, StatusCode::RESOURCE_EXHAUSTED,
-            "map " + id + " would take the server past its budget of " +
-                std::to_string(limits_.max_total_cells) + " cells");
+    RequireRoomLocked(id, cells);
     creating_.insert(id);
     total_cells_ += cells;
   }

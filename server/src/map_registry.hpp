@@ -129,6 +129,9 @@ class MapRegistry {
  public:
   MapRegistry(const ServerLimits& limits, ComputeScheduler& scheduler, Store* store);
 
+  // Throws what Create would for the ID and size (taken, too many maps or cells), so that a
+  // refused creation is refused before its grid is built. Create checks again.
+  void RequireRoomFor(const std::string& id, const MapConfig& config) const;
   // Throws RpcError: ALREADY_EXISTS, RESOURCE_EXHAUSTED.
   std::shared_ptr<MapEntry> Create(const std::string& id, const MapConfig& config,
                                    OccupancyGrid grid);
@@ -153,6 +156,7 @@ class MapRegistry {
                std::uint64_t version, std::uint64_t snapshot_version);
 
  private:
+  void RequireRoomLocked(const std::string& id, std::uint64_t cells) const;  // mutex_ held
   void ScheduleRefresh(const std::shared_ptr<MapEntry>& entry);
   void Refresh(MapEntry& entry);
   // Drops the entry's map state and tells the callers waiting for its surface why.

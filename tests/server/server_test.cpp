@@ -17,6 +17,7 @@
 #include "call_slots.hpp"
 #include "fcmi/field_of_view.hpp"
 #include "fcmi/oracle.hpp"
+#include "fcmi/support/process_memory.hpp"
 #include "fcmi/surface.hpp"
 #include "fcmi/viewpoints.hpp"
 #include "server_fixture.hpp"
@@ -624,6 +625,40 @@ TEST_F(Server, AnUpdateThatChangesNothingIsRefused) {
   EXPECT_EQ(s.error_code(), StatusCode::INVALID_ARGUMENT);
   EXPECT_NE(s.error_message().find("cells lists no cells"), std::string::npos) << s.error_message();
   EXPECT_EQ(Info("m").version(), 0U);
+}
+
+// A few bytes claiming a large map or patch are refused before the cells they claim are given
+// memory: a creation under a taken ID, and a patch with too few values.
+TEST_F(Server, ARefusedRequestTakesNoMemoryForTheCellsItClaims) {
+  v1::CreateMapRequest wide;
+  wide.set_map_id("wide");
+  wide.mutable_geometry()->set_width(2048);
+  wide.mutable_geometry()->set_height(2048);
+  wide.mutable_geometry()->set_resolution(0.05);
+  wide.mutable_settings()->mutable_sensor()->set_beams(4);
+  ASSERT_TRUE(Create(wide).ok());
+  AwaitSurface("wide", 0);  // the compute thread's memory is taken before the probes
+
+  constexpr std::size_t kLeast = std::size_t{8} << 20;  // below the 16 MiB either would take
+  v1::CreateMapRequest taken = wide;
+  taken.mutable_geometry()->set_width(4096);
+  {
+    const support::PeakMemoryProbe probe;
+    ASSERT_TRUE(probe.Available());
+    EXPECT_EQ(Create(taken).error_code(), StatusCode::ALREADY_EXISTS);
+    EXPECT_LT(probe.AddedBytes(), kLeast);
+  }
+  v1::UpdateMapRequest short_patch = PatchUpdate("wide", 0, 0, 1, 1, 0.5F);
+  short_patch.mutable_patches(0)->set_width(2048);
+  short_patch.mutable_patches(0)->set_height(2048);
+  {
+    const support::PeakMemoryProbe probe;
+    const grpc::Status refused = Update(short_patch);
+    EXPECT_EQ(refused.error_code(), StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(refused.error_message().find("has 1 values"), std::string::npos)
+        << refused.error_message();
+    EXPECT_LT(probe.AddedBytes(), kLeast);
+  }
 }
 
 TEST_F(Server, ViewpointRepliesOverTheMessageLimitAreRefusedWithAWayOut) {

@@ -26,6 +26,7 @@ grpc::Status CreateMap(ServiceContext& service, const v1::CreateMapRequest& requ
     config.created_unix_ms = std::chrono::duration_cast<std::chrono::milliseconds>(
                                  std::chrono::system_clock::now().time_since_epoch())
                                  .count();
+    service.registry.RequireRoomFor(id, config);
     const std::size_t cells = config.geometry.CellCount();
     std::vector<float> values = request.has_cells()
                                     ? ToOccupancy(request.cells(), cells, "cells")
