@@ -18,7 +18,7 @@ struct Harness {
       : scheduler(1),
         registry(Limits(), scheduler, nullptr),
         stalled_writes(Limits().stalled_write_timeout),
-        context{registry, scheduler, Limits(), stalled_writes} {
+        context{registry, scheduler, Limits(), stalled_writes, cell_work} {
     v1::CreateMapRequest create;
     create.set_map_id("fuzz");
     create.mutable_geometry()->set_width(16);
@@ -40,6 +40,7 @@ struct Harness {
   ComputeScheduler scheduler;
   MapRegistry registry;
   StalledWriteCanceller stalled_writes;
+  CellWorkGate cell_work{1};
   ServiceContext context;
 };
 

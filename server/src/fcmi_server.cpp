@@ -6,6 +6,7 @@
 #include <grpcpp/impl/server_builder_plugin.h>
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
@@ -17,7 +18,9 @@
 
 #include "access.hpp"
 #include "call_slots.hpp"
+#include "cell_work_gate.hpp"
 #include "compute_scheduler.hpp"
+#include "fcmi/thread_pool.hpp"
 #include "fcmi_service.hpp"
 #include "map_registry.hpp"
 #include "metrics.hpp"
@@ -80,9 +83,11 @@ void FcmiServer::Open() {
   policy_ = std::make_unique<AccessPolicy>(
       options_.tokens_file.empty() ? AccessPolicy() : AccessPolicy::Load(options_.tokens_file));
   stalled_writes_ = std::make_unique<StalledWriteCanceller>(options_.limits.stalled_write_timeout);
+  // One plain viewpoint pick at a time per core (at least two): each holds a few bytes per cell.
+  cell_work_ = std::make_unique<CellWorkGate>(std::max(2, DefaultThreadCount()));
   service_ = std::make_unique<FcmiService>(
-      ServiceContext{*registry_, *scheduler_, options_.limits, *stalled_writes_}, *call_slots_,
-      metrics_.get(), policy_.get());
+      ServiceContext{*registry_, *scheduler_, options_.limits, *stalled_writes_, *cell_work_},
+      *call_slots_, metrics_.get(), policy_.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;

@@ -12,6 +12,7 @@ namespace fcmi::server {
 
 class ComputeScheduler;
 class CallSlots;
+class CellWorkGate;
 class FcmiService;
 class StalledWriteCanceller;
 class Metrics;
@@ -62,6 +63,7 @@ class FcmiServer {
   std::unique_ptr<AccessPolicy> policy_;
   std::unique_ptr<StalledWriteCanceller> stalled_writes_;  // outlives every call
   std::unique_ptr<CallSlots> call_slots_;                  // likewise
+  std::unique_ptr<CellWorkGate> cell_work_;                // likewise
   std::unique_ptr<FcmiService> service_;
   std::unique_ptr<grpc::Server> server_;
   // Answers the health-only listener's other methods as unimplemented; gRPC needs a service

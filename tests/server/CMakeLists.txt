@@ -1,4 +1,5 @@
-fcmi_add_test(server_tests server_test.cpp security_test.cpp deadline_timer_test.cpp LIBS fcmi_server_lib fcmi_io
+fcmi_add_test(server_tests server_test.cpp security_test.cpp deadline_timer_test.cpp
+  cell_work_gate_test.cpp LIBS fcmi_server_lib fcmi_io
   fcmi_support)
 fcmi_add_test(registry_tests registry_concurrency_test.cpp LIBS fcmi_server_lib)
 fcmi_add_test(store_log_tests write_ahead_log_test.cpp LIBS fcmi_server_lib)

@@ -216,6 +216,13 @@ void ComputeViewpoints(ServiceContext& service, grpc::ServerContext& context, Ma
   std::vector<Viewpoint> picks;
   std::uint64_t version = snapshot.version;
   if (query.plain && fleet.fov >= kFullCircle) {
+    const auto pass = service.cell_work.Enter(
+        [&] {
+          ThrowIfEnded(context);
+          ThrowIfStopping(service);
+          ThrowIfDeleted(entry);
+        },
+        kPoll);
     picks = TopViewpoints(snapshot.surface, snapshot.grid, query.picks);
   } else {
     using Result = std::pair<std::vector<Viewpoint>, std::uint64_t>;

@@ -8,6 +8,7 @@
 #include <functional>
 #include <string>
 
+#include "cell_work_gate.hpp"
 #include "compute_scheduler.hpp"
 #include "fcmi/v1/fcmi.grpc.pb.h"
 #include "map_registry.hpp"
@@ -22,6 +23,7 @@ struct ServiceContext {
   ComputeScheduler& scheduler;
   ServerLimits limits;
   StalledWriteCanceller& stalled_writes;
+  CellWorkGate& cell_work;
 };
 
 grpc::Status CreateMap(ServiceContext& service, const v1::CreateMapRequest& request,
