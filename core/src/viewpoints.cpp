@@ -120,6 +120,9 @@ bool TakenPoints::FarEnough(int x, int y) const {
 }
 
 void TakenPoints::Add(GridPoint point) {
+  // A claim whose grid coordinates overflow (a finite world point half the range of doubles
+  // from a map's origin) is farther than any cell; its bucket would be undefined.
+  if (!std::isfinite(point.x) || !std::isfinite(point.y)) return;
   buckets_[Key(BucketOf(point.x), BucketOf(point.y))].push_back(point);
 }
 

@@ -376,6 +376,29 @@ TEST(ConditionedViewpoints, ClaimedPosesConditionTheFirstPick) {
   EXPECT_TRUE(limited[1].heading.has_value());
 }
 
+// A claim so far from the map's origin that its grid coordinates overflow (finite world
+// coordinates, half the range of doubles apart) conditions nothing, and is no undefined
+// conversion on the way.
+TEST(ConditionedViewpoints, AClaimBeyondTheRangeOfGridCoordinatesConditionsNothing) {
+  const OccupancyGrid rooms = testing::RandomRooms(40, 30, 4);
+  GridGeometry far = rooms.geometry();
+  far.origin.x = -1e308;
+  const OccupancyGrid grid(far, {rooms.cells().begin(), rooms.cells().end()});
+  const MiParams params{.beams = 32};
+  ViewpointQuery query;
+  query.k = 2;
+  FleetOptions fleet;
+  const std::vector<Viewpoint> alone = ConditionedViewpoints(grid, params, query, fleet);
+  fleet.claimed.push_back({{1e308, 0.0}, std::nullopt});
+  const std::vector<Viewpoint> claimed = ConditionedViewpoints(grid, params, query, fleet);
+  ASSERT_EQ(claimed.size(), alone.size());
+  for (std::size_t i = 0; i < alone.size(); ++i) {
+    EXPECT_EQ(claimed[i].cell_x, alone[i].cell_x);
+    EXPECT_EQ(claimed[i].cell_y, alone[i].cell_y);
+    EXPECT_EQ(claimed[i].mi, alone[i].mi);
+  }
+}
+
 // Weights a map state already carries condition every pick, with either sensor: the scans
 // multiply into them instead of replacing them.
 TEST(ConditionedViewpoints, StartFromTheStatesOwnWeights) {
