@@ -335,6 +335,7 @@ class SqliteStore final : public Store {
  public:
   SqliteStore(const std::string& data_dir, const StoreOptions& options)
       : lock_(CreatedDirectory(data_dir)), path_(data_dir + "/fcmi.sqlite3") {
+    CreateIfMissing(data_dir);
     RefuseEmptyFile();
     // Before SQLite opens the log: it would drop what follows the damage and, on closing,
     // fold the rest into the main file and delete the log.
@@ -355,12 +356,7 @@ class SqliteStore final : public Store {
       if (read_only_) return;
       Exec("PRAGMA journal_mode=WAL");
       Exec("PRAGMA synchronous=FULL");
-      Exec(
-          "CREATE TABLE IF NOT EXISTS maps (id TEXT PRIMARY KEY, config BLOB NOT NULL, "
-          "cells BLOB NOT NULL, version INTEGER NOT NULL)");
-      Exec(
-          "CREATE TABLE IF NOT EXISTS updates (id TEXT NOT NULL, version INTEGER NOT NULL, "
-          "data BLOB NOT NULL, PRIMARY KEY (id, version))");
+      CreateTables();
       EmptyLog();
     } catch (...) {
       // A refused store must not keep its handle: the destructor does not run for it.
@@ -567,6 +563,43 @@ class SqliteStore final : public Store {
       if (text == nullptr || std::string(text) != "ok") {
         throw std::runtime_error("store " + path_ + " is damaged: " + (text ? text : "?"));
       }
+    }
+  }
+
+  void CreateTables() {
+    Exec(
+        "CREATE TABLE IF NOT EXISTS maps (id TEXT PRIMARY KEY, config BLOB NOT NULL, "
+        "cells BLOB NOT NULL, version INTEGER NOT NULL)");
+    Exec(
+        "CREATE TABLE IF NOT EXISTS updates (id TEXT NOT NULL, version INTEGER NOT NULL, "
+        "data BLOB NOT NULL, PRIMARY KEY (id, version))");
+  }
+
+  // A new store is made whole under another name and renamed into place: a first start cut
+  // short (a full disk, a kill) then leaves no empty file, which RefuseEmptyFile would take for
+  // a truncated store. What such a start left under the other name is started afresh.
+  void CreateIfMissing(const std::string& data_dir) {
+    if (std::filesystem::exists(path_)) return;
+    const std::string creating = path_ + ".creating";
+    std::error_code ignored;
+    std::filesystem::remove(creating, ignored);
+    std::filesystem::remove(creating + "-journal", ignored);
+    Connect(creating.c_str(), SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE);
+    try {
+      Exec("PRAGMA synchronous=FULL");
+      CreateTables();
+    } catch (...) {
+      sqlite3_close(db_);
+      db_ = nullptr;
+      throw;
+    }
+    sqlite3_close(db_);  // no journal is left in rollback mode once the tables are made
+    db_ = nullptr;
+    std::error_code error = SyncFile(creating);
+    if (!error) std::filesystem::rename(creating, path_, error);
+    if (!error) error = SyncFile(data_dir);
+    if (error) {
+      throw std::runtime_error("cannot create store " + path_ + ": " + error.message());
     }
   }
 

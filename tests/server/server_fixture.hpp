@@ -39,10 +39,14 @@ class ServerTest : public ::testing::Test {
     stub_ = v1::Fcmi::NewStub(channel_);
   }
 
-  void UseStore() {
+  // A data directory of the test's own, removed at its end; Start uses it.
+  void UseFreshDataDir() {
     data_dir_ = (std::filesystem::temp_directory_path() /
                  ("fcmi-server-test-" + std::to_string(std::random_device{}())))
                     .string();
+  }
+  void UseStore() {
+    UseFreshDataDir();
     Start();
   }
 

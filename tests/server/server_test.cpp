@@ -1438,6 +1438,21 @@ TEST_F(Server, AnEmptiedStoreFileIsRefused) {
   EXPECT_EQ(server_->restored_maps(), 0U);
 }
 
+// A new store is made under another name and renamed into place, so a first start cut short
+// leaves no empty store file, only that other file, which the next start makes afresh.
+TEST_F(Server, AFirstStartCutShortLeavesNoEmptyStore) {
+  UseFreshDataDir();
+  std::filesystem::create_directories(data_dir_);
+  std::ofstream(data_dir_ + "/fcmi.sqlite3.creating") << "what a killed first start left";
+  Start();
+  ASSERT_TRUE(Create(MapRequest("kept", fcmi::testing::RandomMap(10, 10, 1), 8)).ok());
+  EXPECT_FALSE(std::filesystem::exists(data_dir_ + "/fcmi.sqlite3.creating"));
+  stub_.reset();
+  server_.reset();
+  Start();
+  EXPECT_EQ(server_->restored_maps(), 1U);
+}
+
 TEST_F(Server, AStoreFileThatIsNotADatabaseIsRefusedByName) {
   UseStore();
   stub_.reset();
