@@ -27,7 +27,9 @@ def building(width, height):
     truth = np.zeros((height, width), dtype=np.float32)
     truth[[0, -1], :] = 1.0
     truth[:, [0, -1]] = 1.0
-    for x in range(width // 3, width, width // 3):
+    # Inner walls only: for a width of 1 (mod 3) the last multiple of width // 3 is the outer
+    # wall, whose door would open the building to the outside.
+    for x in range(width // 3, width - 1, width // 3):
         truth[:, x] = 1.0
         truth[height // 2 - 3:height // 2 + 3, x] = 0.0  # a door
     return truth
@@ -90,7 +92,12 @@ def explore(stub, metadata, args, made):
     watch = stub.Watch(fcmi_pb2.WatchRequest(viewpoints=fcmi_pb2.GetViewpointsRequest(
         map_id=args.map_id, k=3, any_cell=True, min_separation_m=1.0)), metadata=metadata)
     try:
-        first = next(watch)
+        # A stream that ends without an event raises StopIteration, not an RpcError.
+        first = next(watch, None)
+        if first is None:
+            print(f"fcmi_example: error: the watch of {args.map_id} ended before its first event",
+                  file=sys.stderr)
+            return False
         print(f"version {first.version}: best viewpoint {describe(best_of(first.viewpoints))}")
 
         # The robot drives along the middle of the building, scanning as it goes.

@@ -1,6 +1,11 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
+#include <stdexcept>
+#include <string>
 
 namespace fcmi::cli {
 
@@ -19,5 +24,15 @@ class Command {
   // Throws on failure; the caller turns exceptions into an exit status.
   [[nodiscard]] virtual int Run() = 0;
 };
+
+// Flushes standard output and throws std::runtime_error if anything written to it was lost (a
+// full disk, a closed pipe): a command whose summary never arrived has not succeeded.
+inline void CheckStandardOutput() {
+  errno = 0;
+  if (std::fflush(stdout) == 0 && std::ferror(stdout) == 0) return;
+  const int error = errno;
+  throw std::runtime_error(std::string("writing standard output failed: ") +
+                           (error != 0 ? std::strerror(error) : "an earlier write failed"));
+}
 
 }  // namespace fcmi::cli

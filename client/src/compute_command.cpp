@@ -41,7 +41,7 @@ std::vector<Output> ResolveOutputs(const ComputeArgs& args) {
       {{"--out", &args.out}, {"--best-heading-out", &args.best_heading_out}, {"--png", &args.png}});
 }
 
-OccupancyGrid LoadInput(const ComputeArgs& args, bool resolution_given,
+OccupancyGrid LoadInput(const ComputeArgs& args, const io::MapLoadOptions& options,
                         const std::vector<Output>& outputs) {
   CheckNotInput(outputs, args.input, "the input map");
   if (!outputs.empty() && io::IsMapYaml(args.input)) {
@@ -52,10 +52,6 @@ OccupancyGrid LoadInput(const ComputeArgs& args, bool resolution_given,
       // LoadMap reports it.
     }
     if (!image.empty()) CheckNotInput(outputs, image, "the map image");
-  }
-  io::MapLoadOptions options;
-  if (resolution_given) {
-    options.resolution_override = args.resolution;
   }
   return io::LoadMap(args.input, options);
 }
@@ -230,10 +226,7 @@ void ComputeCommand::AddOptions() {
                    "Parallel rays per cell width at each angle")
       ->check(ClosedRange(1, 8))
       ->capture_default_str();
-  resolution_option_ = app_->add_option(
-      "--resolution", args_.resolution,
-      "Metres per cell: sets it for .npy input (default 1), overrides a YAML file's value");
-  resolution_option_->check(Positive());
+  placement_.Add(*app_);
   app_->add_option("--out", args_.out,
                    "Write the surface as a float32 .npy array, shape (height, width), "
                    "element [y][x] for cell (x, y); '-' or /dev/stdout for standard output");
@@ -286,8 +279,9 @@ int ComputeCommand::Run() const {
   if (args_.heading_step > args_.params.beams) {
     throw UsageError("--heading-step must not exceed --beams");
   }
+  const io::MapLoadOptions load = placement_.LoadOptions();
   const std::vector<Output> outputs = ResolveOutputs(args_);
-  const OccupancyGrid grid = LoadInput(args_, resolution_option_->count() > 0, outputs);
+  const OccupancyGrid grid = LoadInput(args_, load, outputs);
   const MiParams params = ParamsFrom(args_);
   // A map too large to draw fails before the compute and before --out is written.
   if (!args_.png.empty())
@@ -327,7 +321,7 @@ int ComputeCommand::Run() const {
   report.surface_path = args_.out;
   report.heatmap_path = args_.png;
   const std::string text = args_.json ? FormatJson(report) : FormatSummary(report);
-  std::fputs(text.c_str(), SummaryStream(outputs));
+  PrintSummary(outputs, text);
   return 0;
 }
 

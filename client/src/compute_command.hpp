@@ -4,6 +4,7 @@
 #include <string>
 
 #include "fcmi/params.hpp"
+#include "map_options.hpp"
 
 namespace fcmi::cli {
 
@@ -14,7 +15,6 @@ struct ComputeArgs {
   int threads = 0;
   std::string precision = "f32";
   int rays_per_cell = 2;
-  double resolution = 1.0;
   std::string out;
   std::string png;
   int top = 5;
@@ -44,7 +44,7 @@ class ComputeCommand {
 
   CLI::App* app_;
   ComputeArgs args_;
-  CLI::Option* resolution_option_ = nullptr;
+  MapPlacementOptions placement_;  // --resolution, --origin
   CLI::Option* separation_option_ = nullptr;
   CLI::Option* heading_option_ = nullptr;
 };

@@ -3,6 +3,7 @@
 #include "angles.hpp"
 #include "fcmi/io/map_io.hpp"
 #include "json_writer.hpp"
+#include "map_options.hpp"
 #include "progress_bar.hpp"
 #include "remote.hpp"
 #include "remote_commands.hpp"
@@ -14,19 +15,13 @@ namespace fcmi::cli {
 
 namespace {
 
-// Maps up to this many cells go in the create call itself; larger ones are streamed in row
-// bands after it, with a progress bar, each band one update.
-constexpr std::size_t kCellsPerMessage = std::size_t{1} << 20;
-
 class CreateCommand final : public RemoteCommand {
  public:
   explicit CreateCommand(CLI::App& app)
       : RemoteCommand(app, "create", "Create a map on the server from a map file") {
     AddMapId("Map ID: 1-64 of [A-Za-z0-9._-]");
     app_->add_option("map", path_, "map_server .yaml or .npy grid")->required();
-    resolution_ = app_->add_option("--resolution", resolution_m_,
-                                   "Metres per cell (sets .npy, overrides YAML)");
-    resolution_->check(Positive());
+    placement_.Add(*app_);
     app_->add_option("--beams", beams_, "Beams per 360 degree scan")
         ->check(ClosedRange(1, 100000))
         ->capture_default_str();
@@ -46,11 +41,11 @@ class CreateCommand final : public RemoteCommand {
   }
 
   int Run() override {
-    io::MapLoadOptions load;
-    if (resolution_->count() > 0) load.resolution_override = resolution_m_;
-    const OccupancyGrid grid = io::LoadMap(path_, load);
+    const OccupancyGrid grid = io::LoadMap(path_, placement_.LoadOptions());
     Remote remote(remote_);
     v1::CreateMapRequest request = Request(grid);
+    // Larger maps are streamed in bands after the create call, with a progress bar, each band
+    // one update.
     const bool streamed = grid.cells().size() > kCellsPerMessage;
     if (!streamed) FillOccupancy(grid.cells(), request.mutable_cells());
     v1::MapInfo info;
@@ -113,33 +108,32 @@ class CreateCommand final : public RemoteCommand {
   // Streams the cells in bands of rows; returns the version after the last band.
   std::uint64_t Upload(Remote& remote, const OccupancyGrid& grid) const {
     ProgressBar bar;
-    const int rows_per_band = std::max<int>(1, static_cast<int>(kCellsPerMessage) / grid.width());
     v1::StreamUpdatesResponse reply;
     auto context = remote.Context();
     auto writer = remote.stub().StreamUpdates(context.get(), &reply);
-    for (int y = 0; y < grid.height(); y += rows_per_band) {
-      const int rows = std::min(rows_per_band, grid.height() - y);
+    const auto width = static_cast<std::size_t>(grid.width());
+    ForEachBand(grid.width(), grid.height(), [&](int y, int rows) {
       v1::UpdateMapRequest update;
       update.set_map_id(id_);
       v1::Patch* patch = update.add_patches();
       patch->set_y(static_cast<std::uint32_t>(y));
       patch->set_width(static_cast<std::uint32_t>(grid.width()));
       patch->set_height(static_cast<std::uint32_t>(rows));
-      FillOccupancy(grid.cells().subspan(static_cast<std::size_t>(y) * grid.width(),
-                                         static_cast<std::size_t>(rows) * grid.width()),
+      FillOccupancy(grid.cells().subspan(static_cast<std::size_t>(y) * width,
+                                         static_cast<std::size_t>(rows) * width),
                     patch->mutable_cells());
-      if (!writer->Write(update)) break;
+      if (!writer->Write(update)) return false;
       if (bar.enabled()) bar.Update(static_cast<double>(y + rows) / grid.height());
-    }
+      return true;
+    });
     writer->WritesDone();
     remote.Check(writer->Finish(), "upload " + id_);
     bar.Finish();
     return reply.version();
   }
 
-  CLI::Option* resolution_ = nullptr;
+  MapPlacementOptions placement_;  // --resolution, --origin
   std::string path_;
-  double resolution_m_ = 1.0;
   int beams_ = 200;
   double ln_lambda_ = 69.31471805599453;
   double prior_ = 0.5;

@@ -37,6 +37,12 @@ class EvalCommand final : public RemoteCommand {
     v1::EvaluatePosesResponse reply;
     auto context = remote.Context();
     remote.Check(remote.stub().EvaluatePoses(context.get(), request, &reply), "eval on " + id_);
+    // Each value is printed beside its pose: one more or fewer would pair them wrongly.
+    if (reply.mi_size() != request.poses_size()) {
+      throw RemoteError("eval on " + id_ + ": the server sent " + std::to_string(reply.mi_size()) +
+                            " MI values for " + std::to_string(request.poses_size()) + " poses",
+                        kFailed);
+    }
     if (remote_.json) {
       JsonWriter json;
       json.BeginObject();

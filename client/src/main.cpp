@@ -3,6 +3,7 @@
 #include <grpc/support/log.h>
 
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <exception>
@@ -70,6 +71,9 @@ int Parse(CLI::App& app, int argc, char** argv) {
 
 int main(int argc, char** argv) {
   QuietGrpcLog();
+  // A reader that goes away (`| head`) makes writes fail with EPIPE instead of killing the
+  // process, so that temporaries are removed and the failure is reported.
+  std::signal(SIGPIPE, SIG_IGN);
   try {
     CLI::App app{"Mutual-information surfaces over occupancy grids for robot exploration.", "fcmi"};
     app.set_version_flag("--version", FCMI_VERSION);
@@ -90,7 +94,9 @@ int main(int argc, char** argv) {
     for (const auto& command : commands) {
       if (!command->selected()) continue;
       try {
-        return command->Run();
+        const int status = command->Run();
+        fcmi::cli::CheckStandardOutput();
+        return status;
       } catch (const fcmi::cli::UsageError& e) {
         PrintError(std::string(e.what()) + " (see --help)");
         return kUsageError;

@@ -1,5 +1,7 @@
 #include "named_outputs.hpp"
 
+#include <sys/stat.h>
+
 #include <algorithm>
 #include <cstdio>
 
@@ -34,10 +36,36 @@ void CheckNotInput(const std::vector<NamedOutput>& outputs, const std::filesyste
   }
 }
 
+namespace {
+
+// Whether descriptor `fd` cannot take the summary: it is closed, or an output writes to what it
+// is open on (by name, "-" or /dev/stderr, or by path, /dev/fd/3 3>&1 or the terminal's
+// device), where the summary would land inside that output's bytes. /dev/null takes anything.
+bool StreamTaken(int fd, const std::vector<NamedOutput>& outputs) {
+  struct stat st {};
+  if (::fstat(fd, &st) != 0) return true;
+  struct stat null {};
+  if (::stat("/dev/null", &null) == 0 && st.st_dev == null.st_dev && st.st_ino == null.st_ino) {
+    return false;
+  }
+  return std::any_of(outputs.begin(), outputs.end(), [&](const NamedOutput& output) {
+    const io::OutputTarget& t = output.target;
+    const bool by_descriptor = t.kind == io::OutputTarget::Kind::kDescriptor && t.descriptor == fd;
+    return by_descriptor || (t.has_inode && t.device_id == static_cast<std::uint64_t>(st.st_dev) &&
+                             t.inode == static_cast<std::uint64_t>(st.st_ino));
+  });
+}
+
+}  // namespace
+
 std::FILE* SummaryStream(const std::vector<NamedOutput>& outputs) {
-  const bool taken = std::any_of(outputs.begin(), outputs.end(),
-                                 [](const NamedOutput& o) { return o.target.IsStandardOutput(); });
-  return taken ? stderr : stdout;
+  if (!StreamTaken(1, outputs)) return stdout;
+  if (!StreamTaken(2, outputs)) return stderr;
+  return nullptr;
+}
+
+void PrintSummary(const std::vector<NamedOutput>& outputs, const std::string& text) {
+  if (std::FILE* stream = SummaryStream(outputs)) std::fputs(text.c_str(), stream);
 }
 
 }  // namespace fcmi::cli

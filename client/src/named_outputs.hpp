@@ -26,7 +26,10 @@ struct NamedOutput {
 void CheckNotInput(const std::vector<NamedOutput>& outputs, const std::filesystem::path& input,
                    const char* what);
 
-// Where a command's summary goes: standard output, unless an output is written there.
+// Where a command's summary goes: standard output, or standard error when an output is
+// written to what standard output is open on, or nowhere (nullptr) when both are.
 [[nodiscard]] std::FILE* SummaryStream(const std::vector<NamedOutput>& outputs);
+// Prints `text` on SummaryStream(outputs), if there is one.
+void PrintSummary(const std::vector<NamedOutput>& outputs, const std::string& text);
 
 }  // namespace fcmi::cli

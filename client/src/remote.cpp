@@ -1,6 +1,10 @@
 #include "remote.hpp"
 
+#include <sys/stat.h>
+
+#include <cerrno>
 #include <chrono>
+#include <cstring>
 #include <fstream>
 #include <iterator>
 #include <sstream>
@@ -45,10 +49,23 @@ void AddRemoteOptions(CLI::App& command, RemoteOptions& options) {
 }
 
 namespace {
-std::string ReadPem(const std::string& path) {
-  std::ifstream file(path);
-  if (!file) throw std::runtime_error("cannot read " + path);
-  return {std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
+
+// A PEM file's text. An empty or unreadable one must be refused: gRPC takes "" as "the system's
+// roots", so a wrong --tls-ca path would quietly trust every public CA.
+std::string ReadPem(const char* option, const std::string& path) {
+  auto refuse = [&](const std::string& why) -> std::runtime_error {
+    return std::runtime_error(std::string(option) + " " + path + ": " + why);
+  };
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) throw refuse(std::strerror(errno));
+  if (!S_ISREG(st.st_mode)) throw refuse("not a regular file");
+  std::ifstream file(path, std::ios::binary);
+  if (!file) throw refuse("cannot open for reading");
+  std::string text{std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};
+  if (file.bad()) throw refuse("read error");
+  if (text.empty()) throw refuse("the file is empty");
+  if (text.find("-----BEGIN") == std::string::npos) throw refuse("no PEM block (-----BEGIN) in it");
+  return text;
 }
 
 std::shared_ptr<grpc::ChannelCredentials> Credentials(const RemoteOptions& o) {
@@ -57,10 +74,11 @@ std::shared_ptr<grpc::ChannelCredentials> Credentials(const RemoteOptions& o) {
   }
   if (!o.tls && o.tls_ca.empty() && o.tls_cert.empty()) return grpc::InsecureChannelCredentials();
   grpc::SslCredentialsOptions ssl;
-  if (!o.tls_ca.empty()) ssl.pem_root_certs = ReadPem(o.tls_ca);
+  if (!o.tls_ca.empty()) ssl.pem_root_certs = ReadPem("--tls-ca", o.tls_ca);
   if (!o.tls_cert.empty()) {
-    ssl.pem_cert_chain = ReadPem(o.tls_cert);
-    ssl.pem_private_key = ReadPem(o.tls_key.empty() ? o.tls_cert : o.tls_key);
+    ssl.pem_cert_chain = ReadPem("--tls-cert", o.tls_cert);
+    ssl.pem_private_key =
+        o.tls_key.empty() ? ReadPem("--tls-cert", o.tls_cert) : ReadPem("--tls-key", o.tls_key);
   }
   return grpc::SslCredentials(ssl);
 }
@@ -74,12 +92,33 @@ Remote::Remote(RemoteOptions options) : options_(std::move(options)) {
   stub_ = v1::Fcmi::NewStub(channel_);
 }
 
+std::chrono::system_clock::time_point Remote::Deadline() const {
+  // Rounded up, never down: a --timeout below the clock's step must not become no time at all.
+  return std::chrono::system_clock::now() + std::chrono::ceil<std::chrono::microseconds>(
+                                                std::chrono::duration<double>(options_.timeout_s));
+}
+
+void Remote::Authorize(grpc::ClientContext& context) const {
+  if (!options_.token.empty()) context.AddMetadata("authorization", "Bearer " + options_.token);
+}
+
 std::unique_ptr<grpc::ClientContext> Remote::Context() const {
   auto context = std::make_unique<grpc::ClientContext>();
-  context->set_deadline(std::chrono::system_clock::now() +
-                        std::chrono::milliseconds(static_cast<long>(options_.timeout_s * 1000)));
-  if (!options_.token.empty()) context->AddMetadata("authorization", "Bearer " + options_.token);
+  context->set_deadline(Deadline());
+  Authorize(*context);
   return context;
+}
+
+RemoteError Remote::NoConnection() const {
+  std::ostringstream timeout;
+  timeout << options_.timeout_s;
+  return {"cannot reach the server at " + options_.server + ": no connection within " +
+              timeout.str() + " s (--timeout)",
+          kUnreachable};
+}
+
+void Remote::WaitForConnection() const {
+  if (!channel_->WaitForConnected(Deadline())) throw NoConnection();
 }
 
 void Remote::Check(const grpc::Status& status, const std::string& what) const {
@@ -93,13 +132,7 @@ void Remote::Check(const grpc::Status& status, const std::string& what) const {
         "cannot reach the server at " + options_.server + " (" + status.error_message() + ")",
         kUnreachable);
   }
-  if (code == grpc::StatusCode::DEADLINE_EXCEEDED && !connected) {
-    std::ostringstream timeout;
-    timeout << options_.timeout_s;
-    throw RemoteError("cannot reach the server at " + options_.server + ": no connection within " +
-                          timeout.str() + " s (--timeout)",
-                      kUnreachable);
-  }
+  if (code == grpc::StatusCode::DEADLINE_EXCEEDED && !connected) throw NoConnection();
   throw RemoteError(what + ": " + status.error_message(), kFailed);
 }
 

@@ -6,6 +6,7 @@
 #include <grpcpp/grpcpp.h>
 
 #include <CLI/CLI.hpp>
+#include <chrono>
 #include <memory>
 #include <stdexcept>
 #include <string>
@@ -48,12 +49,21 @@ class Remote {
   [[nodiscard]] const std::shared_ptr<grpc::Channel>& channel() const { return channel_; }
   // A context with the deadline set.
   [[nodiscard]] std::unique_ptr<grpc::ClientContext> Context() const;
+  // --timeout from now.
+  [[nodiscard]] std::chrono::system_clock::time_point Deadline() const;
+  // Adds the bearer token, if any, to a context made by hand (one without a deadline).
+  void Authorize(grpc::ClientContext& context) const;
+  // Waits up to --timeout for a connection; throws the RemoteError of NoConnection without one.
+  void WaitForConnection() const;
   // Throws RemoteError unless the status is OK; `what` names the call.
   void Check(const grpc::Status& status, const std::string& what) const;
   // A map's metadata (GetMap without its cells). Throws RemoteError.
   [[nodiscard]] v1::MapInfo MapInfoOf(const std::string& id);
 
  private:
+  // "cannot reach the server ...: no connection within T s (--timeout)", exit status 3.
+  [[nodiscard]] RemoteError NoConnection() const;
+
   RemoteOptions options_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Fcmi::Stub> stub_;

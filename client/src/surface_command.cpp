@@ -1,5 +1,6 @@
 #include <algorithm>
-#include <cstdio>
+#include <iomanip>
+#include <sstream>
 #include <string_view>
 
 #include "angles.hpp"
@@ -82,27 +83,30 @@ class SurfaceCommand final : public RemoteCommand {
     staged.Commit();
     float peak = 0.0F;
     for (const float v : surface.mi) peak = std::max(peak, v);
-    std::FILE* summary = SummaryStream(outputs);
-    if (remote_.json) {
-      std::fprintf(
-          summary,
-          "{\n  \"map_id\": \"%s\",\n  \"version\": %llu,\n  \"region\": [%d, %d, %d, %d],\n"
-          "  \"max_mi\": %.9g\n}\n",
-          id_.c_str(), static_cast<unsigned long long>(surface.version), surface.region.x,
-          surface.region.y, surface.region.width, surface.region.height, peak);
-    } else {
-      std::fprintf(summary, "%s version %llu: %d x %d cells at (%d, %d), max MI %.6g\n",
-                   id_.c_str(), static_cast<unsigned long long>(surface.version),
-                   surface.region.width, surface.region.height, surface.region.x, surface.region.y,
-                   peak);
-      for (const std::string* path : {&out_, &png_, &best_heading_out_}) {
-        if (!path->empty()) std::fprintf(summary, "wrote %s\n", path->c_str());
-      }
-    }
+    PrintSummary(outputs, Summary(surface, peak));
     return kOk;
   }
 
  private:
+  // What is printed once the outputs are written: a line, or --json.
+  [[nodiscard]] std::string Summary(const FetchedSurface& surface, float peak) const {
+    const CellRect& r = surface.region;
+    std::ostringstream text;
+    if (remote_.json) {
+      text << std::setprecision(9) << "{\n  \"map_id\": \"" << id_
+           << "\",\n  \"version\": " << surface.version << ",\n  \"region\": [" << r.x << ", "
+           << r.y << ", " << r.width << ", " << r.height << "],\n  \"max_mi\": " << peak << "\n}\n";
+      return text.str();
+    }
+    text << std::setprecision(6) << id_ << " version " << surface.version << ": " << r.width
+         << " x " << r.height << " cells at (" << r.x << ", " << r.y << "), max MI " << peak
+         << "\n";
+    for (const std::string* path : {&out_, &png_, &best_heading_out_}) {
+      if (!path->empty()) text << "wrote " << *path << "\n";
+    }
+    return text.str();
+  }
+
   // --heading without --fov takes the map's field of view: a usage error when that is the
   // whole circle, as for `compute`, not a refusal from the server.
   void RequireLimitedMapFieldOfView(Remote& remote) const {

@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <string>
 #include <vector>
 
@@ -18,26 +19,39 @@ struct FetchedSurface {
   std::vector<float> best_heading;  // empty unless the best-heading surface
 };
 
-// Reassembles the chunks of a GetSurface call (float32 or uint16).
+// Reassembles the chunks of a GetSurface call (float32 or uint16), checking that they tile the
+// region once, in order, and end with the one marked last. Throws RemoteError.
 [[nodiscard]] FetchedSurface FetchSurface(Remote& remote, const v1::GetSurfaceRequest& request);
-// Adds one chunk to a surface being reassembled.
-void AddChunk(const v1::SurfaceChunk& chunk, FetchedSurface& surface);
 
-// The map's cells over a region, for drawing.
 // The protocol's form of a region.
 [[nodiscard]] v1::Region RegionMessage(const CellRect& region);
 
-[[nodiscard]] OccupancyGrid FetchRegionGrid(Remote& remote, const std::string& id,
-                                            const CellRect& region);
+// A map's cells over a region, for drawing, with the map versions they were read at: a large
+// region comes in bands of rows, and the map may change between two of them.
+struct RegionCells {
+  OccupancyGrid grid;
+  std::uint64_t first_version = 0;  // the oldest band's
+  std::uint64_t last_version = 0;   // the newest band's
+};
 
-// A heatmap of a fetched surface over its map region, titled with the version, with the
+// Fetches the cells in bands of at most kCellsPerMessage cells (a reply must fit the server's
+// message limit); bands of different versions are fetched again a few times before they are
+// returned as they are. Throws RemoteError.
+[[nodiscard]] RegionCells FetchRegionGrid(Remote& remote, const std::string& id,
+                                          const CellRect& region);
+
+// "MI (nat-cells), version N", naming the walls' version(s) where they are not the surface's.
+[[nodiscard]] std::string SurfaceHeatmapTitle(std::uint64_t surface_version,
+                                              const RegionCells& walls);
+
+// A heatmap of a fetched surface over its map region, titled with the version(s), with the
 // viewpoints ringed.
 [[nodiscard]] io::RgbImage RenderSurfaceHeatmap(const FetchedSurface& surface,
-                                                const OccupancyGrid& region_grid,
+                                                const RegionCells& walls,
                                                 const std::vector<Viewpoint>& marks);
 
 // The same heatmap, written as a PNG.
 void WriteSurfacePng(const std::string& path, const FetchedSurface& surface,
-                     const OccupancyGrid& region_grid, const std::vector<Viewpoint>& marks);
+                     const RegionCells& walls, const std::vector<Viewpoint>& marks);
 
 }  // namespace fcmi::cli

@@ -1,10 +1,20 @@
 #include "upload.hpp"
 
+#include <algorithm>
 #include <limits>
 
 #include "fcmi/io/map_io.hpp"
 
 namespace fcmi::cli {
+
+void ForEachBand(int width, int height, const std::function<bool(int y, int rows)>& band) {
+  const auto per_band =
+      static_cast<int>(kCellsPerMessage / static_cast<std::size_t>(std::max(1, width)));
+  const int rows_per_band = std::max(1, per_band);
+  for (int y = 0; y < height; y += rows_per_band) {
+    if (!band(y, std::min(rows_per_band, height - y))) return;
+  }
+}
 
 void FillOccupancy(std::span<const float> cells, v1::CellValues* out) {
   auto* values = out->mutable_occupancy()->mutable_values();

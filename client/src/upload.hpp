@@ -1,5 +1,7 @@
 #pragma once
 
+#include <cstddef>
+#include <functional>
 #include <span>
 #include <string>
 
@@ -7,6 +9,15 @@
 #include "fcmi/v1/fcmi.pb.h"
 
 namespace fcmi::cli {
+
+// The most cells one message carries (4 MiB of floats), well within the default 64 MiB message
+// limit: larger maps go up, and come down, in bands of rows.
+inline constexpr std::size_t kCellsPerMessage = std::size_t{1} << 20;
+
+// Calls `band(y, rows)` for the rows of a grid `width` cells wide and `height` tall, in order, in
+// bands of at most kCellsPerMessage cells (at least one row each); stops early when `band`
+// returns false.
+void ForEachBand(int width, int height, const std::function<bool(int y, int rows)>& band);
 
 // Occupancy values for the wire: unknown cells as -1.
 void FillOccupancy(std::span<const float> cells, v1::CellValues* out);

@@ -85,9 +85,10 @@ class WatchCommand final : public RemoteCommand {
     Remote remote(remote_);
     v1::WatchRequest request;
     *request.mutable_viewpoints() = ViewpointsRequest(id_, args_);
-    // A watch runs until stopped: no deadline.
+    // A watch runs until stopped: no deadline on the call, but --timeout for the connection.
+    remote.WaitForConnection();
     grpc::ClientContext context;
-    if (!remote_.token.empty()) context.AddMetadata("authorization", "Bearer " + remote_.token);
+    remote.Authorize(context);
     auto reader = remote.stub().Watch(&context, request);
     int seen = 0;
     {
@@ -95,7 +96,7 @@ class WatchCommand final : public RemoteCommand {
       while (const std::optional<v1::WatchEvent> event = events.Take()) {
         Print(event->viewpoints());
         if (!png_dir_.empty()) Picture(remote, request, event->viewpoints());
-        std::fflush(stdout);
+        CheckStandardOutput();  // a reader gone for good ends the watch
         if (count_ > 0 && ++seen >= count_) break;
       }
     }  // the reading thread has finished

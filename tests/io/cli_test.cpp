@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <csignal>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -619,6 +620,108 @@ TEST_F(CliTest, InputErrorsNameTheRealCause) {
   testing::WriteFile(dir_ / "ascii.yaml", "image: ascii.pgm\nresolution: 1\norigin: [0, 0, 0]\n");
   ExpectError({"compute", (dir_ / "ascii.yaml").string()}, 1,
               "ASCII (P2) PGM is not supported; convert it to binary PGM (P5)");
+}
+
+// A shell command line run in `dir` with fcmi as "$FCMI"; its exit status (128 + signal if the
+// shell was killed). SIGPIPE is restored to its default first, as a terminal's shell has it: a
+// harness that ignores it would pass that on and hide what the pipe tests look for.
+int Shell(const fs::path& dir, const std::string& line) {
+  std::signal(SIGPIPE, SIG_DFL);
+  const std::string command =
+      "cd '" + dir.string() + "' && FCMI='" + kFcmi.string() + "' && " + line;
+  const int status = std::system(command.c_str());
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
+// A reader that goes away makes the write fail, not the process die: the staged PNG's
+// temporary is removed, and the failure is one line and a non-zero status.
+TEST_F(CliTest, AClosedPipeLeavesNoTemporaryBehind) {
+  // 360 kB of surface: more than a pipe holds, so the write meets the closed pipe.
+  const std::vector<float> cells(std::size_t{300} * 300, 0.1F);
+  Npy("m.npy", testing::NpyBytes(1, Dict("<f4", "(300, 300)"), testing::FloatBytes(cells)));
+  ASSERT_EQ(Shell(dir_.path(),
+                  "{ \"$FCMI\" compute m.npy --beams 8 --out - --png h.png "
+                  "2>err.txt; echo $? >status.txt; } | head -c1 >/dev/null"),
+            0);
+  EXPECT_EQ(testing::ReadFile(dir_ / "status.txt"), "1\n");
+  EXPECT_EQ(testing::ReadFile(dir_ / "err.txt"), "fcmi: error: -: write failed: Broken pipe\n");
+  EXPECT_EQ(Leftovers(), std::vector<std::string>{});
+  EXPECT_FALSE(fs::exists(dir_ / "h.png"));
+}
+
+// A summary lost on a full standard output is a failure.
+TEST_F(CliTest, ALostSummaryIsAFailure) {
+  const fs::path map = SmallMap();
+  for (const char* format : {"--top 1", "--json"}) {
+    SCOPED_TRACE(format);
+    const std::string line = "\"$FCMI\" compute '" + map.string() + "' --beams 8 " + format;
+    EXPECT_EQ(Shell(dir_.path(), line + " >/dev/full 2>err.txt"), 1);
+    EXPECT_EQ(testing::ReadFile(dir_ / "err.txt"),
+              "fcmi: error: writing standard output failed: No space left on device\n");
+  }
+}
+
+// The summary goes to whichever of standard output and standard error no output is written
+// to, whatever name the output was given, and nowhere when both are taken.
+TEST_F(CliTest, TheSummaryAvoidsStreamsAnOutputWritesTo) {
+  const fs::path map = SmallMap();
+  const std::string compute = "\"$FCMI\" compute '" + map.string() + "' --beams 8 ";
+  // Both streams taken: stdout by the surface, stderr by the picture.
+  ASSERT_EQ(Shell(dir_.path(), compute + "--out - --png /dev/stderr >out.npy 2>err.png"), 0);
+  EXPECT_EQ(testing::ReadFile(dir_ / "out.npy").size(), 128 + 10 * 12 * 4U);
+  const std::string png = testing::ReadFile(dir_ / "err.png");
+  ASSERT_GE(png.size(), 12U);
+  EXPECT_EQ(png.substr(png.size() - 8, 4), "IEND") << "the PNG is followed by more bytes";
+  // Descriptor 3 is standard output under another name: the summary goes to stderr.
+  ASSERT_EQ(Shell(dir_.path(), compute + "--out /dev/fd/3 >out2.npy 3>&1 2>err.txt"), 0);
+  EXPECT_EQ(testing::ReadFile(dir_ / "out2.npy").size(), 128 + 10 * 12 * 4U);
+  EXPECT_NE(testing::ReadFile(dir_ / "err.txt").find("MI        max"), std::string::npos);
+  // Standard error as the output leaves the summary on standard output.
+  ASSERT_EQ(Shell(dir_.path(), compute + "--png /dev/fd/2 >out.txt 2>err2.png"), 0);
+  EXPECT_NE(testing::ReadFile(dir_ / "out.txt").find("MI        max"), std::string::npos);
+  EXPECT_EQ(testing::ReadFile(dir_ / "err2.png").substr(1, 3), "PNG");
+}
+
+// --origin places a .npy grid, or replaces a YAML's origin: the listed viewpoints move with it.
+TEST_F(CliTest, OriginMovesTheViewpoints) {
+  // tb3_sandbox.yaml puts cell (0, 0) at (-10, -10).
+  const fs::path yaml = kMaps / "tb3_sandbox.yaml";
+  const std::vector<std::string> args = {"compute", yaml.string(), "--beams", "16",
+                                         "--top",   "3",           "--json"};
+  const RunResult plain = Fcmi(args);
+  ASSERT_EQ(plain.status, 0) << plain.err;
+  std::vector<std::string> moved_args = args;
+  moved_args.insert(moved_args.end(), {"--origin", "10.5,-20.25,0"});
+  const RunResult moved = Fcmi(moved_args);
+  ASSERT_EQ(moved.status, 0) << moved.err;
+  const std::vector<double> x0 = JsonNumbers(plain.out, "x");
+  const std::vector<double> y0 = JsonNumbers(plain.out, "y");
+  const std::vector<double> x1 = JsonNumbers(moved.out, "x");
+  const std::vector<double> y1 = JsonNumbers(moved.out, "y");
+  ASSERT_EQ(x0.size(), 3U) << plain.out;
+  ASSERT_EQ(x1.size(), 3U) << moved.out;
+  for (std::size_t i = 0; i < 3; ++i) {
+    EXPECT_NEAR(x1[i] - x0[i], 10.5 - -10.0, 1e-6);
+    EXPECT_NEAR(y1[i] - y0[i], -20.25 - -10.0, 1e-6);
+  }
+  // A quarter turn about the origin takes the grid's (x, y) to (-y, x).
+  const fs::path npy = SmallMap();
+  const RunResult unturned =
+      Fcmi({"compute", npy.string(), "--beams", "8", "--top", "1", "--json"});
+  const RunResult turned = Fcmi({"compute", npy.string(), "--beams", "8", "--top", "1", "--json",
+                                 "--origin", "1,2,1.5707963267948966"});
+  ASSERT_EQ(turned.status, 0) << turned.err;
+  const std::vector<double> px = JsonNumbers(unturned.out, "x");
+  const std::vector<double> py = JsonNumbers(unturned.out, "y");
+  const std::vector<double> tx = JsonNumbers(turned.out, "x");
+  const std::vector<double> ty = JsonNumbers(turned.out, "y");
+  ASSERT_EQ(px.size(), 1U) << unturned.out;
+  ASSERT_EQ(tx.size(), 1U) << turned.out;
+  EXPECT_NEAR(tx[0], 1.0 - py[0], 1e-6);
+  EXPECT_NEAR(ty[0], 2.0 + px[0], 1e-6);
+  ExpectError({"compute", npy.string(), "--origin", "1,2"}, 2, "3 comma-separated numbers");
+  ExpectError({"compute", npy.string(), "--origin", "1,inf,0"}, 2, "not a number");
+  EXPECT_NE(Fcmi({"create", "--help"}).out.find("--origin"), std::string::npos);
 }
 
 }  // namespace

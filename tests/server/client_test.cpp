@@ -500,5 +500,100 @@ TEST_F(ClientTest, AServerThatNeverAnswersIsExitStatusThree) {
       << run.err;
 }
 
+// A TLS file that is empty, a directory or not PEM is refused with its reason, never taken as
+// "no CA given", which would trust the system's roots instead.
+TEST_F(ClientTest, BadTlsFilesAreRefused) {
+  const fs::path empty = dir_ / "empty.pem";
+  io::testing::WriteFile(empty, "");
+  const fs::path garbage = dir_ / "garbage.pem";
+  io::testing::WriteFile(garbage, "not a certificate\n");
+  const fs::path folder = dir_ / "folder";
+  fs::create_directory(folder);
+  for (const char* option : {"--tls-ca", "--tls-cert"}) {
+    SCOPED_TRACE(option);
+    ExpectError({"list", option, empty.string()}, 1,
+                std::string(option) + " " + empty.string() + ": the file is empty");
+    ExpectError({"list", option, folder.string()}, 1, "not a regular file");
+    ExpectError({"list", option, garbage.string()}, 1, "-----BEGIN");
+    ExpectError({"list", option, (dir_ / "missing.pem").string()}, 1, "No such file");
+  }
+  const fs::path cert = dir_ / "cert.pem";
+  io::testing::WriteFile(cert, "-----BEGIN CERTIFICATE-----\n-----END CERTIFICATE-----\n");
+  ExpectError({"list", "--tls-cert", cert.string(), "--tls-key", empty.string()}, 1,
+              "--tls-key " + empty.string() + ": the file is empty");
+}
+
+// A watch has no deadline, but waits for its connection no longer than --timeout.
+TEST_F(ClientTest, AWatchGivesUpConnectingAfterTheTimeout) {
+  const int listener = socket(AF_INET, SOCK_STREAM, 0);
+  ASSERT_GE(listener, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  socklen_t length = sizeof(address);
+  ASSERT_EQ(bind(listener, reinterpret_cast<sockaddr*>(&address), length), 0);
+  ASSERT_EQ(listen(listener, 8), 0);  // the kernel completes handshakes; nothing reads them
+  ASSERT_EQ(getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length), 0);
+  const std::string server = "127.0.0.1:" + std::to_string(ntohs(address.sin_port));
+  // `timeout` ends a watch that would wait on: status 124, not the 3 expected.
+  const CommandResult run = io::testing::RunCommand(
+      "timeout", {"10", kFcmi.string(), "watch", "m", "--server", server, "--timeout", "1"},
+      dir_.path());
+  close(listener);
+  EXPECT_EQ(run.status, 3) << run.err;
+  EXPECT_NE(run.err.find("cannot reach the server at " + server +
+                         ": no connection within 1 s (--timeout)"),
+            std::string::npos)
+      << run.err;
+}
+
+// A map whose cells do not fit one reply of the server's (here 5 MiB) is drawn from bands of
+// rows: the walls of the last band are where the map has them.
+TEST(ClientPictures, ARegionLargerThanOneReplyIsFetchedInBands) {
+  io::testing::TempDir dir;
+  const int port = testing::FreePort();
+  testing::ServerProcess server(dir / "data", port, {"--max-message-bytes", "5242880"});
+  ASSERT_TRUE(server.started());
+  constexpr int kWidth = 1200;
+  constexpr int kHeight = 1250;  // 6 MB of cells, two bands
+  std::vector<float> cells(static_cast<std::size_t>(kWidth) * kHeight, 0.0F);
+  auto wall = [](int x, int y) { return x >= 600 && x < 620 && y >= 1200 && y < 1220; };
+  for (int y = 0; y < kHeight; ++y) {
+    for (int x = 0; x < kWidth; ++x) {
+      if (wall(x, y)) cells[static_cast<std::size_t>(y) * kWidth + x] = 1.0F;
+    }
+  }
+  const fs::path map = dir / "big.npy";
+  io::testing::WriteFile(
+      map, io::testing::NpyBytes(
+               1, "{'descr': '<f4', 'fortran_order': False, 'shape': (1250, 1200), }\n",
+               io::testing::FloatBytes(cells)));
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  const CommandResult created = io::testing::RunCommand(
+      kFcmi, {"create", "big", map.string(), "--beams", "8", "--server", address}, dir.path());
+  ASSERT_EQ(created.status, 0) << created.err;
+  const fs::path png = dir / "big.png";
+  const CommandResult drawn = io::testing::RunCommand(
+      kFcmi, {"surface", "big", "--png", png.string(), "--server", address}, dir.path());
+  ASSERT_EQ(drawn.status, 0) << drawn.err;
+  int w = 0;
+  int h = 0;
+  int channels = 0;
+  unsigned char* pixels = stbi_load(png.c_str(), &w, &h, &channels, 3);
+  ASSERT_NE(pixels, nullptr);
+  const io::HeatmapLayout layout =
+      io::ComputeHeatmapLayout(GridGeometry{kWidth, kHeight, 1.0, {}}, io::HeatmapOptions{});
+  auto black = [&](int x, int y) {
+    const int px = layout.CellLeft(x);
+    const int py = layout.CellTop(y, kHeight);
+    const unsigned char* p = pixels + 3 * (static_cast<std::size_t>(py) * w + px);
+    return p[0] == 0 && p[1] == 0 && p[2] == 0;
+  };
+  EXPECT_TRUE(black(610, 1210));
+  EXPECT_FALSE(black(610, 1190));
+  EXPECT_FALSE(black(100, 100));
+  stbi_image_free(pixels);
+}
+
 }  // namespace
 }  // namespace fcmi::server
