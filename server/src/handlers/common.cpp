@@ -23,6 +23,24 @@ std::function<void(double)> AbortWhen(const std::atomic<bool>& cancelled, const 
 
 }  // namespace
 
+grpc::Status StatusOfCurrentException() {
+  try {
+    throw;
+  } catch (const RpcError& e) {
+    return e.status();
+  } catch (const TaskCancelled&) {
+    return {StatusCode::CANCELLED, "the request was cancelled"};
+  } catch (const std::invalid_argument& e) {
+    return {StatusCode::INVALID_ARGUMENT, e.what()};
+  } catch (const std::bad_alloc&) {
+    return {StatusCode::RESOURCE_EXHAUSTED, "the server ran out of memory"};
+  } catch (const std::exception& e) {
+    return {StatusCode::INTERNAL, e.what()};
+  } catch (...) {
+    return {StatusCode::INTERNAL, "an unknown error"};
+  }
+}
+
 void ThrowIfEnded(grpc::ServerContext& context) {
   if (!Ended(context)) return;
   const bool expired = context.deadline() <= std::chrono::system_clock::now();

@@ -15,23 +15,19 @@
 
 namespace fcmi::server {
 
-// Runs body and turns what it throws into a status: RpcError as given, a cancelled task as
-// CANCELLED, anything else INTERNAL.
+// The status a handler's exception ends its call with (call it from a catch block): RpcError
+// as given, a cancelled task CANCELLED, std::invalid_argument INVALID_ARGUMENT, want of memory
+// RESOURCE_EXHAUSTED, anything else INTERNAL.
+grpc::Status StatusOfCurrentException();
+
+// Runs body and turns what it throws into a status, as above.
 template <typename Body>
 grpc::Status Guarded(Body&& body) {
   try {
     body();
     return grpc::Status::OK;
-  } catch (const RpcError& e) {
-    return e.status();
-  } catch (const TaskCancelled&) {
-    return {grpc::StatusCode::CANCELLED, "the request was cancelled"};
-  } catch (const std::invalid_argument& e) {
-    return {grpc::StatusCode::INVALID_ARGUMENT, e.what()};
-  } catch (const std::bad_alloc&) {
-    return {grpc::StatusCode::RESOURCE_EXHAUSTED, "the server ran out of memory"};
-  } catch (const std::exception& e) {
-    return {grpc::StatusCode::INTERNAL, e.what()};
+  } catch (...) {
+    return StatusOfCurrentException();
   }
 }
 

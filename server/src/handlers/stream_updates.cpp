@@ -14,10 +14,11 @@ grpc::Status StreamUpdates(ServiceContext& service, grpc::ServerContext& context
         const grpc::Status allowed = authorize(request.map_id());
         if (!allowed.ok()) Fail(allowed.error_code(), allowed.error_message());
         reply->set_version(ApplyUpdate(service, request));
-      } catch (const RpcError& e) {
-        // Say which update failed; the ones before it stay applied.
-        Fail(e.status().error_code(),
-             "update " + std::to_string(applied) + ": " + e.status().error_message());
+      } catch (...) {
+        // Say which update failed, whatever failed it; the ones before it stay applied.
+        const grpc::Status failed = StatusOfCurrentException();
+        Fail(failed.error_code(),
+             "update " + std::to_string(applied) + ": " + failed.error_message());
       }
       reply->set_updates(++applied);
     }
