@@ -2,6 +2,7 @@
 
 #include <spdlog/spdlog.h>
 
+#include <algorithm>
 #include <chrono>
 
 namespace fcmi::server {
@@ -14,37 +15,68 @@ ComputeScheduler::~ComputeScheduler() {
 }
 
 void ComputeScheduler::Stop() {
-  std::deque<std::function<void()>> dropped;
+  std::deque<Task> dropped_first;
+  std::map<std::string, std::deque<Task>> dropped_lanes;
   {
     const std::scoped_lock lock(mutex_);
     stopping_ = true;
-    dropped.swap(tasks_);
+    dropped_first.swap(first_);
+    dropped_lanes.swap(lanes_);
+    turns_.clear();
+    tasks_ = 0;
   }
   wake_.notify_all();
   // Destroyed outside the lock: a dropped job's promise breaks, and its waiter wakes.
-  dropped.clear();
+  dropped_first.clear();
+  dropped_lanes.clear();
 }
 
 std::size_t ComputeScheduler::queued() const {
   const std::scoped_lock lock(mutex_);
-  return tasks_.size() - std::min(tasks_.size(), abandoned_.load());
+  return tasks_ - std::min(tasks_, abandoned_.load());
 }
 
-void ComputeScheduler::Post(std::function<void()> task) { Enqueue(std::move(task), false); }
-
-void ComputeScheduler::PostFirst(std::function<void()> task) { Enqueue(std::move(task), true); }
-
-void ComputeScheduler::Enqueue(std::function<void()> task, bool first) {
+void ComputeScheduler::Post(std::function<void()> task, const std::string& lane) {
   {
     const std::scoped_lock lock(mutex_);
     if (stopping_) return;  // dropped, as by Stop
-    if (first) {
-      tasks_.push_front(std::move(task));
-    } else {
-      tasks_.push_back(std::move(task));
-    }
+    std::deque<Task>& tasks = lanes_[lane];
+    if (tasks.empty()) turns_.push_back(lane);
+    tasks.push_back(std::move(task));
+    ++tasks_;
   }
   wake_.notify_one();
+}
+
+void ComputeScheduler::PostFirst(std::function<void()> task) {
+  {
+    const std::scoped_lock lock(mutex_);
+    if (stopping_) return;
+    first_.push_front(std::move(task));
+    ++tasks_;
+  }
+  wake_.notify_one();
+}
+
+ComputeScheduler::Task ComputeScheduler::TakeNext() {
+  --tasks_;
+  Task task;
+  if (!first_.empty()) {
+    task = std::move(first_.front());
+    first_.pop_front();
+    return task;
+  }
+  std::string lane = std::move(turns_.front());
+  turns_.pop_front();
+  const auto tasks = lanes_.find(lane);
+  task = std::move(tasks->second.front());
+  tasks->second.pop_front();
+  if (tasks->second.empty()) {
+    lanes_.erase(tasks);
+  } else {
+    turns_.push_back(std::move(lane));  // its next task waits for the other lanes' turns
+  }
+  return task;
 }
 
 void ComputeScheduler::SetObserver(std::function<void(double)> observer) {
@@ -58,10 +90,9 @@ void ComputeScheduler::Loop() {
     std::function<void(double)> observer;
     {
       std::unique_lock lock(mutex_);
-      wake_.wait(lock, [this] { return stopping_ || !tasks_.empty(); });
+      wake_.wait(lock, [this] { return stopping_ || tasks_ > 0; });
       if (stopping_) return;
-      task = std::move(tasks_.front());
-      tasks_.pop_front();
+      task = TakeNext();
       observer = observer_;
     }
     const auto start = std::chrono::steady_clock::now();

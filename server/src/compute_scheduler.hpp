@@ -5,8 +5,10 @@
 #include <deque>
 #include <functional>
 #include <future>
+#include <map>
 #include <memory>
 #include <mutex>
+#include <string>
 #include <thread>
 
 #include "fcmi/thread_pool.hpp"
@@ -20,9 +22,11 @@ struct TaskCancelled : std::exception {
 
 using CancelFlag = std::shared_ptr<std::atomic<bool>>;
 
-// One compute thread that runs tasks in the order they were posted, each with the whole
-// thread pool: map refreshes (at most one queued per map) and request jobs take turns, so
-// computation is fair across maps and one surface uses every core.
+// One compute thread that runs tasks each with the whole thread pool. Tasks are posted to
+// lanes, which take turns, one task each, and each lane runs its tasks in the order they came:
+// map refreshes (at most one queued per map) share one lane, and each client's request jobs
+// have a lane of their own, so computation is fair across maps, one client's many requests
+// delay only its own, and one surface uses every core.
 class ComputeScheduler {
  public:
   explicit ComputeScheduler(int threads);
@@ -34,7 +38,8 @@ class ComputeScheduler {
   [[nodiscard]] ThreadPool& pool() { return pool_; }
   [[nodiscard]] std::size_t queued() const;
 
-  void Post(std::function<void()> task);
+  // Queues a task in `lane` (the map refreshes' lane when empty).
+  void Post(std::function<void()> task, const std::string& lane = {});
   // Ahead of every queued task: for quick work that must not wait for whole passes.
   void PostFirst(std::function<void()> task);
   // Shutting down: tasks not yet started are dropped (their jobs end with TaskCancelled), and
@@ -47,18 +52,24 @@ class ComputeScheduler {
   // Runs job(flag) on the compute thread and waits for it. While waiting, `cancelled` is
   // polled; once it returns true the flag is set, and the job is skipped if it has not
   // started. A running job should check the flag and throw TaskCancelled. Rethrows what the
-  // job threw.
+  // job threw. `lane` as for Post.
   template <typename R>
-  R Run(std::function<R(const std::atomic<bool>&)> job, const std::function<bool()>& cancelled);
+  R Run(std::function<R(const std::atomic<bool>&)> job, const std::function<bool()>& cancelled,
+        const std::string& lane = {});
 
  private:
-  void Enqueue(std::function<void()> task, bool first);
+  using Task = std::function<void()>;
+  // The next task to run; mutex_ held, some task queued.
+  Task TakeNext();
   void Loop();
 
   ThreadPool pool_;
   mutable std::mutex mutex_;
   std::condition_variable wake_;
-  std::deque<std::function<void()>> tasks_;
+  std::deque<Task> first_;                         // PostFirst's, ahead of the lanes
+  std::map<std::string, std::deque<Task>> lanes_;  // only lanes with tasks
+  std::deque<std::string> turns_;                  // those lanes, in the order of their turns
+  std::size_t tasks_ = 0;                          // in first_ and the lanes
   std::function<void(double)> observer_;
   // Set under mutex_ (so that waits on wake_ see it) and read without it by stopping().
   std::atomic<bool> stopping_{false};
@@ -69,26 +80,28 @@ class ComputeScheduler {
 
 template <typename R>
 R ComputeScheduler::Run(std::function<R(const std::atomic<bool>&)> job,
-                        const std::function<bool()>& cancelled) {
+                        const std::function<bool()>& cancelled, const std::string& lane) {
   enum : int { kQueued, kRunning, kAbandoned };
   auto flag = std::make_shared<std::atomic<bool>>(false);
   auto state = std::make_shared<std::atomic<int>>(kQueued);
   auto promise = std::make_shared<std::promise<R>>();
   std::future<R> result = promise->get_future();
-  Post([this, job = std::move(job), flag, state, promise] {
-    int queued = kQueued;
-    // An abandoned job's caller is gone, and with it what the job refers to.
-    if (!state->compare_exchange_strong(queued, kRunning)) {
-      --abandoned_;  // counted before it was marked, so never below zero
-      return;
-    }
-    try {
-      if (flag->load()) throw TaskCancelled();
-      promise->set_value(job(*flag));
-    } catch (...) {
-      promise->set_exception(std::current_exception());
-    }
-  });
+  Post(
+      [this, job = std::move(job), flag, state, promise] {
+        int queued = kQueued;
+        // An abandoned job's caller is gone, and with it what the job refers to.
+        if (!state->compare_exchange_strong(queued, kRunning)) {
+          --abandoned_;  // counted before it was marked, so never below zero
+          return;
+        }
+        try {
+          if (flag->load()) throw TaskCancelled();
+          promise->set_value(job(*flag));
+        } catch (...) {
+          promise->set_exception(std::current_exception());
+        }
+      },
+      lane);
   while (result.wait_for(std::chrono::milliseconds(20)) != std::future_status::ready) {
     if ((cancelled && cancelled()) || stopping()) {
       flag->store(true);

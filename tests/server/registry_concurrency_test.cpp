@@ -613,6 +613,32 @@ TEST(ComputeScheduler, ACancelledJobStillQueuedIsAbandonedAtOnce) {
   EXPECT_FALSE(ran.load());
 }
 
+// Lanes take turns, one task each, and each keeps its own order: a client that queued many
+// jobs delays its own, not another client's or the maps' refreshes; PostFirst goes ahead of all.
+TEST(ComputeScheduler, LanesTakeTurns) {
+  ComputeScheduler scheduler(1);
+  std::promise<void> release;
+  std::shared_future<void> released = release.get_future().share();
+  std::promise<void> started;
+  scheduler.Post([released, &started] {
+    started.set_value();
+    released.wait();
+  });
+  started.get_future().wait();     // everything below queues behind it
+  std::vector<std::string> order;  // written on the compute thread only
+  auto note = [&order](std::string what) { return [&order, what] { order.push_back(what); }; };
+  for (int i = 0; i < 4; ++i) scheduler.Post(note("busy " + std::to_string(i)), "busy client");
+  scheduler.Post(note("refresh"));
+  scheduler.Post(note("other"), "other client");
+  scheduler.Post(note("busy 4"), "busy client");
+  scheduler.PostFirst(note("first"));
+  release.set_value();
+  (void)scheduler.Run<int>([](const std::atomic<bool>&) { return 0; }, {}, "last");
+  const std::vector<std::string> expected = {"first",  "busy 0", "refresh", "other",
+                                             "busy 1", "busy 2", "busy 3",  "busy 4"};
+  EXPECT_EQ(order, expected);
+}
+
 TEST(ComputeScheduler, ATaskThatThrowsDoesNotStopTheThread) {
   ComputeScheduler scheduler(1);
   scheduler.Post([] { throw std::runtime_error("boom"); });

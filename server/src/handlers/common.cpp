@@ -1,5 +1,6 @@
 #include "common.hpp"
 
+#include "call_slots.hpp"
 #include "fcmi/field_of_view.hpp"
 #include "fcmi/oracle.hpp"
 #include "fcmi/viewpoints.hpp"
@@ -80,7 +81,10 @@ template <typename R>
 R RunForCall(const ServiceContext& service, grpc::ServerContext& context,
              std::function<R(const std::atomic<bool>&)> job) {
   try {
-    return service.scheduler.Run<R>(std::move(job), [&] { return Ended(context); });
+    // Each client's jobs take their turns in a lane of their own: many requests from one
+    // client delay its own, not the others' or the maps' refreshes.
+    return service.scheduler.Run<R>(
+        std::move(job), [&] { return Ended(context); }, "client " + ClientOfPeer(context.peer()));
   } catch (const TaskCancelled&) {
     ThrowIfStopping(service);
     ThrowIfEnded(context);
