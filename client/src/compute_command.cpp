@@ -216,7 +216,8 @@ void ComputeCommand::AddOptions() {
                    "Whether a cell's probability is per cell or per metre of beam")
       ->check(CLI::IsMember({"cell", "metre"}))
       ->capture_default_str();
-  app_->add_option("--threads", args_.threads, "Worker threads; 0 uses every core")
+  app_->add_option("--threads", args_.threads,
+                   "Worker threads; 0 uses every CPU this process may use")
       ->check(ClosedRange(0, 4096))
       ->capture_default_str();
   app_->add_option("--precision", args_.precision, "Arithmetic of the computation")

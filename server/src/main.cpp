@@ -83,7 +83,8 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
                  "Tokens file: lines '<token> read|write [map-ID prefix ...]'; calls then need "
                  "'authorization: Bearer <token>'")
       ->envname("FCMI_TOKENS");
-  app.add_option("--threads", o.worker_threads, "Compute threads; 0 uses every core")
+  app.add_option("--threads", o.worker_threads,
+                 "Compute threads; 0 uses every CPU this process may use")
       ->envname("FCMI_THREADS")
       ->check(fcmi::support::ClosedRange(0, 4096))
       ->capture_default_str();

@@ -61,7 +61,7 @@ struct ServerOptions {
   std::string data_dir = "fcmi-data";
   bool in_memory = false;         // no store: maps live only as long as the process
   bool drop_damaged_log = false;  // see StoreOptions
-  int worker_threads = 0;         // compute threads; 0 means one per core
+  int worker_threads = 0;         // compute threads; 0 means DefaultThreadCount()
   // The server pings every connection this often, and drops a peer that has not answered
   // within the timeout: a robot that vanished (out of range, powered off) ends its streams.
   std::chrono::milliseconds keepalive_time{60000};

@@ -47,7 +47,7 @@ void ValidateUpdate(const MapUpdate& update, const GridGeometry& geometry);
 void ApplyUpdate(const MapUpdate& update, OccupancyGrid& grid);
 
 struct MapStateOptions {
-  // Worker threads when no pool is given; <= 0 means one per core.
+  // Worker threads when no pool is given; <= 0 means DefaultThreadCount().
   int threads = 0;
   ThreadPool* pool = nullptr;
   int rays_per_cell = 2;
@@ -104,7 +104,7 @@ class MapState {
   // pool serves one caller at a time), nor its progress callback, which may refer to what the
   // source belongs to.
   struct CloneOptions {
-    ThreadPool* pool = nullptr;  // none: a pool of its own of `threads` (<= 0: one per core)
+    ThreadPool* pool = nullptr;  // none: a pool of its own of `threads` (<= 0: DefaultThreadCount())
     int threads = 0;
     std::function<void(double)> progress;
   };

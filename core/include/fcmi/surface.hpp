@@ -16,7 +16,7 @@ class ThreadPool;
 enum class Precision { kFloat32, kFloat64 };
 
 struct SurfaceOptions {
-  // Worker threads when no pool is given; <= 0 means one per core.
+  // Worker threads when no pool is given; <= 0 means DefaultThreadCount().
   int threads = 0;
   // Parallel rays per cell width along the minor axis. Each cell is sampled exactly this
   // many times per angle; 2 averages out most of the angular aliasing of thin beams.

@@ -90,7 +90,7 @@ struct FleetOptions {
   int heading_step = 1;      // headings considered, in beams, when fov < 2 pi
   int rays_per_cell = 2;     // of the surfaces between picks when fov < 2 pi
   // Pool for the surfaces between picks with a limited field of view; null: one of its own,
-  // one thread per core, for all picks.
+  // of DefaultThreadCount() threads, for all picks.
   ThreadPool* pool = nullptr;
   // Called with the share of the work done (claims taken in, then picks), also from inside
   // each pick's surface; may throw to abandon the selection.
