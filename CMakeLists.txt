@@ -37,7 +37,6 @@ if(FCMI_SANITIZE)
 endif()
 
 find_package(Threads REQUIRED)
-find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(hwy REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(PNG REQUIRED)

@@ -4,7 +4,7 @@ set -euo pipefail
 
 packages=(
   build-essential cmake ninja-build ccache pkg-config git
-  libeigen3-dev libhwy-dev libyaml-cpp-dev libstb-dev libpng-dev libcli11-dev libspdlog-dev
+  libhwy-dev libyaml-cpp-dev libstb-dev libpng-dev libcli11-dev libspdlog-dev
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc libsqlite3-dev libssl-dev
   prometheus-cpp-dev python3-grpcio python3-protobuf python3-numpy openssl
   libgtest-dev libgmock-dev libbenchmark-dev

@@ -242,41 +242,52 @@ void MapState::SubmitInformationWeights(const std::vector<CellValue>& weights) {
 
 // What a pass changes: new occupancy values and new information weights, by cell index.
 struct MapState::Changes {
+  // As taken from the queue, to be put back if the pass fails.
+  std::unordered_map<std::size_t, float> taken_values;
+  std::unordered_map<std::size_t, float> taken_weights;
+  std::size_t taken_updates = 0;
+  // Those that differ from what the map holds.
   std::vector<std::pair<std::size_t, float>> values;
   std::vector<std::pair<std::size_t, float>> weights;
   std::vector<std::size_t> cells;  // every cell either touches, ascending
 };
 
-MapState::Changes MapState::TakeChanges(RefreshStats& stats) {
-  std::unordered_map<std::size_t, float> values;
-  std::unordered_map<std::size_t, float> weights;
+MapState::Changes MapState::TakeChanges() {
+  Changes changes;
   {
     const std::scoped_lock lock(queue_->mutex);
-    values.swap(queue_->values);
-    weights.swap(queue_->weights);
-    stats.merged_updates = std::exchange(queue_->updates, 0);
+    changes.taken_values.swap(queue_->values);
+    changes.taken_weights.swap(queue_->weights);
+    changes.taken_updates = std::exchange(queue_->updates, 0);
   }
-  Changes changes;
-  const std::span<const float> cells = grid_.cells();
-  for (const auto& [index, value] : values) {
-    if (cells[index] != value) changes.values.emplace_back(index, value);
+  try {
+    const std::span<const float> cells = grid_.cells();
+    for (const auto& [index, value] : changes.taken_values) {
+      if (cells[index] != value) changes.values.emplace_back(index, value);
+    }
+    for (const auto& [index, weight] : changes.taken_weights) {
+      const float current = weights_.empty() ? 1.0F : weights_[index];
+      if (current != weight) changes.weights.emplace_back(index, weight);
+    }
+    for (const auto& c : changes.values) changes.cells.push_back(c.first);
+    for (const auto& c : changes.weights) changes.cells.push_back(c.first);
+    std::sort(changes.cells.begin(), changes.cells.end());
+    changes.cells.erase(std::unique(changes.cells.begin(), changes.cells.end()),
+                        changes.cells.end());
+  } catch (...) {
+    Requeue(changes);
+    throw;
   }
-  for (const auto& [index, weight] : weights) {
-    const float current = weights_.empty() ? 1.0F : weights_[index];
-    if (current != weight) changes.weights.emplace_back(index, weight);
-  }
-  for (const auto& c : changes.values) changes.cells.push_back(c.first);
-  for (const auto& c : changes.weights) changes.cells.push_back(c.first);
-  std::sort(changes.cells.begin(), changes.cells.end());
-  changes.cells.erase(std::unique(changes.cells.begin(), changes.cells.end()), changes.cells.end());
   return changes;
 }
 
-void MapState::Requeue(const Changes& changes, std::size_t updates) {
+void MapState::Requeue(Changes& changes) {
   const std::scoped_lock lock(queue_->mutex);
-  for (const auto& [index, value] : changes.values) queue_->values.try_emplace(index, value);
-  for (const auto& [index, weight] : changes.weights) queue_->weights.try_emplace(index, weight);
-  queue_->updates += std::max<std::size_t>(updates, 1);
+  // Moves the nodes back (no copies: at most a rehash allocates); a cell submitted since
+  // keeps its newer value.
+  queue_->values.merge(changes.taken_values);
+  queue_->weights.merge(changes.taken_weights);
+  queue_->updates += std::max<std::size_t>(changes.taken_updates, 1);
 }
 
 void MapState::Apply(const Changes& changes) {
@@ -339,17 +350,18 @@ struct BeamPlan {
 }  // namespace
 
 RefreshStats MapState::Refresh() {
-  RefreshStats stats;
-  const Changes changes = TakeChanges(stats);
+  Changes changes = TakeChanges();
   try {
-    return RefreshWith(changes, stats);
+    return RefreshWith(changes);
   } catch (...) {
-    Requeue(changes, stats.merged_updates);
+    Requeue(changes);
     throw;
   }
 }
 
-RefreshStats MapState::RefreshWith(const Changes& changes, RefreshStats stats) {
+RefreshStats MapState::RefreshWith(const Changes& changes) {
+  RefreshStats stats;
+  stats.merged_updates = changes.taken_updates;
   stats.changed_cells = changes.cells.size();
   if (changes.cells.empty() && !sums_unfinished_) {
     stats.drift_estimate = drift_estimate_;
@@ -399,6 +411,7 @@ RefreshStats MapState::RefreshWith(const Changes& changes, RefreshStats stats) {
   }
   stats.work_fraction = work / engine_->full_work;
   if (anchor_due || stats.work_fraction > options_.max_work_fraction) {
+    sums_unfinished_ = true;  // an Apply that fails part-way leaves rates the sums do not match
     Apply(changes);
     Recompute();
     stats.full = true;

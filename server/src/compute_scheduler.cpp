@@ -39,10 +39,16 @@ std::size_t ComputeScheduler::queued() const {
 void ComputeScheduler::Post(std::function<void()> task, const std::string& lane) {
   {
     const std::scoped_lock lock(mutex_);
-    if (stopping_) return;  // dropped, as by Stop
-    std::deque<Task>& tasks = lanes_[lane];
-    if (tasks.empty()) turns_.push_back(lane);
-    tasks.push_back(std::move(task));
+    if (stopping_) return;                   // dropped, as by Stop
+    std::deque<Task>& tasks = lanes_[lane];  // an empty lane left by a failure is harmless
+    const bool new_turn = tasks.empty();
+    if (new_turn) turns_.push_back(lane);
+    try {
+      tasks.push_back(std::move(task));
+    } catch (...) {
+      if (new_turn) turns_.pop_back();  // no turn without a task
+      throw;
+    }
     ++tasks_;
   }
   wake_.notify_one();
@@ -66,15 +72,15 @@ ComputeScheduler::Task ComputeScheduler::TakeNext() {
     first_.pop_front();
     return task;
   }
-  std::string lane = std::move(turns_.front());
-  turns_.pop_front();
-  const auto tasks = lanes_.find(lane);
+  const auto tasks = lanes_.find(turns_.front());
   task = std::move(tasks->second.front());
   tasks->second.pop_front();
   if (tasks->second.empty()) {
     lanes_.erase(tasks);
+    turns_.pop_front();
   } else {
-    turns_.push_back(std::move(lane));  // its next task waits for the other lanes' turns
+    // Its next task waits for the other lanes' turns.
+    turns_.splice(turns_.end(), turns_, turns_.begin());
   }
   return task;
 }

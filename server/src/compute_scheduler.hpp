@@ -5,6 +5,7 @@
 #include <deque>
 #include <functional>
 #include <future>
+#include <list>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -68,8 +69,10 @@ class ComputeScheduler {
   std::condition_variable wake_;
   std::deque<Task> first_;                         // PostFirst's, ahead of the lanes
   std::map<std::string, std::deque<Task>> lanes_;  // only lanes with tasks
-  std::deque<std::string> turns_;                  // those lanes, in the order of their turns
-  std::size_t tasks_ = 0;                          // in first_ and the lanes
+  // Those lanes, in the order of their turns: a list, so that a turn moves to the back without
+  // taking memory (the compute thread must not fail between two tasks).
+  std::list<std::string> turns_;
+  std::size_t tasks_ = 0;  // in first_ and the lanes
   std::function<void(double)> observer_;
   // Set under mutex_ (so that waits on wake_ see it) and read without it by stopping().
   std::atomic<bool> stopping_{false};

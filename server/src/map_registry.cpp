@@ -352,7 +352,8 @@ void MapRegistry::CompactStored(MapEntry& entry, const OccupancyGrid& grid, std:
     entry.logged_bytes_ -= std::min(entry.logged_bytes_, entry.bytes_compacting_);
     entry.compaction_backoff_ = 1;
   } else {
-    entry.compaction_not_before_ = version + entry.compaction_backoff_;
+    // From the map's version now: updates go on while a large grid fails to be written.
+    entry.compaction_not_before_ = entry.version_ + entry.compaction_backoff_;
     entry.compaction_backoff_ = std::min(2 * entry.compaction_backoff_, kCompactEvery);
   }
 }

@@ -633,7 +633,8 @@ TEST(ComputeScheduler, LanesTakeTurns) {
   scheduler.Post(note("busy 4"), "busy client");
   scheduler.PostFirst(note("first"));
   release.set_value();
-  (void)scheduler.Run<int>([](const std::atomic<bool>&) { return 0; }, {}, "last");
+  // Queued last in the busy lane, so it runs last: once it returns, `order` is complete.
+  (void)scheduler.Run<int>([](const std::atomic<bool>&) { return 0; }, {}, "busy client");
   const std::vector<std::string> expected = {"first",  "busy 0", "refresh", "other",
                                              "busy 1", "busy 2", "busy 3",  "busy 4"};
   EXPECT_EQ(order, expected);

@@ -104,7 +104,8 @@ class MapState {
   // pool serves one caller at a time), nor its progress callback, which may refer to what the
   // source belongs to.
   struct CloneOptions {
-    ThreadPool* pool = nullptr;  // none: a pool of its own of `threads` (<= 0: DefaultThreadCount())
+    ThreadPool* pool =
+        nullptr;  // none: a pool of its own of `threads` (<= 0: DefaultThreadCount())
     int threads = 0;
     std::function<void(double)> progress;
   };
@@ -142,10 +143,10 @@ class MapState {
   struct CloneTag {};
   MapState(const MapState& other, CloneOptions options, CloneTag /*tag*/);
   struct Changes;
-  [[nodiscard]] Changes TakeChanges(RefreshStats& stats);
+  [[nodiscard]] Changes TakeChanges();
   // Puts changes taken by a failed pass back, behind anything submitted since.
-  void Requeue(const Changes& changes, std::size_t updates);
-  RefreshStats RefreshWith(const Changes& changes, RefreshStats stats);
+  void Requeue(Changes& changes);
+  RefreshStats RefreshWith(const Changes& changes);
   void Apply(const Changes& changes);
   void Compose();
 
