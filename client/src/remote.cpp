@@ -58,7 +58,9 @@ std::string ReadPem(const char* option, const std::string& path) {
   };
   struct stat st {};
   if (::stat(path.c_str(), &st) != 0) throw refuse(std::strerror(errno));
-  if (!S_ISREG(st.st_mode)) throw refuse("not a regular file");
+  // A directory opens and reads as nothing; a pipe (a shell's <(...)) or a device is read as
+  // a file is, and its text checked below.
+  if (S_ISDIR(st.st_mode)) throw refuse("a directory, not a file");
   std::ifstream file(path, std::ios::binary);
   if (!file) throw refuse("cannot open for reading");
   std::string text{std::istreambuf_iterator<char>(file), std::istreambuf_iterator<char>()};

@@ -20,7 +20,7 @@ class SurfaceAssembly {
     const CellRect region{
         static_cast<int>(chunk.region().x()), static_cast<int>(chunk.region().y()),
         static_cast<int>(chunk.region().width()), static_cast<int>(chunk.region().height())};
-    if (!first_) {
+    if (!started_) {
       CheckRegion(chunk.region());
       surface_.version = chunk.version();
       surface_.region = region;
@@ -36,12 +36,12 @@ class SurfaceAssembly {
     }
     const std::size_t cells = static_cast<std::size_t>(chunk.rows()) * surface_.region.width;
     AddValues(chunk, cells);
-    if (!chunk.best_heading().empty() || (first_ && !surface_.best_heading.empty())) {
+    if (!chunk.best_heading().empty() || (started_ && !surface_.best_heading.empty())) {
       CheckCount("best headings", static_cast<std::size_t>(chunk.best_heading_size()), cells);
       surface_.best_heading.insert(surface_.best_heading.end(), chunk.best_heading().begin(),
                                    chunk.best_heading().end());
     }
-    first_ = true;
+    started_ = true;
     next_row_ += chunk.rows();
     done_ = chunk.last();
   }
@@ -101,7 +101,7 @@ class SurfaceAssembly {
 
   std::string what_;
   FetchedSurface surface_;
-  bool first_ = false;  // a chunk has been added
+  bool started_ = false;  // a chunk has been added
   std::uint32_t next_row_ = 0;
   bool done_ = false;  // the chunk marked last has been added
 };

@@ -131,16 +131,44 @@ std::optional<int> AffinityCpuCount() {
   return std::nullopt;
 }
 
-// The CPU quota of this process's cgroup. A container with its own cgroup namespace (the
-// default under cgroup v2) sees its own cgroup at the root of /sys/fs/cgroup.
-std::optional<int> CgroupCpuQuota() {
-  if (const auto cpu_max = ReadFile("/sys/fs/cgroup/cpu.max")) {
-    return CpuQuotaFromCgroupV2(*cpu_max);
+std::optional<int> Smaller(std::optional<int> a, std::optional<int> b) {
+  if (!a) return b;
+  if (!b) return a;
+  return std::min(*a, *b);
+}
+
+// The smallest quota of `directory` (under `mount`) and of each cgroup above it: a quota set
+// on a parent (a systemd slice's CPUQuota, a pod's limit) binds its children too.
+template <typename QuotaAt>
+std::optional<int> SmallestQuotaUpTo(const std::string& mount, std::string directory,
+                                     const QuotaAt& quota_at) {
+  std::optional<int> smallest;
+  for (;;) {
+    smallest = Smaller(smallest, quota_at(mount + directory));
+    if (directory.empty() || directory == "/") return smallest;
+    directory.resize(directory.rfind('/'));
   }
-  const auto quota = ReadFile("/sys/fs/cgroup/cpu/cpu.cfs_quota_us");
-  const auto period = ReadFile("/sys/fs/cgroup/cpu/cpu.cfs_period_us");
-  if (quota && period) return CpuQuotaFromCgroupV1(*quota, *period);
-  return std::nullopt;
+}
+
+// The CPU quota of this process's cgroup. A container with its own cgroup namespace (the
+// default under cgroup v2) sees its own cgroup at the root of /sys/fs/cgroup; without one, the
+// cgroup is found from /proc/self/cgroup.
+std::optional<int> CgroupCpuQuota() {
+  const std::string own = ReadFile("/proc/self/cgroup").value_or("");
+  if (ReadFile("/sys/fs/cgroup/cgroup.controllers")) {
+    return SmallestQuotaUpTo("/sys/fs/cgroup", CgroupPath(own, "").value_or(""),
+                             [](const std::string& dir) -> std::optional<int> {
+                               const auto cpu_max = ReadFile((dir + "/cpu.max").c_str());
+                               return cpu_max ? CpuQuotaFromCgroupV2(*cpu_max) : std::nullopt;
+                             });
+  }
+  return SmallestQuotaUpTo("/sys/fs/cgroup/cpu", CgroupPath(own, "cpu").value_or(""),
+                           [](const std::string& dir) -> std::optional<int> {
+                             const auto quota = ReadFile((dir + "/cpu.cfs_quota_us").c_str());
+                             const auto period = ReadFile((dir + "/cpu.cfs_period_us").c_str());
+                             return quota && period ? CpuQuotaFromCgroupV1(*quota, *period)
+                                                    : std::nullopt;
+                           });
 }
 }  // namespace
 
@@ -152,6 +180,29 @@ std::optional<int> CpuQuotaFromCgroupV2(std::string_view cpu_max) {
 
 std::optional<int> CpuQuotaFromCgroupV1(std::string_view quota_us, std::string_view period_us) {
   return QuotaCpus(OnlyWord(quota_us), OnlyWord(period_us));
+}
+
+std::optional<std::string> CgroupPath(std::string_view proc_self_cgroup,
+                                      std::string_view controller) {
+  std::size_t begin = 0;
+  while (begin < proc_self_cgroup.size()) {
+    const std::size_t end = std::min(proc_self_cgroup.find('\n', begin), proc_self_cgroup.size());
+    const std::string_view line = proc_self_cgroup.substr(begin, end - begin);
+    begin = end + 1;
+    // "<id>:<controllers, comma-separated; empty for v2>:<path>"
+    const std::size_t first = line.find(':');
+    const std::size_t second = first == std::string_view::npos ? first : line.find(':', first + 1);
+    if (second == std::string_view::npos) continue;
+    const std::string_view controllers = line.substr(first + 1, second - first - 1);
+    bool listed = controllers == controller;
+    for (std::size_t at = 0; !listed && !controller.empty() && at <= controllers.size();) {
+      const std::size_t comma = std::min(controllers.find(',', at), controllers.size());
+      listed = controllers.substr(at, comma - at) == controller;
+      at = comma + 1;
+    }
+    if (listed) return std::string(line.substr(second + 1));
+  }
+  return std::nullopt;
 }
 
 int DefaultThreadCount() {

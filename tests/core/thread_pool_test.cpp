@@ -99,6 +99,18 @@ TEST(ThreadPool, DefaultFollowsTheAffinityMask) {
   EXPECT_EQ(pinned_default, 1);
 }
 
+// The cgroup of a controller, as /proc/self/cgroup lists it under v2 and v1.
+TEST(DefaultThreadCount, FindsItsCgroupInProcSelfCgroup) {
+  EXPECT_EQ(CgroupPath("0::/system.slice/fcmi.service\n", ""), "/system.slice/fcmi.service");
+  const std::string v1 = "12:memory:/a\n3:cpu,cpuacct:/kubepods/pod1/c2\n0::/\n";
+  EXPECT_EQ(CgroupPath(v1, "cpu"), "/kubepods/pod1/c2");
+  EXPECT_EQ(CgroupPath(v1, "cpuacct"), "/kubepods/pod1/c2");
+  EXPECT_EQ(CgroupPath(v1, ""), "/");
+  EXPECT_EQ(CgroupPath(v1, "cpuset"), std::nullopt);
+  EXPECT_EQ(CgroupPath("garbage\n:\n", "cpu"), std::nullopt);
+  EXPECT_EQ(CgroupPath("", ""), std::nullopt);
+}
+
 TEST(ThreadPool, ReadsCgroupV2CpuMax) {
   EXPECT_EQ(CpuQuotaFromCgroupV2("max 100000\n"), std::nullopt);
   EXPECT_EQ(CpuQuotaFromCgroupV2("200000 100000\n"), 2);

@@ -626,10 +626,12 @@ TEST_F(CliTest, InputErrorsNameTheRealCause) {
 // shell was killed). SIGPIPE is restored to its default first, as a terminal's shell has it: a
 // harness that ignores it would pass that on and hide what the pipe tests look for.
 int Shell(const fs::path& dir, const std::string& line) {
-  std::signal(SIGPIPE, SIG_DFL);
+  // Restored after: the rest of this process keeps the disposition it had.
+  const auto previous = std::signal(SIGPIPE, SIG_DFL);
   const std::string command =
       "cd '" + dir.string() + "' && FCMI='" + kFcmi.string() + "' && " + line;
   const int status = std::system(command.c_str());
+  std::signal(SIGPIPE, previous);
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 

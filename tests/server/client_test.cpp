@@ -513,7 +513,7 @@ TEST_F(ClientTest, BadTlsFilesAreRefused) {
     SCOPED_TRACE(option);
     ExpectError({"list", option, empty.string()}, 1,
                 std::string(option) + " " + empty.string() + ": the file is empty");
-    ExpectError({"list", option, folder.string()}, 1, "not a regular file");
+    ExpectError({"list", option, folder.string()}, 1, "a directory, not a file");
     ExpectError({"list", option, garbage.string()}, 1, "-----BEGIN");
     ExpectError({"list", option, (dir_ / "missing.pem").string()}, 1, "No such file");
   }

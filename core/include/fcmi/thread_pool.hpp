@@ -6,6 +6,7 @@
 #include <functional>
 #include <mutex>
 #include <optional>
+#include <string>
 #include <string_view>
 #include <thread>
 #include <vector>
@@ -76,9 +77,10 @@ class ThreadPool {
   std::atomic<bool> looping_{false};  // a ParallelFor is running
 };
 
-// One thread per CPU this process may use: the CPUs of its affinity mask, capped by a cgroup
-// CPU quota (v2 cpu.max, or v1 cpu.cfs_quota_us / cpu.cfs_period_us) where one is set; at
-// least 1. A container limited to 2 CPUs on a 64-core host gets 2.
+// One thread per CPU this process may use: the CPUs of its affinity mask, capped by the
+// smallest cgroup CPU quota (v2 cpu.max, or v1 cpu.cfs_quota_us / cpu.cfs_period_us) set on its
+// cgroup (found in /proc/self/cgroup) or on one above it; at least 1. A container limited to
+// 2 CPUs on a 64-core host gets 2.
 [[nodiscard]] int DefaultThreadCount();
 
 // The CPUs a cgroup CPU quota allows, rounded up: from cgroup v2's cpu.max ("max 100000" for no
@@ -87,5 +89,10 @@ class ThreadPool {
 [[nodiscard]] std::optional<int> CpuQuotaFromCgroupV2(std::string_view cpu_max);
 [[nodiscard]] std::optional<int> CpuQuotaFromCgroupV1(std::string_view quota_us,
                                                       std::string_view period_us);
+// The cgroup path of a controller in the contents of /proc/self/cgroup: `controller` empty for
+// cgroup v2's single hierarchy ("0::/path"), else a v1 controller such as "cpu", which may be
+// listed with others ("3:cpu,cpuacct:/path"). nullopt where it is not listed.
+[[nodiscard]] std::optional<std::string> CgroupPath(std::string_view proc_self_cgroup,
+                                                    std::string_view controller);
 
 }  // namespace fcmi

@@ -12,6 +12,7 @@
 #include <utility>
 
 #include "fcmi/io/npy.hpp"
+#include "fcmi/number_text.hpp"
 #include "files.hpp"
 
 namespace fcmi::io {
@@ -42,13 +43,6 @@ bool IsMapFile(const fs::path& path) { return IsMapYaml(path) || LowerExtension(
 
 namespace {
 
-// The shortest text that reads back as `value`, as the float it was decoded to.
-std::string FloatText(float value) {
-  std::array<char, 32> text{};
-  const auto result = std::to_chars(text.data(), text.data() + text.size(), value);
-  return {text.data(), result.ptr};
-}
-
 // NaN marks unknown cells; anything else must already be a probability. Checked in place, on
 // the values as decoded to float.
 std::vector<float> ToCells(const fs::path& path, NpyFloatArray array) {
@@ -60,7 +54,7 @@ std::vector<float> ToCells(const fs::path& path, NpyFloatArray array) {
     } else if (!(value >= 0.0F && value <= 1.0F)) {
       const auto width = static_cast<std::size_t>(array.width);
       Fail(path, "element [" + std::to_string(i / width) + "][" + std::to_string(i % width) +
-                     "] = " + FloatText(value) +
+                     "] = " + NumberText(value) +
                      " is not an occupancy probability in [0, 1] (use NaN for unknown cells)");
     }
   }

@@ -26,10 +26,6 @@ struct OutputTarget {
   std::uint64_t device_id = 0;
   std::uint64_t inode = 0;
   std::filesystem::path absolute;
-
-  [[nodiscard]] bool IsStandardOutput() const {
-    return kind == Kind::kDescriptor && descriptor == 1;
-  }
 };
 
 // Resolves `requested` and checks that it can be written: "-", /dev/stdout, /dev/stderr, /dev/fd/N
