@@ -29,6 +29,35 @@ using io::testing::JsonNumbers;
 const fs::path kFcmi = fs::path(FCMI_BIN_DIR) / "fcmi";
 const fs::path kMaps = FCMI_MAPS_DIR;
 
+// A loopback port whose connections the kernel accepts and nothing ever reads: a host that
+// drops packets, as a client sees it.
+class SilentListener {
+ public:
+  SilentListener() {
+    fd_ = socket(AF_INET, SOCK_STREAM, 0);
+    sockaddr_in address{};
+    address.sin_family = AF_INET;
+    address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+    socklen_t length = sizeof(address);
+    ok_ = fd_ >= 0 && bind(fd_, reinterpret_cast<sockaddr*>(&address), length) == 0 &&
+          listen(fd_, 8) == 0 &&
+          getsockname(fd_, reinterpret_cast<sockaddr*>(&address), &length) == 0;
+    port_ = ntohs(address.sin_port);
+  }
+  ~SilentListener() {
+    if (fd_ >= 0) close(fd_);
+  }
+  SilentListener(const SilentListener&) = delete;
+  SilentListener& operator=(const SilentListener&) = delete;
+  [[nodiscard]] bool ok() const { return ok_; }
+  [[nodiscard]] std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+
+ private:
+  int fd_ = -1;
+  bool ok_ = false;
+  int port_ = 0;
+};
+
 class ClientTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -481,19 +510,11 @@ TEST_F(ClientTest, AnUnreachableServerIsExitStatusThree) {
 // A peer that takes the connection and never answers (as a host that drops packets, the call
 // waits for a connection until its deadline) is unreachable too, not a failed call.
 TEST_F(ClientTest, AServerThatNeverAnswersIsExitStatusThree) {
-  const int listener = socket(AF_INET, SOCK_STREAM, 0);
-  ASSERT_GE(listener, 0);
-  sockaddr_in address{};
-  address.sin_family = AF_INET;
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t length = sizeof(address);
-  ASSERT_EQ(bind(listener, reinterpret_cast<sockaddr*>(&address), length), 0);
-  ASSERT_EQ(listen(listener, 8), 0);  // the kernel completes handshakes; nothing reads them
-  ASSERT_EQ(getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length), 0);
-  const std::string server = "127.0.0.1:" + std::to_string(ntohs(address.sin_port));
+  const SilentListener listener;
+  ASSERT_TRUE(listener.ok());
+  const std::string server = listener.address();
   const CommandResult run =
       io::testing::RunCommand(kFcmi, {"list", "--server", server, "--timeout", "1.5"}, dir_.path());
-  close(listener);
   EXPECT_EQ(run.status, 3) << run.err;
   EXPECT_NE(run.err.find("cannot reach the server at " + server + ": no connection within 1.5 s"),
             std::string::npos)
@@ -525,21 +546,13 @@ TEST_F(ClientTest, BadTlsFilesAreRefused) {
 
 // A watch has no deadline, but waits for its connection no longer than --timeout.
 TEST_F(ClientTest, AWatchGivesUpConnectingAfterTheTimeout) {
-  const int listener = socket(AF_INET, SOCK_STREAM, 0);
-  ASSERT_GE(listener, 0);
-  sockaddr_in address{};
-  address.sin_family = AF_INET;
-  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
-  socklen_t length = sizeof(address);
-  ASSERT_EQ(bind(listener, reinterpret_cast<sockaddr*>(&address), length), 0);
-  ASSERT_EQ(listen(listener, 8), 0);  // the kernel completes handshakes; nothing reads them
-  ASSERT_EQ(getsockname(listener, reinterpret_cast<sockaddr*>(&address), &length), 0);
-  const std::string server = "127.0.0.1:" + std::to_string(ntohs(address.sin_port));
+  const SilentListener listener;
+  ASSERT_TRUE(listener.ok());
+  const std::string server = listener.address();
   // `timeout` ends a watch that would wait on: status 124, not the 3 expected.
   const CommandResult run = io::testing::RunCommand(
       "timeout", {"10", kFcmi.string(), "watch", "m", "--server", server, "--timeout", "1"},
       dir_.path());
-  close(listener);
   EXPECT_EQ(run.status, 3) << run.err;
   EXPECT_NE(run.err.find("cannot reach the server at " + server +
                          ": no connection within 1 s (--timeout)"),

@@ -617,22 +617,15 @@ TEST(ComputeScheduler, ACancelledJobStillQueuedIsAbandonedAtOnce) {
 // jobs delays its own, not another client's or the maps' refreshes; PostFirst goes ahead of all.
 TEST(ComputeScheduler, LanesTakeTurns) {
   ComputeScheduler scheduler(1);
-  std::promise<void> release;
-  std::shared_future<void> released = release.get_future().share();
-  std::promise<void> started;
-  scheduler.Post([released, &started] {
-    started.set_value();
-    released.wait();
-  });
-  started.get_future().wait();     // everything below queues behind it
-  std::vector<std::string> order;  // written on the compute thread only
+  ComputeThreadHold hold(scheduler);  // everything below queues behind it
+  std::vector<std::string> order;     // written on the compute thread only
   auto note = [&order](std::string what) { return [&order, what] { order.push_back(what); }; };
   for (int i = 0; i < 4; ++i) scheduler.Post(note("busy " + std::to_string(i)), "busy client");
   scheduler.Post(note("refresh"));
   scheduler.Post(note("other"), "other client");
   scheduler.Post(note("busy 4"), "busy client");
   scheduler.PostFirst(note("first"));
-  release.set_value();
+  hold.Release();
   // Queued last in the busy lane, so it runs last: once it returns, `order` is complete.
   (void)scheduler.Run<int>([](const std::atomic<bool>&) { return 0; }, {}, "busy client");
   const std::vector<std::string> expected = {"first",  "busy 0", "refresh", "other",
