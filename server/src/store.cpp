@@ -561,7 +561,8 @@ class SqliteStore final : public Store {
     while (check.Step(path_)) {
       const auto* text = reinterpret_cast<const char*>(sqlite3_column_text(check.get(), 0));
       if (text == nullptr || std::string(text) != "ok") {
-        throw std::runtime_error("store " + path_ + " is damaged: " + (text ? text : "?"));
+        throw std::runtime_error("store " + path_ +
+                                 " is damaged: " + (text != nullptr ? text : "?"));
       }
     }
   }
