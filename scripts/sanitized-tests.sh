@@ -12,8 +12,11 @@ cmake --build build-asan -j2
 # shorter engine tests already take through every code path, are left to the normal build.
 long_numerical='ThousandRandomPatches|ReplayedLidarScans|ShippedMapAccuracy|RandomMapAccuracy'
 long_numerical+='|FloatAgreesWithDouble|SimulatedGain'
+# ASan keeps freed memory resident in a quarantine of 256 MB by default, which the load test's
+# check that a warm server's memory stays put would read as growth: 64 MB keeps it below the
+# check's 200 MB and still catches uses of recently freed memory.
 FCMI_LOAD_SECONDS=10 FCMI_LOAD_CLIENTS=8 FCMI_LOAD_SIDE=400 \
-  ASAN_OPTIONS=detect_leaks=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+  ASAN_OPTIONS=detect_leaks=1:quarantine_size_mb=64 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
   ctest --test-dir build-asan --output-on-failure -j2 -E "bench_smoke|${long_numerical}"
 
 # gRPC from Debian is not built with TSan, and handing calls between its threads looks like
