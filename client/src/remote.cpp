@@ -79,8 +79,8 @@ std::shared_ptr<grpc::ChannelCredentials> Credentials(const RemoteOptions& o) {
   if (!o.tls_ca.empty()) ssl.pem_root_certs = ReadPem("--tls-ca", o.tls_ca);
   if (!o.tls_cert.empty()) {
     ssl.pem_cert_chain = ReadPem("--tls-cert", o.tls_cert);
-    ssl.pem_private_key =
-        o.tls_key.empty() ? ReadPem("--tls-cert", o.tls_cert) : ReadPem("--tls-key", o.tls_key);
+    // Without --tls-key the key is in the certificate's file.
+    ssl.pem_private_key = o.tls_key.empty() ? ssl.pem_cert_chain : ReadPem("--tls-key", o.tls_key);
   }
   return grpc::SslCredentials(ssl);
 }

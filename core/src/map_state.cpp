@@ -410,8 +410,9 @@ RefreshStats MapState::RefreshWith(const Changes& changes) {
     }
   }
   stats.work_fraction = work / engine_->full_work;
+  // From here on the rates or sums change: until the pass ends, only a full pass is right.
+  sums_unfinished_ = true;
   if (anchor_due || stats.work_fraction > options_.max_work_fraction) {
-    sums_unfinished_ = true;  // an Apply that fails part-way leaves rates the sums do not match
     Apply(changes);
     Recompute();
     stats.full = true;
@@ -460,7 +461,6 @@ RefreshStats MapState::RefreshWith(const Changes& changes) {
       }
     }
   };
-  sums_unfinished_ = true;
   sweep(-dtheta);  // the old samples, with the old rates
   Apply(changes);
   sweep(dtheta);

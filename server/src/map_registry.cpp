@@ -378,37 +378,37 @@ void MapRegistry::Refresh(MapEntry& entry) {
   std::vector<MapUpdate> pending;
   std::uint64_t version = 0;
   std::optional<OccupancyGrid> initial;
-  // The copies taken under the lock can run out of memory too: inside the try, so that the
-  // callers waiting for this surface hear of it.
+  // Everything in one try, the copies taken under the lock included: those can run out of
+  // memory too, and the callers waiting for this surface must hear of it.
   try {
-    const std::scoped_lock lock(entry.mutex_);
-    entry.refresh_queued_ = false;
-    if (entry.deleted_) return;
-    version = entry.version_;
-    pending.swap(entry.pending_);
-    if (entry.pending_whole_) {
-      const GridGeometry& g = entry.config().geometry;
-      MapUpdate whole;
-      whole.patches.push_back(
-          {0, 0, g.width, g.height, {entry.latest_.cells().begin(), entry.latest_.cells().end()}});
-      pending = {std::move(whole)};
+    {
+      const std::scoped_lock lock(entry.mutex_);
+      entry.refresh_queued_ = false;
+      if (entry.deleted_) return;
+      version = entry.version_;
+      pending.swap(entry.pending_);
+      if (entry.pending_whole_) {
+        const GridGeometry& g = entry.config().geometry;
+        MapUpdate whole;
+        whole.patches.push_back({0,
+                                 0,
+                                 g.width,
+                                 g.height,
+                                 {entry.latest_.cells().begin(), entry.latest_.cells().end()}});
+        pending = {std::move(whole)};
+      }
+      entry.pending_cells_ = 0;
+      entry.pending_whole_ = false;
+      if (!entry.state_) initial = entry.latest_;
     }
-    entry.pending_cells_ = 0;
-    entry.pending_whole_ = false;
-    if (!entry.state_) initial = entry.latest_;
-  } catch (const std::bad_alloc&) {
-    RecordFailure(entry, version, "the server ran out of memory");
-    return;
-  }
-  MapStateOptions options;
-  options.pool = &scheduler_.pool();
-  options.max_kept_layout_bytes = limits_.max_kept_layout_bytes;
-  // A shutdown does not wait for a long pass (the surface is recomputed at the next start),
-  // nor does a deleted map keep the compute thread from the others.
-  options.progress = [this, &entry](double /*done*/) {
-    if (scheduler_.stopping() || entry.deleted()) throw TaskCancelled();
-  };
-  try {
+    MapStateOptions options;
+    options.pool = &scheduler_.pool();
+    options.max_kept_layout_bytes = limits_.max_kept_layout_bytes;
+    // A shutdown does not wait for a long pass (the surface is recomputed at the next start),
+    // nor does a deleted map keep the compute thread from the others.
+    options.progress = [this, &entry](double /*done*/) {
+      if (scheduler_.stopping() || entry.deleted()) throw TaskCancelled();
+    };
     if (initial) {
       entry.state_ =
           std::make_unique<MapState>(std::move(*initial), entry.config().params, options);

@@ -16,6 +16,7 @@
 #include <utility>
 
 #include "fcmi/io/error.hpp"
+#include "fcmi/io/map_io.hpp"
 #include "fcmi/io/output_files.hpp"
 
 namespace fcmi::io {
@@ -51,6 +52,16 @@ void WriteFileAtomically(const fs::path& requested, std::string_view bytes) {
   OutputSet outputs;
   outputs.Stage(ResolveOutput(requested), std::string(bytes));
   outputs.Commit();
+}
+
+void FailMap(const fs::path& path, std::string_view problem) {
+  throw MapError(Message(path, problem));
+}
+
+void RequireMapCells(const fs::path& path, std::uint64_t cells, const std::string& what) {
+  if (cells <= kMaxMapCells) return;
+  FailMap(path, what + "; the most this loader takes is " + std::to_string(kMaxMapCells) +
+                    " cells (8192 x 8192)");
 }
 
 }  // namespace detail

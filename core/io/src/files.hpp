@@ -1,5 +1,6 @@
 #pragma once
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -10,6 +11,14 @@ namespace fcmi::io::detail {
 // "path: problem" as one printable line; control characters, which a corrupt file can put
 // into the problem text, become '?'.
 [[nodiscard]] std::string Message(const std::filesystem::path& path, std::string_view problem);
+
+// Throws MapError with Message(path, problem).
+[[noreturn]] void FailMap(const std::filesystem::path& path, std::string_view problem);
+
+// Throws MapError unless `cells` is at most kMaxMapCells; `what` says what was counted, as in
+// "map image is 9000 x 9000 pixels".
+void RequireMapCells(const std::filesystem::path& path, std::uint64_t cells,
+                     const std::string& what);
 
 // Why `path` cannot be read as a regular file: "file not found", "is a directory", "not a
 // regular file" or the system's reason (e.g. "Permission denied" for a directory on the way

@@ -35,7 +35,7 @@ struct DecodedImage {
 };
 
 [[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
-  throw MapError(detail::Message(path, problem));
+  detail::FailMap(path, problem);
 }
 
 void CheckPnmLength(const fs::path& image, const detail::PnmHeader& header) {
@@ -77,22 +77,16 @@ void ScaleToMaxval(DecodedImage& image, const detail::PnmHeader& header) {
   }
 }
 
-// stb_image allocates the whole image before it reads the data: the cap is checked first.
-constexpr std::uint64_t kMaxImagePixels = kMaxMapCells;
-
-// Checked on the dimensions stb_image itself reads, so that no header it accepts escapes.
+// stb_image allocates the whole image before it reads the data: the cap is checked first, on
+// the dimensions stb_image itself reads, so that no header it accepts escapes.
 void CheckImageSize(const fs::path& image) {
   int width = 0;
   int height = 0;
   int channels = 0;
   if (stbi_info(image.c_str(), &width, &height, &channels) == 0) return;  // decoding says why
-  const std::uint64_t pixels =
-      static_cast<std::uint64_t>(width) * static_cast<std::uint64_t>(height);
-  if (pixels > kMaxImagePixels) {
-    Fail(image, "map image is " + std::to_string(width) + " x " + std::to_string(height) +
-                    " pixels; the most this loader takes is " + std::to_string(kMaxImagePixels) +
-                    " (8192 x 8192)");
-  }
+  detail::RequireMapCells(
+      image, static_cast<std::uint64_t>(width) * static_cast<std::uint64_t>(height),
+      "map image is " + std::to_string(width) + " x " + std::to_string(height) + " pixels");
 }
 
 // Only PNG and binary Netpbm pass. stb_image decodes JPEG, BMP, GIF and more too: a map in

@@ -1,9 +1,7 @@
 #include "fcmi/io/map_io.hpp"
 
 #include <algorithm>
-#include <array>
 #include <cctype>
-#include <charconv>
 #include <cmath>
 #include <optional>
 #include <stdexcept>
@@ -22,7 +20,7 @@ namespace fs = std::filesystem;
 namespace {
 
 [[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
-  throw MapError(detail::Message(path, problem));
+  detail::FailMap(path, problem);
 }
 
 std::string LowerExtension(const fs::path& path) {
@@ -85,13 +83,9 @@ OccupancyGrid LoadNpyGrid(const fs::path& path, double resolution, Origin origin
                      "' is not supported for an occupancy grid; use float32 ('<f4') or float64 "
                      "('<f8') probabilities");
     }
-    const std::uint64_t cells =
-        static_cast<std::uint64_t>(info.width) * static_cast<std::uint64_t>(info.height);
-    if (cells > kMaxMapCells) {
-      Fail(path, "array shape (" + std::to_string(info.height) + ", " + std::to_string(info.width) +
-                     ") has " + std::to_string(cells) + " cells; the most this loader takes is " +
-                     std::to_string(kMaxMapCells) + " (8192 x 8192)");
-    }
+    detail::RequireMapCells(
+        path, static_cast<std::uint64_t>(info.width) * static_cast<std::uint64_t>(info.height),
+        "array shape (" + std::to_string(info.height) + ", " + std::to_string(info.width) + ")");
     geometry.width = info.width;
     geometry.height = info.height;
     try {

@@ -17,7 +17,7 @@ namespace fs = std::filesystem;
 namespace {
 
 [[noreturn]] void Fail(const fs::path& path, const std::string& problem) {
-  throw MapError(detail::Message(path, problem));
+  detail::FailMap(path, problem);
 }
 
 std::string Lower(std::string text) {
