@@ -696,15 +696,20 @@ TEST_F(CliTest, OriginMovesTheViewpoints) {
   moved_args.insert(moved_args.end(), {"--origin", "10.5,-20.25,0"});
   const RunResult moved = Fcmi(moved_args);
   ASSERT_EQ(moved.status, 0) << moved.err;
-  const std::vector<double> x0 = JsonNumbers(plain.out, "x");
-  const std::vector<double> y0 = JsonNumbers(plain.out, "y");
-  const std::vector<double> x1 = JsonNumbers(moved.out, "x");
-  const std::vector<double> y1 = JsonNumbers(moved.out, "y");
-  ASSERT_EQ(x0.size(), 3U) << plain.out;
-  ASSERT_EQ(x1.size(), 3U) << moved.out;
+  // The world positions of a run's viewpoints.
+  struct Positions {
+    explicit Positions(const std::string& json)
+        : x(JsonNumbers(json, "x")), y(JsonNumbers(json, "y")) {}
+    std::vector<double> x;
+    std::vector<double> y;
+  };
+  const Positions p0(plain.out);
+  const Positions p1(moved.out);
+  ASSERT_EQ(p0.x.size(), 3U) << plain.out;
+  ASSERT_EQ(p1.x.size(), 3U) << moved.out;
   for (std::size_t i = 0; i < 3; ++i) {
-    EXPECT_NEAR(x1[i] - x0[i], 10.5 - -10.0, 1e-6);
-    EXPECT_NEAR(y1[i] - y0[i], -20.25 - -10.0, 1e-6);
+    EXPECT_NEAR(p1.x[i] - p0.x[i], 10.5 - -10.0, 1e-6);
+    EXPECT_NEAR(p1.y[i] - p0.y[i], -20.25 - -10.0, 1e-6);
   }
   // A quarter turn about the origin takes the grid's (x, y) to (-y, x).
   const fs::path npy = SmallMap();
@@ -713,14 +718,12 @@ TEST_F(CliTest, OriginMovesTheViewpoints) {
   const RunResult turned = Fcmi({"compute", npy.string(), "--beams", "8", "--top", "1", "--json",
                                  "--origin", "1,2,1.5707963267948966"});
   ASSERT_EQ(turned.status, 0) << turned.err;
-  const std::vector<double> px = JsonNumbers(unturned.out, "x");
-  const std::vector<double> py = JsonNumbers(unturned.out, "y");
-  const std::vector<double> tx = JsonNumbers(turned.out, "x");
-  const std::vector<double> ty = JsonNumbers(turned.out, "y");
-  ASSERT_EQ(px.size(), 1U) << unturned.out;
-  ASSERT_EQ(tx.size(), 1U) << turned.out;
-  EXPECT_NEAR(tx[0], 1.0 - py[0], 1e-6);
-  EXPECT_NEAR(ty[0], 2.0 + px[0], 1e-6);
+  const Positions before(unturned.out);
+  const Positions after(turned.out);
+  ASSERT_EQ(before.x.size(), 1U) << unturned.out;
+  ASSERT_EQ(after.x.size(), 1U) << turned.out;
+  EXPECT_NEAR(after.x[0], 1.0 - before.y[0], 1e-6);
+  EXPECT_NEAR(after.y[0], 2.0 + before.x[0], 1e-6);
   ExpectError({"compute", npy.string(), "--origin", "1,2"}, 2, "3 comma-separated numbers");
   ExpectError({"compute", npy.string(), "--origin", "1,inf,0"}, 2, "not a number");
   EXPECT_NE(Fcmi({"create", "--help"}).out.find("--origin"), std::string::npos);

@@ -450,6 +450,16 @@ class GatedStore : public Store {
   std::atomic<int> compactions_tried_ = 0;
 };
 
+// A registry on the real store in a directory of its own, its writes of one map ID gated.
+struct GatedRegistry {
+  explicit GatedRegistry(const std::string& gated_id, const ServerLimits& limits = {})
+      : store(Store::Open(dir.path.string()), gated_id), registry(limits, scheduler, &store) {}
+  const TempDir dir;
+  GatedStore store;
+  ComputeScheduler scheduler{1};
+  MapRegistry registry;
+};
+
 grpc::StatusCode CodeOf(const std::function<void()>& call) {
   try {
     call();
@@ -462,10 +472,9 @@ grpc::StatusCode CodeOf(const std::function<void()>& call) {
 // A map's creation or deletion waiting on the store holds up that map only: calls on the
 // others go on, and its ID stays taken until the write is done.
 TEST(RegistryConcurrency, AStoreWriteForOneMapDoesNotHoldUpTheOthers) {
-  const TempDir dir;
-  GatedStore store(Store::Open(dir.path.string()), "slow");
-  ComputeScheduler scheduler(1);
-  MapRegistry registry(ServerLimits{}, scheduler, &store);
+  GatedRegistry gated("slow");
+  GatedStore& store = gated.store;
+  MapRegistry& registry = gated.registry;
   (void)registry.Create("other", SmallConfig(), RandomGrid(1));
   auto calls_on_other = [&] {
     std::mt19937 rng(3);
@@ -517,10 +526,9 @@ TEST(RegistryConcurrency, AStoreWriteForOneMapDoesNotHoldUpTheOthers) {
 // An update waiting on the store holds up only the map's other writers: its version, snapshot
 // and cells are read meanwhile (the compute thread takes the same lock).
 TEST(RegistryConcurrency, AnUpdateWaitingOnTheStoreHoldsUpNoReaderOfItsMap) {
-  const TempDir dir;
-  GatedStore store(Store::Open(dir.path.string()), "slow");
-  ComputeScheduler scheduler(1);
-  MapRegistry registry(ServerLimits{}, scheduler, &store);
+  GatedRegistry gated("slow");
+  GatedStore& store = gated.store;
+  MapRegistry& registry = gated.registry;
   const auto entry = registry.Create("slow", SmallConfig(), RandomGrid(2));
   store.Close();
   std::mt19937 rng(5);
@@ -542,12 +550,11 @@ TEST(RegistryConcurrency, AnUpdateWaitingOnTheStoreHoldsUpNoReaderOfItsMap) {
 
 // A failed store write gives the ID and its place under the limits back.
 TEST(RegistryConcurrency, AFailedCreationLeavesTheIdFree) {
-  const TempDir dir;
-  GatedStore store(Store::Open(dir.path.string()), "unlucky");
-  ComputeScheduler scheduler(1);
   ServerLimits limits;
   limits.max_maps = 1;
-  MapRegistry registry(limits, scheduler, &store);
+  GatedRegistry gated("unlucky", limits);
+  GatedStore& store = gated.store;
+  MapRegistry& registry = gated.registry;
   store.FailNextWrite();
   EXPECT_EQ(CodeOf([&] { (void)registry.Create("unlucky", SmallConfig(), RandomGrid(1)); }),
             grpc::StatusCode::RESOURCE_EXHAUSTED);
@@ -559,10 +566,9 @@ TEST(RegistryConcurrency, AFailedCreationLeavesTheIdFree) {
 // (each try rewrites the whole grid under the store's lock), and once it succeeds the updates
 // count towards the next one as before.
 TEST(RegistryConcurrency, FailedCompactionsBackOff) {
-  const TempDir dir;
-  GatedStore store(Store::Open(dir.path.string()), "full");
-  ComputeScheduler scheduler(1);
-  MapRegistry registry(ServerLimits{}, scheduler, &store);
+  GatedRegistry gated("full");
+  GatedStore& store = gated.store;
+  MapRegistry& registry = gated.registry;
   const auto entry = registry.Create("full", SmallConfig(), RandomGrid(1));
   store.FailCompactions(true);
   std::mt19937 rng(9);

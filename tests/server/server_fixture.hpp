@@ -63,6 +63,18 @@ class ServerTest : public ::testing::Test {
     return request;
   }
 
+  // A map of unknown cells (no cells sent), 0.05 m per cell.
+  static v1::CreateMapRequest UnknownMapRequest(const std::string& id, std::uint32_t width,
+                                                std::uint32_t height, std::uint32_t beams) {
+    v1::CreateMapRequest request;
+    request.set_map_id(id);
+    request.mutable_geometry()->set_width(width);
+    request.mutable_geometry()->set_height(height);
+    request.mutable_geometry()->set_resolution(0.05);
+    request.mutable_settings()->mutable_sensor()->set_beams(beams);
+    return request;
+  }
+
   grpc::Status Create(const v1::CreateMapRequest& request, v1::MapInfo* info = nullptr) {
     grpc::ClientContext context;
     v1::MapInfo reply;

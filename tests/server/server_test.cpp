@@ -534,13 +534,7 @@ TEST_F(Server, MapCountAndCellBudgetsAreEnforced) {
 TEST_F(Server, MapCellsOverTheMessageLimitAreRefusedWithAWayOut) {
   options_.limits.max_message_bytes = std::size_t{1} << 20;
   Start();
-  v1::CreateMapRequest create;
-  create.set_map_id("big");
-  create.mutable_geometry()->set_width(600);
-  create.mutable_geometry()->set_height(600);
-  create.mutable_geometry()->set_resolution(0.05);
-  create.mutable_settings()->mutable_sensor()->set_beams(8);
-  ASSERT_TRUE(Create(create).ok());
+  ASSERT_TRUE(Create(UnknownMapRequest("big", 600, 600, 8)).ok());
   v1::GetMapRequest get;
   get.set_map_id("big");
   get.set_include_cells(true);
@@ -630,12 +624,7 @@ TEST_F(Server, AnUpdateThatChangesNothingIsRefused) {
 // A few bytes claiming a large map or patch are refused before the cells they claim are given
 // memory: a creation under a taken ID, and a patch with too few values.
 TEST_F(Server, ARefusedRequestTakesNoMemoryForTheCellsItClaims) {
-  v1::CreateMapRequest wide;
-  wide.set_map_id("wide");
-  wide.mutable_geometry()->set_width(2048);
-  wide.mutable_geometry()->set_height(2048);
-  wide.mutable_geometry()->set_resolution(0.05);
-  wide.mutable_settings()->mutable_sensor()->set_beams(4);
+  const v1::CreateMapRequest wide = UnknownMapRequest("wide", 2048, 2048, 4);
   ASSERT_TRUE(Create(wide).ok());
   AwaitSurface("wide", 0);  // the compute thread's memory is taken before the probes
 
