@@ -12,6 +12,7 @@ add_executable(fcmi
   src/surface_fetch.cpp
   src/viewpoint_request.cpp
   src/health_command.cpp
+  src/info_command.cpp
   src/map_commands.cpp
   src/create_command.cpp
   src/update_command.cpp

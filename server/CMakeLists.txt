@@ -29,7 +29,10 @@ add_library(fcmi_server_lib STATIC
   src/handlers/get_viewpoints.cpp
   src/handlers/evaluate_poses.cpp
   src/handlers/watch.cpp
+  src/handlers/get_server_info.cpp
 )
+# The release GetServerInfo and --version report.
+target_compile_definitions(fcmi_server_lib PUBLIC FCMI_VERSION="${PROJECT_VERSION}")
 target_include_directories(fcmi_server_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src
   ${CMAKE_CURRENT_SOURCE_DIR}/src/handlers)
 target_link_libraries(fcmi_server_lib PUBLIC fcmi_core fcmi_proto gRPC::grpc++

@@ -46,7 +46,7 @@ class CreateCommand final : public RemoteCommand {
     v1::CreateMapRequest request = Request(grid);
     // Larger maps are streamed in bands after the create call, with a progress bar, each band
     // one update.
-    const bool streamed = grid.cells().size() > kCellsPerMessage;
+    const bool streamed = grid.cells().size() > CellsPerMessage(remote);
     if (!streamed) FillOccupancy(grid.cells(), request.mutable_cells());
     v1::MapInfo info;
     auto context = remote.Context();
@@ -112,7 +112,7 @@ class CreateCommand final : public RemoteCommand {
     auto context = remote.Context();
     auto writer = remote.stub().StreamUpdates(context.get(), &reply);
     const auto width = static_cast<std::size_t>(grid.width());
-    ForEachBand(grid.width(), grid.height(), [&](int y, int rows) {
+    ForEachBand(grid.width(), grid.height(), CellsPerPatch(remote), [&](int y, int rows) {
       v1::UpdateMapRequest update;
       update.set_map_id(id_);
       v1::Patch* patch = update.add_patches();

@@ -81,10 +81,11 @@ int main(int argc, char** argv) {
     std::vector<std::unique_ptr<fcmi::cli::Command>> commands;
     commands.push_back(std::make_unique<ComputeAdapter>(app));
     for (auto* make :
-         {fcmi::cli::MakeHealthCommand, fcmi::cli::MakeListCommand, fcmi::cli::MakeGetCommand,
-          fcmi::cli::MakeCreateCommand, fcmi::cli::MakeDeleteCommand, fcmi::cli::MakeUpdateCommand,
-          fcmi::cli::MakeSurfaceCommand, fcmi::cli::MakeViewpointsCommand,
-          fcmi::cli::MakeEvalCommand, fcmi::cli::MakeWatchCommand}) {
+         {fcmi::cli::MakeHealthCommand, fcmi::cli::MakeInfoCommand, fcmi::cli::MakeListCommand,
+          fcmi::cli::MakeGetCommand, fcmi::cli::MakeCreateCommand, fcmi::cli::MakeDeleteCommand,
+          fcmi::cli::MakeUpdateCommand, fcmi::cli::MakeSurfaceCommand,
+          fcmi::cli::MakeViewpointsCommand, fcmi::cli::MakeEvalCommand,
+          fcmi::cli::MakeWatchCommand}) {
       commands.push_back(make(app));
     }
 

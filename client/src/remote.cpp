@@ -147,4 +147,14 @@ v1::MapInfo Remote::MapInfoOf(const std::string& id) {
   return reply.info();
 }
 
+const std::optional<v1::ServerInfo>& Remote::ServerInfo() {
+  if (server_info_) return *server_info_;
+  v1::ServerInfo reply;
+  auto context = Context();
+  const grpc::Status status = stub().GetServerInfo(context.get(), {}, &reply);
+  if (status.error_code() == grpc::StatusCode::UNIMPLEMENTED) return server_info_.emplace();
+  Check(status, "server info");
+  return server_info_.emplace(std::move(reply));
+}
+
 }  // namespace fcmi::cli

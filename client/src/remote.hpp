@@ -8,6 +8,7 @@
 #include <CLI/CLI.hpp>
 #include <chrono>
 #include <memory>
+#include <optional>
 #include <stdexcept>
 #include <string>
 
@@ -59,6 +60,9 @@ class Remote {
   void Check(const grpc::Status& status, const std::string& what) const;
   // A map's metadata (GetMap without its cells). Throws RemoteError.
   [[nodiscard]] v1::MapInfo MapInfoOf(const std::string& id);
+  // The server's release and limits (GetServerInfo), asked once; none from a server that
+  // predates the call. Throws RemoteError.
+  [[nodiscard]] const std::optional<v1::ServerInfo>& ServerInfo();
 
  private:
   // "cannot reach the server ...: no connection within T s (--timeout)", exit status 3.
@@ -67,6 +71,7 @@ class Remote {
   RemoteOptions options_;
   std::shared_ptr<grpc::Channel> channel_;
   std::unique_ptr<v1::Fcmi::Stub> stub_;
+  std::optional<std::optional<v1::ServerInfo>> server_info_;  // outer: asked yet
 };
 
 // A subcommand that talks to a server: its node in the command line, the connection options

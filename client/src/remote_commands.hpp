@@ -10,6 +10,7 @@
 namespace fcmi::cli {
 
 std::unique_ptr<Command> MakeHealthCommand(CLI::App& app);
+std::unique_ptr<Command> MakeInfoCommand(CLI::App& app);
 std::unique_ptr<Command> MakeListCommand(CLI::App& app);
 std::unique_ptr<Command> MakeGetCommand(CLI::App& app);
 std::unique_ptr<Command> MakeDeleteCommand(CLI::App& app);

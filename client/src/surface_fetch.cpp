@@ -131,7 +131,7 @@ RegionCells FetchBands(Remote& remote, const std::string& id, const CellRect& re
   cells.reserve(static_cast<std::size_t>(region.width) * static_cast<std::size_t>(region.height));
   std::optional<v1::GridGeometry> geometry;
   RegionCells result;
-  ForEachBand(region.width, region.height, [&](int y, int rows) {
+  ForEachBand(region.width, region.height, CellsPerMessage(remote), [&](int y, int rows) {
     const v1::GetMapResponse reply = FetchBand(remote, id, region, y, rows);
     const std::uint64_t version = reply.info().version();
     result.first_version = geometry ? std::min(result.first_version, version) : version;

@@ -34,9 +34,9 @@ struct RegionCells {
   std::uint64_t last_version = 0;   // the newest band's
 };
 
-// Fetches the cells in bands of at most kCellsPerMessage cells (a reply must fit the server's
-// message limit); bands of different versions are fetched again a few times before they are
-// returned as they are. Throws RemoteError.
+// Fetches the cells in bands that fit the server's message limit (CellsPerMessage); bands of
+// different versions are fetched again a few times before they are returned as they are. Throws
+// RemoteError.
 [[nodiscard]] RegionCells FetchRegionGrid(Remote& remote, const std::string& id,
                                           const CellRect& region);
 

@@ -38,6 +38,8 @@ class ComputeScheduler {
   // The pool, for use inside tasks only.
   [[nodiscard]] ThreadPool& pool() { return pool_; }
   [[nodiscard]] std::size_t queued() const;
+  // The threads a task computes with.
+  [[nodiscard]] int threads() const { return pool_.size(); }
 
   // Queues a task in `lane` (the map refreshes' lane when empty).
   void Post(std::function<void()> task, const std::string& lane = {});

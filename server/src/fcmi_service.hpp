@@ -85,6 +85,13 @@ class FcmiService final : public v1::Fcmi::Service {
                 [&] { return server::Watch(context_, *context, *request, *writer); });
   }
 
+  grpc::Status GetServerInfo(grpc::ServerContext* context,
+                             const v1::GetServerInfoRequest* /*request*/,
+                             v1::ServerInfo* reply) override {
+    return Call("GetServerInfo", *context, Access::kRead, "",
+                [&] { return server::GetServerInfo(context_, reply); });
+  }
+
   // Calls of this service that have not yet returned.
   [[nodiscard]] int active_calls() const { return active_calls_.load(); }
 

@@ -176,6 +176,7 @@ int Run(int argc, char** argv) {
   fcmi::server::ServerOptions options;
   std::string log_level = "info";
   AddOptions(app, options, log_level);
+  app.set_version_flag("--version", FCMI_VERSION);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

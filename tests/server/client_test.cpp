@@ -83,8 +83,8 @@ class ClientTest : public ::testing::Test {
 };
 
 TEST_F(ClientTest, EveryCommandHasHelp) {
-  for (const char* command : {"health", "list", "get", "delete", "create", "update", "surface",
-                              "viewpoints", "eval", "watch"}) {
+  for (const char* command : {"health", "info", "list", "get", "delete", "create", "update",
+                              "surface", "viewpoints", "eval", "watch"}) {
     const CommandResult run = io::testing::RunCommand(kFcmi, {command, "--help"}, dir_.path());
     EXPECT_EQ(run.status, 0) << command;
     EXPECT_NE(run.out.find("--server"), std::string::npos) << command;
@@ -457,7 +457,8 @@ TEST_F(ClientTest, PicturesAndHeadingsFollowTheFieldOfView) {
 TEST(ClientCreate, AFailedUploadLeavesNoMapBehind) {
   io::testing::TempDir dir;
   const int port = testing::FreePort();
-  testing::ServerProcess server(dir / "data", port, {"--max-patch-cells", "100000"});
+  // Below one row of the map: its bands are sized to the limit, but never below a row.
+  testing::ServerProcess server(dir / "data", port, {"--max-patch-cells", "500"});
   ASSERT_TRUE(server.started());
   const fs::path map = dir / "big.npy";
   io::testing::WriteFile(
@@ -562,18 +563,17 @@ TEST_F(ClientTest, AWatchGivesUpConnectingAfterTheTimeout) {
 
 // A map whose cells do not fit one reply of the server's (here 5 MiB) is drawn from bands of
 // rows: the walls of the last band are where the map has them.
-TEST(ClientPictures, ARegionLargerThanOneReplyIsFetchedInBands) {
-  io::testing::TempDir dir;
-  const int port = testing::FreePort();
-  testing::ServerProcess server(dir / "data", port, {"--max-message-bytes", "5242880"});
-  ASSERT_TRUE(server.started());
-  constexpr int kWidth = 1200;
-  constexpr int kHeight = 1250;  // 6 MB of cells, two bands
-  std::vector<float> cells(static_cast<std::size_t>(kWidth) * kHeight, 0.0F);
-  auto wall = [](int x, int y) { return x >= 600 && x < 620 && y >= 1200 && y < 1220; };
-  for (int y = 0; y < kHeight; ++y) {
-    for (int x = 0; x < kWidth; ++x) {
-      if (wall(x, y)) cells[static_cast<std::size_t>(y) * kWidth + x] = 1.0F;
+// A 1200 x 1250 map (6 MB of cells), free but for a 20-cell square of wall at (600, 1200).
+constexpr int kWalledWidth = 1200;
+constexpr int kWalledHeight = 1250;
+
+bool InWalledSquare(int x, int y) { return x >= 600 && x < 620 && y >= 1200 && y < 1220; }
+
+fs::path WriteWalledMap(const io::testing::TempDir& dir) {
+  std::vector<float> cells(static_cast<std::size_t>(kWalledWidth) * kWalledHeight, 0.0F);
+  for (int y = 0; y < kWalledHeight; ++y) {
+    for (int x = 0; x < kWalledWidth; ++x) {
+      if (InWalledSquare(x, y)) cells[static_cast<std::size_t>(y) * kWalledWidth + x] = 1.0F;
     }
   }
   const fs::path map = dir / "big.npy";
@@ -581,6 +581,36 @@ TEST(ClientPictures, ARegionLargerThanOneReplyIsFetchedInBands) {
       map, io::testing::NpyBytes(
                1, "{'descr': '<f4', 'fortran_order': False, 'shape': (1250, 1200), }\n",
                io::testing::FloatBytes(cells)));
+  return map;
+}
+
+// The heatmap shows the square's wall black, and nothing else.
+void ExpectWalledSquareDrawn(const fs::path& png) {
+  int w = 0;
+  int h = 0;
+  int channels = 0;
+  unsigned char* pixels = stbi_load(png.c_str(), &w, &h, &channels, 3);
+  ASSERT_NE(pixels, nullptr);
+  const io::HeatmapLayout layout = io::ComputeHeatmapLayout(
+      GridGeometry{kWalledWidth, kWalledHeight, 1.0, {}}, io::HeatmapOptions{});
+  auto black = [&](int x, int y) {
+    const int px = layout.CellLeft(x);
+    const int py = layout.CellTop(y, kWalledHeight);
+    const unsigned char* p = pixels + 3 * (static_cast<std::size_t>(py) * w + px);
+    return p[0] == 0 && p[1] == 0 && p[2] == 0;
+  };
+  EXPECT_TRUE(black(610, 1210));
+  EXPECT_FALSE(black(610, 1190));
+  EXPECT_FALSE(black(100, 100));
+  stbi_image_free(pixels);
+}
+
+TEST(ClientPictures, ARegionLargerThanOneReplyIsFetchedInBands) {
+  io::testing::TempDir dir;
+  const int port = testing::FreePort();
+  testing::ServerProcess server(dir / "data", port, {"--max-message-bytes", "5242880"});
+  ASSERT_TRUE(server.started());
+  const fs::path map = WriteWalledMap(dir);
   const std::string address = "127.0.0.1:" + std::to_string(port);
   const CommandResult created = io::testing::RunCommand(
       kFcmi, {"create", "big", map.string(), "--beams", "8", "--server", address}, dir.path());
@@ -589,23 +619,48 @@ TEST(ClientPictures, ARegionLargerThanOneReplyIsFetchedInBands) {
   const CommandResult drawn = io::testing::RunCommand(
       kFcmi, {"surface", "big", "--png", png.string(), "--server", address}, dir.path());
   ASSERT_EQ(drawn.status, 0) << drawn.err;
-  int w = 0;
-  int h = 0;
-  int channels = 0;
-  unsigned char* pixels = stbi_load(png.c_str(), &w, &h, &channels, 3);
-  ASSERT_NE(pixels, nullptr);
-  const io::HeatmapLayout layout =
-      io::ComputeHeatmapLayout(GridGeometry{kWidth, kHeight, 1.0, {}}, io::HeatmapOptions{});
-  auto black = [&](int x, int y) {
-    const int px = layout.CellLeft(x);
-    const int py = layout.CellTop(y, kHeight);
-    const unsigned char* p = pixels + 3 * (static_cast<std::size_t>(py) * w + px);
-    return p[0] == 0 && p[1] == 0 && p[2] == 0;
+  ExpectWalledSquareDrawn(png);
+}
+
+TEST(ClientLimits, BandsFitTheLimitsTheServerReports) {
+  io::testing::TempDir dir;
+  const int port = testing::FreePort();
+  constexpr int kMessageBytes = 1 << 20;  // a quarter of the client's own largest band
+  constexpr int kPatchCells = 100000;
+  testing::ServerProcess server(dir / "data", port,
+                                {"--max-message-bytes", std::to_string(kMessageBytes),
+                                 "--max-patch-cells", std::to_string(kPatchCells)});
+  ASSERT_TRUE(server.started());
+  const std::string address = "127.0.0.1:" + std::to_string(port);
+  auto fcmi = [&](std::vector<std::string> args) {
+    args.insert(args.end(), {"--server", address});
+    return io::testing::RunCommand(kFcmi, args, dir.path());
   };
-  EXPECT_TRUE(black(610, 1210));
-  EXPECT_FALSE(black(610, 1190));
-  EXPECT_FALSE(black(100, 100));
-  stbi_image_free(pixels);
+  const CommandResult info = fcmi({"info", "--json"});
+  ASSERT_EQ(info.status, 0) << info.err;
+  EXPECT_NE(info.out.find("\"max_message_bytes\": " + std::to_string(kMessageBytes)),
+            std::string::npos)
+      << info.out;
+  EXPECT_NE(info.out.find("\"max_patch_cells\": " + std::to_string(kPatchCells)), std::string::npos)
+      << info.out;
+  const CommandResult text = fcmi({"info"});
+  ASSERT_EQ(text.status, 0) << text.err;
+  EXPECT_EQ(text.out.rfind("fcmi-server ", 0), 0U) << text.out;
+  const CommandResult created =
+      fcmi({"create", "big", WriteWalledMap(dir).string(), "--beams", "8"});
+  ASSERT_EQ(created.status, 0) << created.err;
+  // Each band is one update of whole rows within the patch limit.
+  constexpr int kRowsPerBand = kPatchCells / kWalledWidth;
+  const CommandResult got = fcmi({"get", "big", "--json"});
+  ASSERT_EQ(got.status, 0) << got.err;
+  EXPECT_NE(got.out.find("\"version\": " +
+                         std::to_string((kWalledHeight + kRowsPerBand - 1) / kRowsPerBand)),
+            std::string::npos)
+      << got.out;
+  const fs::path png = dir / "big.png";
+  const CommandResult drawn = fcmi({"surface", "big", "--png", png.string()});
+  ASSERT_EQ(drawn.status, 0) << drawn.err;
+  ExpectWalledSquareDrawn(png);
 }
 
 }  // namespace

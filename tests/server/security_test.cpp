@@ -120,6 +120,14 @@ TEST_F(Security, TokensWithRolesAndMapPrefixes) {
   EXPECT_EQ(List(*stub_).error_code(), StatusCode::UNAUTHENTICATED);
   EXPECT_EQ(List(*stub_, "wrong").error_code(), StatusCode::UNAUTHENTICATED);
   EXPECT_TRUE(List(*stub_, "viewer-secret").ok());
+  // The limits are for callers only, and for every one of them.
+  for (const char* token : {"", "fleet-b-secret"}) {
+    grpc::ClientContext context;
+    if (*token != '\0') context.AddMetadata("authorization", std::string("Bearer ") + token);
+    v1::ServerInfo info;
+    EXPECT_EQ(stub_->GetServerInfo(&context, {}, &info).error_code(),
+              *token == '\0' ? StatusCode::UNAUTHENTICATED : StatusCode::OK);
+  }
   {
     // The scheme's name in any case (RFC 7235); the token itself is exact.
     for (const char* header : {"bearer viewer-secret", "BEARER viewer-secret"}) {

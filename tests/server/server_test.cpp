@@ -552,6 +552,90 @@ TEST_F(Server, MapCellsOverTheMessageLimitAreRefusedWithAWayOut) {
   EXPECT_EQ(half.cells().values_size(), 180000);
 }
 
+TEST_F(Server, ReportsItsReleaseAndLimits) {
+  ServerLimits& limits = options_.limits;
+  limits.max_message_bytes = 300000;
+  limits.max_maps = 7;
+  limits.max_cells_per_map = 123456;
+  limits.max_total_cells = 234567;
+  limits.max_beams = 720;
+  limits.max_patch_cells = 4321;
+  limits.max_patches_per_update = 17;
+  limits.max_viewpoints = 33;
+  limits.max_poses = 44;
+  limits.max_pose_work = 55555;
+  limits.max_selection_work = 66666;
+  limits.max_calls = 88;
+  limits.max_calls_per_client = 9;
+  Start();
+  grpc::ClientContext context;
+  v1::ServerInfo info;
+  ASSERT_TRUE(stub_->GetServerInfo(&context, {}, &info).ok());
+  EXPECT_EQ(info.version(), FCMI_VERSION);
+  EXPECT_EQ(info.compute_threads(), static_cast<std::uint32_t>(options_.worker_threads));
+  const v1::ServerLimits& told = info.limits();
+  EXPECT_EQ(told.max_message_bytes(), limits.max_message_bytes);
+  EXPECT_EQ(told.message_overhead_bytes(), ServerLimits::kReplyOverheadBytes);
+  EXPECT_EQ(told.max_map_side(), limits.MaxSide());
+  EXPECT_EQ(told.max_maps(), limits.max_maps);
+  EXPECT_EQ(told.max_cells_per_map(), limits.max_cells_per_map);
+  EXPECT_EQ(told.max_total_cells(), limits.max_total_cells);
+  EXPECT_EQ(told.max_beams(), limits.max_beams);
+  EXPECT_EQ(told.max_patch_cells(), limits.max_patch_cells);
+  EXPECT_EQ(told.max_patches_per_update(), limits.max_patches_per_update);
+  EXPECT_EQ(told.max_viewpoints(), limits.max_viewpoints);
+  EXPECT_EQ(told.max_poses(), limits.max_poses);
+  EXPECT_EQ(told.max_pose_work(), limits.max_pose_work);
+  EXPECT_EQ(told.max_selection_work(), limits.max_selection_work);
+  EXPECT_EQ(told.max_calls(), limits.max_calls);
+  EXPECT_EQ(told.max_calls_per_client(), limits.max_calls_per_client);
+}
+
+// What GetServerInfo promises: n cells fit a message where n * 4 + message_overhead_bytes is
+// within max_message_bytes, whether they go up in a CreateMap or an update, or come down.
+TEST_F(Server, AsManyCellsAsTheReportedLimitsAllowFitEveryMessage) {
+  options_.limits.max_message_bytes = std::size_t{256} << 10;
+  Start();
+  grpc::ClientContext context;
+  v1::ServerInfo info;
+  ASSERT_TRUE(stub_->GetServerInfo(&context, {}, &info).ok());
+  const std::uint64_t cells =
+      (info.limits().max_message_bytes() - info.limits().message_overhead_bytes()) / 4;
+  constexpr int kWidth = 252;
+  ASSERT_EQ(cells % kWidth, 0U);
+  const int height = static_cast<int>(cells / kWidth);
+  const OccupancyGrid grid = fcmi::testing::RandomMap(kWidth, height, 11);
+  // The longest map ID and every setting, so that the fields beside the cells are their largest.
+  v1::CreateMapRequest create = MapRequest(std::string(64, 'm'), grid, 8);
+  create.mutable_settings()->set_unknown_prior(0.25);
+  create.mutable_settings()->set_semantics(v1::SEMANTICS_PER_METRE);
+  create.mutable_settings()->mutable_sensor()->set_ln_lambda(12.5);
+  create.mutable_settings()->mutable_sensor()->set_fov(1.5);
+  create.mutable_geometry()->mutable_origin()->set_x(-1234.5678);
+  create.mutable_geometry()->mutable_origin()->set_y(8765.4321);
+  create.mutable_geometry()->mutable_origin()->set_yaw(0.7);
+  const grpc::Status created = Create(create);
+  ASSERT_TRUE(created.ok()) << created.error_message();
+  v1::GetMapRequest get;
+  get.set_map_id(create.map_id());
+  get.set_include_cells(true);
+  v1::GetMapResponse reply;
+  const grpc::Status got = GetMap(get, &reply);
+  ASSERT_TRUE(got.ok()) << got.error_message();
+  EXPECT_EQ(static_cast<std::uint64_t>(reply.cells().values_size()), cells);
+  v1::UpdateMapRequest update;
+  update.set_map_id(create.map_id());
+  update.set_expected_version(0);
+  v1::Patch* patch = update.add_patches();
+  patch->set_width(kWidth);
+  patch->set_height(static_cast<std::uint32_t>(height));
+  for (const float v : grid.cells()) patch->mutable_cells()->mutable_occupancy()->add_values(1 - v);
+  grpc::ClientContext update_context;
+  v1::UpdateMapResponse updated;
+  const grpc::Status applied = stub_->UpdateMap(&update_context, update, &updated);
+  EXPECT_TRUE(applied.ok()) << applied.error_message();
+}
+
 TEST_F(Server, UpdatesCountVersionsAndCheckThem) {
   ASSERT_TRUE(Create(MapRequest("m", fcmi::testing::RandomRooms(60, 40, 4))).ok());
   std::uint64_t version = 0;

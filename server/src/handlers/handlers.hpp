@@ -59,5 +59,6 @@ grpc::Status EvaluatePoses(ServiceContext& service, grpc::ServerContext& context
                            v1::EvaluatePosesResponse* reply);
 grpc::Status Watch(ServiceContext& service, grpc::ServerContext& context,
                    const v1::WatchRequest& request, grpc::ServerWriter<v1::WatchEvent>& writer);
+grpc::Status GetServerInfo(ServiceContext& service, v1::ServerInfo* reply);
 
 }  // namespace fcmi::server
