@@ -18,7 +18,7 @@ struct Harness {
       : scheduler(1),
         registry(Limits(), scheduler, nullptr),
         stalled_writes(Limits().stalled_write_timeout),
-        context{registry, scheduler, Limits(), stalled_writes, cell_work} {
+        context{registry, scheduler, Limits(), stalled_writes, cell_work, access} {
     v1::CreateMapRequest create;
     create.set_map_id("fuzz");
     create.mutable_geometry()->set_width(16);
@@ -41,6 +41,7 @@ struct Harness {
   MapRegistry registry;
   StalledWriteCanceller stalled_writes;
   CellWorkGate cell_work{1};
+  AccessPolicy access;
   ServiceContext context;
 };
 

@@ -63,9 +63,8 @@ void AccessPolicy::Grant(const std::string& token, TokenGrant grant) {
   tokens_.emplace_back(token, std::move(grant));
 }
 
-grpc::Status AccessPolicy::Check(const grpc::ServerContext& context, Access access,
-                                 const std::string& map_id, const TokenGrant** grant) const {
-  if (!enabled()) return grpc::Status::OK;
+std::optional<std::size_t> AccessPolicy::Presented(const grpc::ServerContext& context,
+                                                   grpc::Status& refusal) const {
   const auto& metadata = context.client_metadata();
   const auto it = metadata.find("authorization");
   constexpr std::string_view kBearer = "bearer ";
@@ -77,16 +76,34 @@ grpc::Status AccessPolicy::Check(const grpc::ServerContext& context, Access acce
            });
   };
   if (it == metadata.end() || !scheme_is_bearer({it->second.data(), it->second.size()})) {
-    return {grpc::StatusCode::UNAUTHENTICATED,
-            "this server needs a bearer token (metadata 'authorization: Bearer <token>')"};
+    refusal = {grpc::StatusCode::UNAUTHENTICATED,
+               "this server needs a bearer token (metadata 'authorization: Bearer <token>')"};
+    return std::nullopt;
   }
   const std::string token(it->second.data() + kBearer.size(), it->second.size() - kBearer.size());
   // Every token is compared, each in constant time.
-  const TokenGrant* found = nullptr;
-  for (const auto& [known, known_grant] : tokens_) {
-    if (SameSecret(token, known)) found = &known_grant;
+  std::optional<std::size_t> found;
+  for (std::size_t i = 0; i < tokens_.size(); ++i) {
+    if (SameSecret(token, tokens_[i].first)) found = i;
   }
-  if (found == nullptr) return {grpc::StatusCode::UNAUTHENTICATED, "unknown token"};
+  if (!found) refusal = {grpc::StatusCode::UNAUTHENTICATED, "unknown token"};
+  return found;
+}
+
+std::optional<std::size_t> AccessPolicy::TokenNumber(const grpc::ServerContext& context) const {
+  if (!enabled()) return std::nullopt;
+  grpc::Status ignored;
+  const std::optional<std::size_t> index = Presented(context, ignored);
+  return index ? std::optional<std::size_t>(*index + 1) : std::nullopt;
+}
+
+grpc::Status AccessPolicy::Check(const grpc::ServerContext& context, Access access,
+                                 const std::string& map_id, const TokenGrant** grant) const {
+  if (!enabled()) return grpc::Status::OK;
+  grpc::Status refusal;
+  const std::optional<std::size_t> index = Presented(context, refusal);
+  if (!index) return refusal;
+  const TokenGrant* found = &tokens_[*index].second;
   if (access != Access::kRead && !found->write) {
     return {grpc::StatusCode::PERMISSION_DENIED, "this token may only read"};
   }

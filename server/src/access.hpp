@@ -5,6 +5,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <cstddef>
 #include <optional>
 #include <string>
 #include <utility>
@@ -37,9 +38,15 @@ class AccessPolicy {
   // writes, or a map outside the token's prefixes). `grant` receives the caller's grant.
   grpc::Status Check(const grpc::ServerContext& context, Access access, const std::string& map_id,
                      const TokenGrant** grant = nullptr) const;
+  // Which of the file's tokens (counted from 1, in the order they first appear) the call
+  // presents; none without tokens, or for a call with no known token.
+  [[nodiscard]] std::optional<std::size_t> TokenNumber(const grpc::ServerContext& context) const;
 
  private:
   void Grant(const std::string& token, TokenGrant grant);
+  // The index of the presented token, or UNAUTHENTICATED in `refusal`.
+  std::optional<std::size_t> Presented(const grpc::ServerContext& context,
+                                       grpc::Status& refusal) const;
   std::vector<std::pair<std::string, TokenGrant>> tokens_;
 };
 

@@ -56,4 +56,12 @@ std::string ClientOfPeer(std::string_view peer) {
   return std::string(digits ? peer.substr(0, colon) : peer);
 }
 
+std::string ClientOf(const grpc::ServerContext& context, const AccessPolicy& access) {
+  std::string client = ClientOfPeer(context.peer());
+  if (const std::optional<std::size_t> token = access.TokenNumber(context)) {
+    client += " with token " + std::to_string(*token);
+  }
+  return client;
+}
+
 }  // namespace fcmi::server

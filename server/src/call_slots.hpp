@@ -9,9 +9,11 @@
 #include <string>
 #include <string_view>
 
+#include "access.hpp"
+
 namespace fcmi::server {
 
-// Bounds the fcmi.v1 calls in progress, in all and per client address. Every call holds a
+// Bounds the fcmi.v1 calls in progress, in all and per client (ClientOf). Every call holds a
 // server thread while it runs, and a stream holds one for as long as it stays open: without
 // a bound, one client opening streams it never closes takes threads and memory from all others.
 class CallSlots {
@@ -38,7 +40,7 @@ class CallSlots {
     std::string client_;
   };
 
-  // A slot for a call from `client` (see ClientOfPeer), or none with the reason in `refusal`
+  // A slot for a call from `client` (see ClientOf), or none with the reason in `refusal`
   // (RESOURCE_EXHAUSTED, naming the limit).
   [[nodiscard]] std::optional<Slot> TryTake(const std::string& client, grpc::Status& refusal);
 
@@ -57,5 +59,11 @@ class CallSlots {
 // The client a gRPC peer names, without its port: "ipv4:10.0.0.7:53122" is "ipv4:10.0.0.7".
 // Each connection has a port of its own, so the address is what one machine's calls share.
 [[nodiscard]] std::string ClientOfPeer(std::string_view peer);
+
+// The client a call comes from, for its bound on calls in progress and its turns on the compute
+// thread: its address, and on a server with tokens also the token it presents ("ipv4:10.0.0.7
+// with token 2", never the secret), so that robots behind one NAT or proxy, each with a token
+// of its own, count apart.
+[[nodiscard]] std::string ClientOf(const grpc::ServerContext& context, const AccessPolicy& access);
 
 }  // namespace fcmi::server

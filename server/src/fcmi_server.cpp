@@ -85,9 +85,9 @@ void FcmiServer::Open() {
   stalled_writes_ = std::make_unique<StalledWriteCanceller>(options_.limits.stalled_write_timeout);
   // One plain viewpoint pick at a time per core (at least two): each holds a few bytes per cell.
   cell_work_ = std::make_unique<CellWorkGate>(std::max(2, DefaultThreadCount()));
-  service_ = std::make_unique<FcmiService>(
-      ServiceContext{*registry_, *scheduler_, options_.limits, *stalled_writes_, *cell_work_},
-      *call_slots_, metrics_.get(), policy_.get());
+  service_ = std::make_unique<FcmiService>(ServiceContext{*registry_, *scheduler_, options_.limits,
+                                                          *stalled_writes_, *cell_work_, *policy_},
+                                           *call_slots_, metrics_.get(), policy_.get());
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;

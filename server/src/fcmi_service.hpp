@@ -116,7 +116,7 @@ class FcmiService final : public v1::Fcmi::Service {
     grpc::Status status = policy_->Check(context, access, map_id);
     if (status.ok() && context_.scheduler.stopping()) status = ShuttingDownStatus();
     const std::optional<CallSlots::Slot> slot =
-        status.ok() ? slots_.TryTake(ClientOfPeer(context.peer()), status) : std::nullopt;
+        status.ok() ? slots_.TryTake(ClientOf(context, *policy_), status) : std::nullopt;
     if (slot) status = handler();
     if (metrics_ != nullptr) {
       metrics_->ObserveRpc(

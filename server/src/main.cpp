@@ -152,8 +152,10 @@ void AddOptions(CLI::App& app, fcmi::server::ServerOptions& o, std::string& log_
       ->envname("FCMI_MAX_CALLS")
       ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();
-  app.add_option("--max-calls-per-client", l.max_calls_per_client,
-                 "Most fcmi.v1 calls in progress from one client address")
+  app.add_option(
+         "--max-calls-per-client", l.max_calls_per_client,
+         "Most fcmi.v1 calls in progress from one client: its address, and with --tokens also its "
+         "token")
       ->envname("FCMI_MAX_CALLS_PER_CLIENT")
       ->check(fcmi::support::AtLeast(1))
       ->capture_default_str();

@@ -31,7 +31,7 @@ struct ServerLimits {
   // How long one write of a streaming call may wait for its client to read before the call is
   // cancelled.
   std::chrono::milliseconds stalled_write_timeout{60000};
-  // fcmi.v1 calls in progress, in all and from one client address: each holds a server thread,
+  // fcmi.v1 calls in progress, in all and from one client (ClientOf): each holds a server thread,
   // and a stream holds it while it stays open.
   std::uint32_t max_calls = 1024;
   std::uint32_t max_calls_per_client = 256;

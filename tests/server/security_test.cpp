@@ -209,6 +209,34 @@ TEST_F(Security, TokensWithRolesAndMapPrefixes) {
   EXPECT_EQ(status.status(), grpc::health::v1::HealthCheckResponse::SERVING);
 }
 
+// Robots behind one NAT share an address; with tokens of their own they count apart.
+TEST_F(Security, EachTokenHasItsOwnBoundOnCallsInProgress) {
+  std::ofstream(dir_ / "tokens") << "robot-1-secret write\n"
+                                    "robot-2-secret write\n";
+  options_.tokens_file = (dir_ / "tokens").string();
+  options_.limits.max_calls_per_client = 1;
+  Start();
+  ASSERT_TRUE(CreateWith(*stub_, "robot-1-secret", "m").ok());
+  // The watch holds robot 1's one call from this address for as long as it stays open.
+  grpc::ClientContext watching;
+  watching.AddMetadata("authorization", "Bearer robot-1-secret");
+  v1::WatchRequest request;
+  request.mutable_surface()->set_map_id("m");
+  const auto watch = stub_->Watch(&watching, request);
+  v1::WatchEvent event;
+  ASSERT_TRUE(watch->Read(&event));
+  const grpc::Status refused = List(*stub_, "robot-1-secret");
+  EXPECT_EQ(refused.error_code(), StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_NE(refused.error_message().find("with token 1 "), std::string::npos)
+      << refused.error_message();
+  EXPECT_EQ(refused.error_message().find("secret"), std::string::npos) << refused.error_message();
+  EXPECT_TRUE(List(*stub_, "robot-2-secret").ok());
+  watching.TryCancel();
+  while (watch->Read(&event)) {
+  }
+  EXPECT_EQ(watch->Finish().error_code(), StatusCode::CANCELLED);
+}
+
 TEST_F(Security, ABadTokensFileStopsTheServerWithItsLine) {
   std::ofstream(dir_ / "tokens") << "good write\nbad owner\n";
   options_.tokens_file = (dir_ / "tokens").string();

@@ -84,7 +84,8 @@ R RunForCall(const ServiceContext& service, grpc::ServerContext& context,
     // Each client's jobs take their turns in a lane of their own: many requests from one
     // client delay its own, not the others' or the maps' refreshes.
     return service.scheduler.Run<R>(
-        std::move(job), [&] { return Ended(context); }, "client " + ClientOfPeer(context.peer()));
+        std::move(job), [&] { return Ended(context); },
+        "client " + ClientOf(context, service.access));
   } catch (const TaskCancelled&) {
     ThrowIfStopping(service);
     ThrowIfEnded(context);

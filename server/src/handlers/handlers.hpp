@@ -8,6 +8,7 @@
 #include <functional>
 #include <string>
 
+#include "access.hpp"
 #include "cell_work_gate.hpp"
 #include "compute_scheduler.hpp"
 #include "fcmi/v1/fcmi.grpc.pb.h"
@@ -24,6 +25,7 @@ struct ServiceContext {
   ServerLimits limits;
   StalledWriteCanceller& stalled_writes;
   CellWorkGate& cell_work;
+  const AccessPolicy& access;  // to tell clients apart (ClientOf)
 };
 
 grpc::Status CreateMap(ServiceContext& service, const v1::CreateMapRequest& request,
