@@ -40,6 +40,10 @@ void Stored(Operation&& operation) {
         break;
     }
     Fail(StatusCode::UNAVAILABLE, std::string("the store could not record this: ") + e.what());
+  } catch (const std::bad_alloc&) {
+    // The store allocates only before it writes.
+    Fail(StatusCode::RESOURCE_EXHAUSTED,
+         "the server ran out of memory recording this; nothing was changed; retry later");
   } catch (const std::exception& e) {
     Fail(StatusCode::UNAVAILABLE, std::string("the store could not record this: ") + e.what());
   }

@@ -2,6 +2,10 @@ fcmi_add_test(server_tests server_test.cpp security_test.cpp deadline_timer_test
   cell_work_gate_test.cpp LIBS fcmi_server_lib fcmi_io
   fcmi_support)
 fcmi_add_test(registry_tests registry_concurrency_test.cpp LIBS fcmi_server_lib)
+# A refresh when memory runs out. It replaces operator new, which the sanitizers also replace.
+if(NOT FCMI_SANITIZE)
+  fcmi_add_test(refresh_alloc_tests refresh_alloc_test.cpp LIBS fcmi_server_lib)
+endif()
 fcmi_add_test(store_log_tests write_ahead_log_test.cpp LIBS fcmi_server_lib)
 fcmi_add_test(end_to_end_tests end_to_end_test.cpp LIBS fcmi_proto)
 add_dependencies(end_to_end_tests fcmi-server)

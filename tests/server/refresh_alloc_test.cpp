@@ -1,0 +1,268 @@
+// A map's refresh when memory runs out: one allocation on the compute thread fails, at each
+// allocation of a refresh in turn. The map's callers hear that the server ran out of memory (or
+// get the surface, where the failure was absorbed), nothing crashes, no update is lost, and the
+// next update brings the surface of the whole grid. A separate binary, as it replaces operator
+// new.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <memory>
+#include <new>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "../core/error_figures.hpp"
+#include "compute_scheduler.hpp"
+#include "fcmi/surface.hpp"
+#include "map_registry.hpp"
+#include "store.hpp"
+#include "test_files.hpp"
+
+namespace {
+
+// Set on the compute thread only: the handlers' threads and the pool's workers allocate freely.
+thread_local bool t_counted = false;
+// Allocations the counted thread may still make before one fails (once); negative: none fails.
+std::atomic<long> g_allocations_before_failure{-1};
+
+void* Allocate(std::size_t size, std::size_t alignment) {
+  if (t_counted && g_allocations_before_failure.load() >= 0 &&
+      g_allocations_before_failure.fetch_sub(1) == 0) {
+    throw std::bad_alloc();
+  }
+  const std::size_t bytes = size == 0 ? 1 : size;
+  void* p = alignment <= alignof(std::max_align_t)
+                ? std::malloc(bytes)
+                : std::aligned_alloc(alignment, (bytes + alignment - 1) / alignment * alignment);
+  if (p == nullptr) throw std::bad_alloc();
+  return p;
+}
+
+}  // namespace
+
+void* operator new(std::size_t size) { return Allocate(size, alignof(std::max_align_t)); }
+void* operator new(std::size_t size, std::align_val_t alignment) {
+  return Allocate(size, static_cast<std::size_t>(alignment));
+}
+// GCC takes free() in a replacement operator delete for a mismatch with new; it is the pair.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wmismatched-new-delete"
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t /*size*/) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t /*alignment*/) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t /*size*/, std::align_val_t /*alignment*/) noexcept {
+  std::free(p);
+}
+#pragma GCC diagnostic pop
+
+namespace fcmi::server {
+namespace {
+
+constexpr int kWidth = 24;
+constexpr int kHeight = 20;
+
+MapConfig SmallConfig() {
+  MapConfig config;
+  config.geometry = GridGeometry{kWidth, kHeight, 0.05, {}};
+  config.params.beams = 8;
+  return config;
+}
+
+// A patch of random values; `grid` gets them too, as the map should.
+MapUpdate RandomPatch(std::mt19937& rng, std::vector<float>& grid) {
+  std::uniform_int_distribution<int> side(1, 5);
+  std::uniform_real_distribution<float> unit(0.0F, 1.0F);
+  CellPatch patch;
+  patch.width = side(rng);
+  patch.height = side(rng);
+  patch.x = std::uniform_int_distribution<int>(0, kWidth - patch.width)(rng);
+  patch.y = std::uniform_int_distribution<int>(0, kHeight - patch.height)(rng);
+  for (int y = 0; y < patch.height; ++y) {
+    for (int x = 0; x < patch.width; ++x) {
+      const float value = unit(rng);
+      patch.values.push_back(value);
+      grid[static_cast<std::size_t>(patch.y + y) * kWidth + patch.x + x] = value;
+    }
+  }
+  MapUpdate update;
+  update.patches.push_back(std::move(patch));
+  return update;
+}
+
+// The snapshot of `version`, or null once the map says its surface failed (or after a minute).
+std::shared_ptr<const MapSnapshot> SurfaceOrFailure(MapEntry& entry, std::uint64_t version) {
+  for (int tries = 0; tries < 12000; ++tries) {
+    auto snapshot = entry.WaitNewer(version - 1, std::chrono::milliseconds(5));
+    if (snapshot && snapshot->version >= version) return snapshot;
+    if (!entry.failure().empty()) return nullptr;
+  }
+  ADD_FAILURE() << "neither a surface nor a failure at version " << version;
+  return nullptr;
+}
+
+// The map's first snapshot, or null once the map says its surface failed (or after a minute).
+std::shared_ptr<const MapSnapshot> FirstSurface(MapEntry& entry) {
+  for (int tries = 0; tries < 12000; ++tries) {
+    if (auto snapshot = entry.WaitNewer(std::nullopt, std::chrono::milliseconds(5))) {
+      return snapshot;
+    }
+    if (!entry.failure().empty()) return nullptr;
+  }
+  ADD_FAILURE() << "neither a first surface nor a failure";
+  return nullptr;
+}
+
+// The snapshot holds every update sent, and the surface of that grid.
+void ExpectWholeSurface(const MapSnapshot& snapshot, const std::vector<float>& grid) {
+  ASSERT_EQ(std::vector<float>(snapshot.grid.cells().begin(), snapshot.grid.cells().end()), grid);
+  const Surface<double> full =
+      ComputeSurfaceF64(OccupancyGrid(SmallConfig().geometry, grid), SmallConfig().params);
+  EXPECT_LT(fcmi::testing::MaxErrorOverMax(snapshot.surface.mi, full.mi), 1e-4);
+}
+
+// The first surface of a new map, and an update's incremental pass with its layouts kept or
+// built for the pass.
+enum class Pass { kFirst, kIncremental, kIncrementalBuildingLayouts };
+
+class RefreshAllocation : public ::testing::TestWithParam<Pass> {};
+
+TEST_P(RefreshAllocation, EachFailedAllocationIsReportedAndTheNextUpdateRecovers) {
+  ServerLimits limits;
+  if (GetParam() == Pass::kIncrementalBuildingLayouts) limits.max_kept_layout_bytes = 0;
+  // One thread: the whole computation runs on the compute thread, where allocations fail.
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(limits, scheduler, nullptr);
+  scheduler.Post([] { t_counted = true; });
+  std::mt19937 rng(7);
+  std::vector<float> grid(static_cast<std::size_t>(kWidth) * kHeight);
+  for (float& cell : grid) cell = std::uniform_real_distribution<float>(0.0F, 1.0F)(rng);
+  const OccupancyGrid initial(SmallConfig().geometry, grid);
+  const auto make_map = [&] { return registry.Create("m", SmallConfig(), initial); };
+  std::shared_ptr<MapEntry> entry;
+  if (GetParam() != Pass::kFirst) {
+    entry = make_map();
+    ASSERT_NE(FirstSurface(*entry), nullptr) << "no first surface";
+  }
+  int failures = 0;
+  long allocations = 0;
+  for (long allowed = 0;; ++allowed) {
+    SCOPED_TRACE("allocations allowed: " + std::to_string(allowed));
+    g_allocations_before_failure = allowed;
+    std::shared_ptr<const MapSnapshot> snapshot;
+    if (GetParam() == Pass::kFirst) {
+      if (entry) registry.Delete("m");
+      grid.assign(initial.cells().begin(), initial.cells().end());
+      entry = make_map();
+      snapshot = FirstSurface(*entry);
+    } else {
+      snapshot =
+          SurfaceOrFailure(*entry, registry.Update(entry, RandomPatch(rng, grid), std::nullopt));
+    }
+    const bool failed_somewhere = g_allocations_before_failure.load() < 0;
+    g_allocations_before_failure = -1;
+    if (snapshot == nullptr) {
+      ++failures;
+      EXPECT_NE(entry->failure().find("ran out of memory"), std::string::npos) << entry->failure();
+      // The next update tries again, and its surface is the whole grid's.
+      const std::uint64_t next = registry.Update(entry, RandomPatch(rng, grid), std::nullopt);
+      snapshot = SurfaceOrFailure(*entry, next);
+      ASSERT_NE(snapshot, nullptr) << entry->failure();
+    }
+    ASSERT_NO_FATAL_FAILURE(ExpectWholeSurface(*snapshot, grid));
+    if (!failed_somewhere) {  // the refresh made fewer allocations than allowed
+      allocations = allowed;
+      break;
+    }
+    ASSERT_LT(allowed, 100000) << "a refresh that never ends its allocations";
+  }
+  EXPECT_GT(failures, 0);
+  std::printf("a refresh made %ld allocations on the compute thread; %d failures reported\n",
+              allocations, failures);
+}
+
+INSTANTIATE_TEST_SUITE_P(Passes, RefreshAllocation,
+                         ::testing::Values(Pass::kFirst, Pass::kIncremental,
+                                           Pass::kIncrementalBuildingLayouts));
+
+// The same on the handler's side: one allocation of an update fails, at each of its allocations
+// in turn. The update is either refused, and nowhere (in memory or in the store), or made, and
+// everywhere; a refresh that could not be scheduled is scheduled by the next update.
+TEST(UpdateAllocation, EachFailedAllocationRefusesTheUpdateWhollyOrMakesIt) {
+  const testing::TempDir dir;
+  std::mt19937 rng(11);
+  std::vector<float> grid(static_cast<std::size_t>(kWidth) * kHeight, 0.5F);
+  std::uint64_t version = 0;
+  int refused = 0;
+  long allocations = 0;
+  {
+    auto store = Store::Open(dir.path.string());
+    ComputeScheduler scheduler(1);
+    MapRegistry registry(ServerLimits{}, scheduler, store.get());
+    const auto entry =
+        registry.Create("m", SmallConfig(), OccupancyGrid(SmallConfig().geometry, grid));
+    t_counted = true;
+    for (long allowed = 0;; ++allowed) {
+      SCOPED_TRACE("allocations allowed: " + std::to_string(allowed));
+      std::vector<float> changed = grid;
+      MapUpdate update = RandomPatch(rng, changed);
+      // The whole map twice: the log then holds two grids' worth, and the map is compacted.
+      CellPatch whole{0, 0, kWidth, kHeight, {}};
+      for (float& cell : changed) cell = std::uniform_real_distribution<float>(0.0F, 1.0F)(rng);
+      whole.values = changed;
+      update.patches.push_back(whole);
+      update.patches.push_back(std::move(whole));
+      g_allocations_before_failure = allowed;
+      bool made = false;
+      try {
+        version = registry.Update(entry, std::move(update), std::nullopt);
+        made = true;
+      } catch (const std::bad_alloc&) {
+      } catch (const RpcError& e) {
+        EXPECT_EQ(e.status().error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << e.what();
+        EXPECT_NE(std::string(e.what()).find("ran out of memory"), std::string::npos) << e.what();
+      }
+      const bool failed_somewhere = g_allocations_before_failure.load() < 0;
+      g_allocations_before_failure = -1;
+      ASSERT_EQ(entry->version(), version);
+      if (made) {
+        grid = changed;
+      } else {
+        ++refused;
+      }
+      const auto [cells, at] = entry->LatestCells({0, 0, kWidth, kHeight});
+      ASSERT_EQ(at, version);
+      ASSERT_EQ(cells, grid);
+      if (!failed_somewhere) {
+        allocations = allowed;
+        break;
+      }
+      ASSERT_LT(allowed, 100000) << "an update that never ends its allocations";
+    }
+    t_counted = false;
+    // One more update, and the surface follows the whole grid.
+    version = registry.Update(entry, RandomPatch(rng, grid), std::nullopt);
+    const auto snapshot = SurfaceOrFailure(*entry, version);
+    ASSERT_NE(snapshot, nullptr) << entry->failure();
+    ASSERT_NO_FATAL_FAILURE(ExpectWholeSurface(*snapshot, grid));
+  }
+  EXPECT_GT(refused, 0);
+  std::printf("an update made %ld allocations on its thread; %d refused\n", allocations, refused);
+  // The store holds what memory held: each refused update is in neither.
+  int maps = 0;
+  Store::Open(dir.path.string())
+      ->LoadAll([&](const std::string& id, const MapConfig& /*config*/, const OccupancyGrid& stored,
+                    std::uint64_t stored_version, std::uint64_t /*snapshot_version*/) {
+        ++maps;
+        EXPECT_EQ(id, "m");
+        EXPECT_EQ(stored_version, version);
+        EXPECT_EQ(std::vector<float>(stored.cells().begin(), stored.cells().end()), grid);
+      });
+  EXPECT_EQ(maps, 1);
+}
+
+}  // namespace
+}  // namespace fcmi::server
