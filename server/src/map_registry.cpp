@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <new>
 
+#include "fcmi/number_text.hpp"
 #include "store.hpp"
 
 namespace fcmi::server {
@@ -231,8 +232,8 @@ void MapRegistry::Delete(const std::string& id) {
   // The map state is the compute thread's: a task there, ahead of those queued, drops it once
   // the task running now (perhaps this map's refresh, which stops at its next check) is done.
   scheduler_.PostFirst([entry] { entry->state_.reset(); });
-  stuck_streams_.Post(DeadlineTimer::Clock::now() + limits_.stuck_stream_grace,
-                      [entry] { entry->CancelStreams(); });
+  timer_.Post(DeadlineTimer::Clock::now() + limits_.stuck_stream_grace,
+              [entry] { entry->CancelStreams(); });
   {
     // Until here the ID stays taken, so a new map of it cannot start before the old is gone.
     const std::scoped_lock lock(mutex_);
@@ -369,7 +370,7 @@ void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {
     entry->refresh_queued_ = true;
   }
   try {
-    scheduler_.Post([this, entry] { Refresh(*entry); });
+    scheduler_.Post([this, entry] { Refresh(entry); });
   } catch (...) {
     // Not queued after all: the next update must be able to schedule it.
     const std::scoped_lock lock(entry->mutex_);
@@ -378,7 +379,8 @@ void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {
   }
 }
 
-void MapRegistry::Refresh(MapEntry& entry) {
+void MapRegistry::Refresh(const std::shared_ptr<MapEntry>& entry_ptr) {
+  MapEntry& entry = *entry_ptr;
   std::vector<MapUpdate> pending;
   std::uint64_t version = 0;
   std::optional<OccupancyGrid> initial;
@@ -427,31 +429,70 @@ void MapRegistry::Refresh(MapEntry& entry) {
     if (entry.deleted_) throw TaskCancelled();
     entry.snapshot_ = std::move(snapshot);
     entry.failure_.clear();
+    entry.retry_wait_ = std::chrono::milliseconds(0);
   } catch (const TaskCancelled&) {
     entry.state_.reset();
     return;
   } catch (const std::exception& e) {
-    RecordFailure(entry, version,
-                  dynamic_cast<const std::bad_alloc*>(&e) != nullptr
-                      ? std::string("the server ran out of memory")
-                      : std::string(e.what()));
+    const bool out_of_memory = dynamic_cast<const std::bad_alloc*>(&e) != nullptr;
+    RecordFailure(entry_ptr, version, out_of_memory ? "the server ran out of memory" : e.what(),
+                  out_of_memory);
     return;
   }
   entry.changed_.notify_all();
 }
 
-void MapRegistry::RecordFailure(MapEntry& entry, std::uint64_t version, const std::string& reason) {
+void MapRegistry::RecordFailure(const std::shared_ptr<MapEntry>& entry_ptr, std::uint64_t version,
+                                const std::string& reason, bool out_of_memory) {
+  MapEntry& entry = *entry_ptr;
   // One map's failure must not take the others down; its next update starts it afresh.
   entry.state_.reset();
-  spdlog::error("map {}: the surface at version {} could not be computed: {}", entry.id(), version,
-                reason);
+  std::chrono::milliseconds wait{};
+  std::string failure;
   {
     const std::scoped_lock lock(entry.mutex_);
     entry.failure_ = "the surface of map " + entry.id() + " at version " + std::to_string(version) +
                      " could not be computed: " + reason;
+    if (out_of_memory) {
+      wait = entry.retry_wait_.count() == 0
+                 ? limits_.first_surface_retry
+                 : std::min(2 * entry.retry_wait_, ServerLimits::kLongestSurfaceRetry);
+      entry.retry_wait_ = wait;
+      entry.failure_ += "; it is tried again in " +
+                        NumberText(static_cast<double>(wait.count()) / 1000.0) +
+                        " s, or at the map's next update";
+    }
     entry.failed_version_ = version;
+    failure = entry.failure_;
   }
+  spdlog::error("{}", failure);
   entry.changed_.notify_all();
+  if (!out_of_memory) return;
+  try {
+    timer_.Post(DeadlineTimer::Clock::now() + wait,
+                [this, weak = std::weak_ptr<MapEntry>(entry_ptr), version] {
+                  if (const std::shared_ptr<MapEntry> entry = weak.lock()) Retry(entry, version);
+                });
+  } catch (const std::exception& e) {
+    spdlog::warn("map {}: no retry of its surface set ({}); the next update tries again",
+                 entry.id(), e.what());
+  }
+}
+
+void MapRegistry::Retry(const std::shared_ptr<MapEntry>& entry, std::uint64_t version) {
+  {
+    const std::scoped_lock lock(entry->mutex_);
+    if (entry->deleted_ || entry->version_ != version || entry->failed_version_ != version ||
+        entry->failure_.empty()) {
+      return;
+    }
+  }
+  try {
+    ScheduleRefresh(entry);
+  } catch (const std::exception& e) {
+    spdlog::warn("map {}: retry of its surface not scheduled ({}); the next update schedules it",
+                 entry->id(), e.what());
+  }
 }
 
 }  // namespace fcmi::server

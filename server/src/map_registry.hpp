@@ -117,7 +117,9 @@ class MapEntry {
   std::atomic<bool> deleted_{false};
   std::string failure_;
   std::uint64_t failed_version_ = 0;  // the version failure_ is about
-  std::unique_ptr<MapState> state_;   // the compute thread's alone
+  // How long the last failure waits before its retry: 0 after a surface was computed.
+  std::chrono::milliseconds retry_wait_{0};
+  std::unique_ptr<MapState> state_;  // the compute thread's alone
 
   std::mutex streams_mutex_;  // not mutex_: a cancel must not wait for a store write
   std::uint64_t next_stream_ = 0;
@@ -158,9 +160,15 @@ class MapRegistry {
  private:
   void RequireRoomLocked(const std::string& id, std::uint64_t cells) const;  // mutex_ held
   void ScheduleRefresh(const std::shared_ptr<MapEntry>& entry);
-  void Refresh(MapEntry& entry);
-  // Drops the entry's map state and tells the callers waiting for its surface why.
-  void RecordFailure(MapEntry& entry, std::uint64_t version, const std::string& reason);
+  void Refresh(const std::shared_ptr<MapEntry>& entry_ptr);
+  // Drops the entry's map state and tells the callers waiting for its surface why. Memory that
+  // ran short may be back later: `out_of_memory` sets a retry, as a map that gets no updates
+  // must not keep such a failure for good.
+  void RecordFailure(const std::shared_ptr<MapEntry>& entry_ptr, std::uint64_t version,
+                     const std::string& reason, bool out_of_memory);
+  // A failed surface's retry: queued unless the map is gone or has changed since (an update
+  // queues its own refresh).
+  void Retry(const std::shared_ptr<MapEntry>& entry, std::uint64_t version);
   // Keeps an accepted update for the next refresh; entry.mutex_ held.
   static void QueueForRefresh(MapEntry& entry, MapUpdate update);
   // Replaces the map's stored snapshot with `grid` at `version`; entry.mutex_ not held.
@@ -177,8 +185,8 @@ class MapRegistry {
   // Cancels a deleted map's streams still open limits_.stuck_stream_grace after the deletion.
   // A client that stops reading leaves its call blocked in a write, which no check of the
   // deletion reaches; the call would keep the map's entry (and the snapshot it sends) for as
-  // long as the connection lives.
-  DeadlineTimer stuck_streams_;
+  // long as the connection lives. Also runs the retries of failed surfaces.
+  DeadlineTimer timer_;
 };
 
 }  // namespace fcmi::server

@@ -8,7 +8,8 @@
 
 namespace fcmi::server {
 
-// Limits on what clients may ask for; every one but stuck_stream_grace is a flag of fcmi-server.
+// Limits on what clients may ask for; every one but stuck_stream_grace and
+// first_surface_retry is a flag of fcmi-server.
 struct ServerLimits {
   std::size_t max_maps = 64;
   std::uint64_t max_cells_per_map = std::uint64_t{4096} * 4096;
@@ -39,6 +40,10 @@ struct ServerLimits {
   std::uint64_t max_kept_layout_bytes = std::uint64_t{256} << 20;
   // How long a streaming call of a deleted map may stay open before it is cancelled.
   std::chrono::milliseconds stuck_stream_grace{10000};
+  // How long a map whose surface could not be computed (memory ran short, say) waits before it
+  // tries again by itself; each failure in a row doubles the wait, up to kLongestSurfaceRetry.
+  std::chrono::milliseconds first_surface_retry{1000};
+  static constexpr std::chrono::milliseconds kLongestSurfaceRetry{60000};
 
   // Room in a reply for the fields beside its bulk values (cells or surface rows).
   static constexpr std::size_t kReplyOverheadBytes = 4096;

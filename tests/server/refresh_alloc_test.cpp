@@ -13,6 +13,7 @@
 #include <new>
 #include <random>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "../core/error_figures.hpp"
@@ -133,6 +134,7 @@ class RefreshAllocation : public ::testing::TestWithParam<Pass> {};
 TEST_P(RefreshAllocation, EachFailedAllocationIsReportedAndTheNextUpdateRecovers) {
   ServerLimits limits;
   if (GetParam() == Pass::kIncrementalBuildingLayouts) limits.max_kept_layout_bytes = 0;
+  limits.first_surface_retry = std::chrono::hours(1);  // only updates try again here
   // One thread: the whole computation runs on the compute thread, where allocations fail.
   ComputeScheduler scheduler(1);
   MapRegistry registry(limits, scheduler, nullptr);
@@ -187,6 +189,41 @@ TEST_P(RefreshAllocation, EachFailedAllocationIsReportedAndTheNextUpdateRecovers
 INSTANTIATE_TEST_SUITE_P(Passes, RefreshAllocation,
                          ::testing::Values(Pass::kFirst, Pass::kIncremental,
                                            Pass::kIncrementalBuildingLayouts));
+
+// A map that gets no updates tries again by itself, each time later, until memory is back.
+TEST(SurfaceRetry, AFailedSurfaceIsTriedAgainByItselfEachTimeLater) {
+  ServerLimits limits;
+  limits.first_surface_retry = std::chrono::milliseconds(200);
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(limits, scheduler, nullptr);
+  scheduler.Post([] { t_counted = true; });
+  std::mt19937 rng(3);
+  std::vector<float> grid(static_cast<std::size_t>(kWidth) * kHeight);
+  for (float& cell : grid) cell = std::uniform_real_distribution<float>(0.0F, 1.0F)(rng);
+  g_allocations_before_failure = 0;
+  const auto entry =
+      registry.Create("m", SmallConfig(), OccupancyGrid(SmallConfig().geometry, grid));
+  auto failed_saying = [&](const std::string& words) {
+    for (int tries = 0; tries < 6000; ++tries) {
+      if (entry->failure().find(words) != std::string::npos) return true;
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    return false;
+  };
+  ASSERT_TRUE(failed_saying("ran out of memory; it is tried again in 0.2 s")) << entry->failure();
+  g_allocations_before_failure = 0;  // the retry fails too
+  ASSERT_TRUE(failed_saying("ran out of memory; it is tried again in 0.4 s")) << entry->failure();
+  ASSERT_LT(g_allocations_before_failure.load(), 0);
+  // The failure stands until the retry has a surface.
+  std::shared_ptr<const MapSnapshot> snapshot;
+  for (int tries = 0; tries < 600 && snapshot == nullptr; ++tries) {
+    snapshot = entry->WaitNewer(std::nullopt, std::chrono::milliseconds(100));
+  }
+  ASSERT_NE(snapshot, nullptr) << entry->failure();
+  EXPECT_EQ(snapshot->version, 0U);
+  ASSERT_NO_FATAL_FAILURE(ExpectWholeSurface(*snapshot, grid));
+  EXPECT_EQ(entry->failure(), "");
+}
 
 // The same on the handler's side: one allocation of an update fails, at each of its allocations
 // in turn. The update is either refused, and nowhere (in memory or in the store), or made, and
