@@ -20,6 +20,7 @@
 #include "compute_scheduler.hpp"
 #include "fcmi/surface.hpp"
 #include "map_registry.hpp"
+#include "small_maps.hpp"
 #include "store.hpp"
 #include "test_files.hpp"
 
@@ -66,33 +67,24 @@ namespace {
 constexpr int kWidth = 24;
 constexpr int kHeight = 20;
 
-MapConfig SmallConfig() {
-  MapConfig config;
-  config.geometry = GridGeometry{kWidth, kHeight, 0.05, {}};
-  config.params.beams = 8;
-  return config;
-}
+MapConfig SmallConfig() { return testing::SmallConfig(kWidth, kHeight, 8); }
 
-// A patch of random values; `grid` gets them too, as the map should.
-MapUpdate RandomPatch(std::mt19937& rng, std::vector<float>& grid) {
-  std::uniform_int_distribution<int> side(1, 5);
-  std::uniform_real_distribution<float> unit(0.0F, 1.0F);
-  CellPatch patch;
-  patch.width = side(rng);
-  patch.height = side(rng);
-  patch.x = std::uniform_int_distribution<int>(0, kWidth - patch.width)(rng);
-  patch.y = std::uniform_int_distribution<int>(0, kHeight - patch.height)(rng);
-  for (int y = 0; y < patch.height; ++y) {
-    for (int x = 0; x < patch.width; ++x) {
-      const float value = unit(rng);
-      patch.values.push_back(value);
-      grid[static_cast<std::size_t>(patch.y + y) * kWidth + patch.x + x] = value;
-    }
-  }
-  MapUpdate update;
-  update.patches.push_back(std::move(patch));
+// A patch of random values, applied to `grid` too, as the map should apply it.
+MapUpdate SentPatch(std::mt19937& rng, OccupancyGrid& grid) {
+  MapUpdate update = testing::RandomPatch(rng, grid.geometry(), 5);
+  ApplyUpdate(update, grid);
   return update;
 }
+
+// A registry whose compute thread (the only thread computing) is the one where allocations
+// fail.
+struct CountedCompute {
+  explicit CountedCompute(const ServerLimits& limits) : registry(limits, scheduler, nullptr) {
+    scheduler.Post([] { t_counted = true; });
+  }
+  ComputeScheduler scheduler{1};
+  MapRegistry registry;
+};
 
 // The snapshot of `version`, or null once the map says its surface failed (or after a minute).
 std::shared_ptr<const MapSnapshot> SurfaceOrFailure(MapEntry& entry, std::uint64_t version) {
@@ -118,10 +110,10 @@ std::shared_ptr<const MapSnapshot> FirstSurface(MapEntry& entry) {
 }
 
 // The snapshot holds every update sent, and the surface of that grid.
-void ExpectWholeSurface(const MapSnapshot& snapshot, const std::vector<float>& grid) {
-  ASSERT_EQ(std::vector<float>(snapshot.grid.cells().begin(), snapshot.grid.cells().end()), grid);
-  const Surface<double> full =
-      ComputeSurfaceF64(OccupancyGrid(SmallConfig().geometry, grid), SmallConfig().params);
+void ExpectWholeSurface(const MapSnapshot& snapshot, const OccupancyGrid& grid) {
+  ASSERT_EQ(std::vector<float>(snapshot.grid.cells().begin(), snapshot.grid.cells().end()),
+            std::vector<float>(grid.cells().begin(), grid.cells().end()));
+  const Surface<double> full = ComputeSurfaceF64(grid, SmallConfig().params);
   EXPECT_LT(fcmi::testing::MaxErrorOverMax(snapshot.surface.mi, full.mi), 1e-4);
 }
 
@@ -135,14 +127,11 @@ TEST_P(RefreshAllocation, EachFailedAllocationIsReportedAndTheNextUpdateRecovers
   ServerLimits limits;
   if (GetParam() == Pass::kIncrementalBuildingLayouts) limits.max_kept_layout_bytes = 0;
   limits.first_surface_retry = std::chrono::hours(1);  // only updates try again here
-  // One thread: the whole computation runs on the compute thread, where allocations fail.
-  ComputeScheduler scheduler(1);
-  MapRegistry registry(limits, scheduler, nullptr);
-  scheduler.Post([] { t_counted = true; });
+  CountedCompute compute(limits);
+  MapRegistry& registry = compute.registry;
   std::mt19937 rng(7);
-  std::vector<float> grid(static_cast<std::size_t>(kWidth) * kHeight);
-  for (float& cell : grid) cell = std::uniform_real_distribution<float>(0.0F, 1.0F)(rng);
-  const OccupancyGrid initial(SmallConfig().geometry, grid);
+  const OccupancyGrid initial = testing::RandomGrid(SmallConfig().geometry, 7);
+  OccupancyGrid grid = initial;
   const auto make_map = [&] { return registry.Create("m", SmallConfig(), initial); };
   std::shared_ptr<MapEntry> entry;
   if (GetParam() != Pass::kFirst) {
@@ -157,12 +146,12 @@ TEST_P(RefreshAllocation, EachFailedAllocationIsReportedAndTheNextUpdateRecovers
     std::shared_ptr<const MapSnapshot> snapshot;
     if (GetParam() == Pass::kFirst) {
       if (entry) registry.Delete("m");
-      grid.assign(initial.cells().begin(), initial.cells().end());
+      grid = initial;
       entry = make_map();
       snapshot = FirstSurface(*entry);
     } else {
       snapshot =
-          SurfaceOrFailure(*entry, registry.Update(entry, RandomPatch(rng, grid), std::nullopt));
+          SurfaceOrFailure(*entry, registry.Update(entry, SentPatch(rng, grid), std::nullopt));
     }
     const bool failed_somewhere = g_allocations_before_failure.load() < 0;
     g_allocations_before_failure = -1;
@@ -170,7 +159,7 @@ TEST_P(RefreshAllocation, EachFailedAllocationIsReportedAndTheNextUpdateRecovers
       ++failures;
       EXPECT_NE(entry->failure().find("ran out of memory"), std::string::npos) << entry->failure();
       // The next update tries again, and its surface is the whole grid's.
-      const std::uint64_t next = registry.Update(entry, RandomPatch(rng, grid), std::nullopt);
+      const std::uint64_t next = registry.Update(entry, SentPatch(rng, grid), std::nullopt);
       snapshot = SurfaceOrFailure(*entry, next);
       ASSERT_NE(snapshot, nullptr) << entry->failure();
     }
@@ -194,15 +183,10 @@ INSTANTIATE_TEST_SUITE_P(Passes, RefreshAllocation,
 TEST(SurfaceRetry, AFailedSurfaceIsTriedAgainByItselfEachTimeLater) {
   ServerLimits limits;
   limits.first_surface_retry = std::chrono::milliseconds(200);
-  ComputeScheduler scheduler(1);
-  MapRegistry registry(limits, scheduler, nullptr);
-  scheduler.Post([] { t_counted = true; });
-  std::mt19937 rng(3);
-  std::vector<float> grid(static_cast<std::size_t>(kWidth) * kHeight);
-  for (float& cell : grid) cell = std::uniform_real_distribution<float>(0.0F, 1.0F)(rng);
+  CountedCompute compute(limits);
+  const OccupancyGrid grid = testing::RandomGrid(SmallConfig().geometry, 3);
   g_allocations_before_failure = 0;
-  const auto entry =
-      registry.Create("m", SmallConfig(), OccupancyGrid(SmallConfig().geometry, grid));
+  const auto entry = compute.registry.Create("m", SmallConfig(), grid);
   auto failed_saying = [&](const std::string& words) {
     for (int tries = 0; tries < 6000; ++tries) {
       if (entry->failure().find(words) != std::string::npos) return true;
@@ -225,33 +209,40 @@ TEST(SurfaceRetry, AFailedSurfaceIsTriedAgainByItselfEachTimeLater) {
   EXPECT_EQ(entry->failure(), "");
 }
 
+// An update whose patches hold the whole map twice: the log then holds two grids' worth, and
+// the map is compacted. `grid` gets it too.
+MapUpdate CompactingUpdate(std::mt19937& rng, OccupancyGrid& grid) {
+  MapUpdate update = testing::RandomPatch(rng, grid.geometry(), 5);
+  const OccupancyGrid whole = testing::RandomGrid(grid.geometry(), static_cast<unsigned>(rng()));
+  for (int copy = 0; copy < 2; ++copy) {
+    update.patches.push_back({0, 0, kWidth, kHeight, {whole.cells().begin(), whole.cells().end()}});
+  }
+  ApplyUpdate(update, grid);
+  return update;
+}
+
 // The same on the handler's side: one allocation of an update fails, at each of its allocations
 // in turn. The update is either refused, and nowhere (in memory or in the store), or made, and
 // everywhere; a refresh that could not be scheduled is scheduled by the next update.
 TEST(UpdateAllocation, EachFailedAllocationRefusesTheUpdateWhollyOrMakesIt) {
   const testing::TempDir dir;
   std::mt19937 rng(11);
-  std::vector<float> grid(static_cast<std::size_t>(kWidth) * kHeight, 0.5F);
+  OccupancyGrid grid = testing::RandomGrid(SmallConfig().geometry, 11);
   std::uint64_t version = 0;
   int refused = 0;
   long allocations = 0;
   {
     auto store = Store::Open(dir.path.string());
+    // Allocations fail on this thread alone, not on the compute thread, which may be busy with
+    // the last update's refresh.
     ComputeScheduler scheduler(1);
     MapRegistry registry(ServerLimits{}, scheduler, store.get());
-    const auto entry =
-        registry.Create("m", SmallConfig(), OccupancyGrid(SmallConfig().geometry, grid));
+    const auto entry = registry.Create("m", SmallConfig(), grid);
     t_counted = true;
     for (long allowed = 0;; ++allowed) {
       SCOPED_TRACE("allocations allowed: " + std::to_string(allowed));
-      std::vector<float> changed = grid;
-      MapUpdate update = RandomPatch(rng, changed);
-      // The whole map twice: the log then holds two grids' worth, and the map is compacted.
-      CellPatch whole{0, 0, kWidth, kHeight, {}};
-      for (float& cell : changed) cell = std::uniform_real_distribution<float>(0.0F, 1.0F)(rng);
-      whole.values = changed;
-      update.patches.push_back(whole);
-      update.patches.push_back(std::move(whole));
+      OccupancyGrid changed = grid;
+      MapUpdate update = CompactingUpdate(rng, changed);
       g_allocations_before_failure = allowed;
       bool made = false;
       try {
@@ -272,7 +263,7 @@ TEST(UpdateAllocation, EachFailedAllocationRefusesTheUpdateWhollyOrMakesIt) {
       }
       const auto [cells, at] = entry->LatestCells({0, 0, kWidth, kHeight});
       ASSERT_EQ(at, version);
-      ASSERT_EQ(cells, grid);
+      ASSERT_EQ(cells, std::vector<float>(grid.cells().begin(), grid.cells().end()));
       if (!failed_somewhere) {
         allocations = allowed;
         break;
@@ -281,7 +272,7 @@ TEST(UpdateAllocation, EachFailedAllocationRefusesTheUpdateWhollyOrMakesIt) {
     }
     t_counted = false;
     // One more update, and the surface follows the whole grid.
-    version = registry.Update(entry, RandomPatch(rng, grid), std::nullopt);
+    version = registry.Update(entry, SentPatch(rng, grid), std::nullopt);
     const auto snapshot = SurfaceOrFailure(*entry, version);
     ASSERT_NE(snapshot, nullptr) << entry->failure();
     ASSERT_NO_FATAL_FAILURE(ExpectWholeSurface(*snapshot, grid));
@@ -296,7 +287,8 @@ TEST(UpdateAllocation, EachFailedAllocationRefusesTheUpdateWhollyOrMakesIt) {
         ++maps;
         EXPECT_EQ(id, "m");
         EXPECT_EQ(stored_version, version);
-        EXPECT_EQ(std::vector<float>(stored.cells().begin(), stored.cells().end()), grid);
+        EXPECT_EQ(std::vector<float>(stored.cells().begin(), stored.cells().end()),
+                  std::vector<float>(grid.cells().begin(), grid.cells().end()));
       });
   EXPECT_EQ(maps, 1);
 }

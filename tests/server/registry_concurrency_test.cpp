@@ -24,6 +24,7 @@
 #include "compute_scheduler.hpp"
 #include "fcmi/surface.hpp"
 #include "map_registry.hpp"
+#include "small_maps.hpp"
 #include "store.hpp"
 #include "test_files.hpp"
 
@@ -36,34 +37,14 @@ using testing::TempDir;
 constexpr int kWidth = 40;
 constexpr int kHeight = 32;
 
-MapConfig SmallConfig() {
-  MapConfig config;
-  config.geometry = GridGeometry{kWidth, kHeight, 0.05, {}};
-  config.params.beams = 16;
-  return config;
-}
+MapConfig SmallConfig() { return testing::SmallConfig(kWidth, kHeight, 16); }
 
 OccupancyGrid RandomGrid(unsigned seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> unit(0.0F, 1.0F);
-  std::vector<float> cells(static_cast<std::size_t>(kWidth) * kHeight);
-  for (float& cell : cells) cell = unit(rng);
-  return {SmallConfig().geometry, std::move(cells)};
+  return testing::RandomGrid(SmallConfig().geometry, seed);
 }
 
 MapUpdate RandomPatch(std::mt19937& rng) {
-  std::uniform_int_distribution<int> side(1, 6);
-  std::uniform_real_distribution<float> unit(0.0F, 1.0F);
-  CellPatch patch;
-  patch.width = side(rng);
-  patch.height = side(rng);
-  patch.x = std::uniform_int_distribution<int>(0, kWidth - patch.width)(rng);
-  patch.y = std::uniform_int_distribution<int>(0, kHeight - patch.height)(rng);
-  patch.values.resize(static_cast<std::size_t>(patch.width) * patch.height);
-  for (float& value : patch.values) value = unit(rng);
-  MapUpdate update;
-  update.patches.push_back(std::move(patch));
-  return update;
+  return testing::RandomPatch(rng, SmallConfig().geometry, 6);
 }
 
 // Waits until the map's published snapshot reaches `version` (version >= 1).
