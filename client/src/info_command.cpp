@@ -9,17 +9,21 @@ namespace fcmi::cli {
 
 namespace {
 
-// Every limit is an unsigned integer field: read them by reflection, so that one added to the
-// protocol is printed without a change here.
+// The limits, read by reflection, so that one added to the protocol is printed without a change
+// here. All are unsigned integers; a field of another type would be skipped.
 template <typename Each>
 void ForEachLimit(const v1::ServerLimits& limits, Each each) {
+  using google::protobuf::FieldDescriptor;
   const auto* descriptor = v1::ServerLimits::GetDescriptor();
   const auto* reflection = v1::ServerLimits::GetReflection();
   for (int i = 0; i < descriptor->field_count(); ++i) {
-    const auto* field = descriptor->field(i);
-    const bool wide = field->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_UINT64;
-    each(field->name(), wide ? reflection->GetUInt64(limits, field)
-                             : std::uint64_t{reflection->GetUInt32(limits, field)});
+    const FieldDescriptor* field = descriptor->field(i);
+    if (field->is_repeated()) continue;
+    if (field->cpp_type() == FieldDescriptor::CPPTYPE_UINT64) {
+      each(field->name(), reflection->GetUInt64(limits, field));
+    } else if (field->cpp_type() == FieldDescriptor::CPPTYPE_UINT32) {
+      each(field->name(), std::uint64_t{reflection->GetUInt32(limits, field)});
+    }
   }
 }
 
@@ -46,7 +50,7 @@ class InfoCommand final : public RemoteCommand {
       json.Integer("compute_threads", info->compute_threads());
       json.BeginObject("limits");
       ForEachLimit(info->limits(), [&](const std::string& name, std::uint64_t value) {
-        json.Integer(name, static_cast<long long>(value));
+        json.Unsigned(name, value);
       });
       json.EndObject();
       json.EndObject();

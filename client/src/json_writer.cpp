@@ -130,6 +130,11 @@ void JsonWriter::Integer(std::string_view key, long long value) {
   out_ += std::to_string(value);
 }
 
+void JsonWriter::Unsigned(std::string_view key, unsigned long long value) {
+  Key(key);
+  out_ += std::to_string(value);
+}
+
 void JsonWriter::Null(std::string_view key) {
   Key(key);
   out_ += "null";

@@ -16,6 +16,7 @@ class JsonWriter {
   void String(std::string_view key, std::string_view value);
   void Number(std::string_view key, double value);
   void Integer(std::string_view key, long long value);
+  void Unsigned(std::string_view key, unsigned long long value);
   void Null(std::string_view key);
   void Bool(std::string_view key, bool value);
 

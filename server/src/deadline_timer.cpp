@@ -4,9 +4,15 @@ namespace fcmi::server {
 
 DeadlineTimer::DeadlineTimer() : thread_([this](const std::stop_token& stop) { Loop(stop); }) {}
 
-DeadlineTimer::~DeadlineTimer() {
+DeadlineTimer::~DeadlineTimer() { Stop(); }
+
+void DeadlineTimer::Stop() {
   thread_.request_stop();
-  thread_.join();
+  if (thread_.joinable()) thread_.join();
+  std::map<Key, std::function<void()>> dropped;  // destroyed without the lock
+  const std::scoped_lock lock(mutex_);
+  stopped_ = true;
+  dropped.swap(actions_);
 }
 
 DeadlineTimer::Pending::~Pending() { owner_->Withdraw(key_); }
@@ -25,6 +31,7 @@ DeadlineTimer::Key DeadlineTimer::Add(Clock::time_point due, std::function<void(
   {
     const std::scoped_lock lock(mutex_);
     key = {due, next_++};
+    if (stopped_) return key;
     sooner = due < wake_at_;
     actions_.emplace(key, std::move(action));
   }

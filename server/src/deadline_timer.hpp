@@ -44,6 +44,9 @@ class DeadlineTimer {
   [[nodiscard]] Pending At(Clock::time_point due, std::function<void()> action);
   // Runs `action` at `due`.
   void Post(Clock::time_point due, std::function<void()> action);
+  // Waits for a running action, then drops the pending ones and every later one: for a
+  // shutdown, before what the actions use is gone.
+  void Stop();
 
  private:
   using Key = std::pair<Clock::time_point, std::uint64_t>;  // the deadline, then the order made
@@ -61,6 +64,7 @@ class DeadlineTimer {
   // due a timeout after the last, wake it about once a timeout rather than once a write.
   Clock::time_point wake_at_ = Clock::time_point::max();
   std::uint64_t next_ = 0;
+  bool stopped_ = false;
   std::jthread thread_;  // last: it uses the members above
 };
 

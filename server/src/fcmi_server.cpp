@@ -237,6 +237,8 @@ void FcmiServer::StopParts() {
   // metrics until it ends. So sampling stops first, then the compute thread (whose tasks refer
   // to the registry), then the metrics.
   if (metrics_) metrics_->StopSampling();
+  // The registry's timer queues retries on the scheduler.
+  if (registry_) registry_->StopTimer();
   scheduler_.reset();
   metrics_.reset();
 }

@@ -13,6 +13,11 @@ namespace fcmi::server {
 namespace {
 using grpc::StatusCode;
 
+[[noreturn]] void FailOutOfMemory() {
+  Fail(StatusCode::RESOURCE_EXHAUSTED,
+       "the server ran out of memory recording this; nothing was changed; retry later");
+}
+
 // Runs a store operation; its failure refuses the request, and nothing is applied. A full disk
 // is a resource the operator can give back; a read-only or failing one makes the service
 // unavailable for writes until it is fixed.
@@ -37,14 +42,15 @@ void Stored(Operation&& operation) {
              std::string("the record is larger than the store takes (SQLite's limit of about "
                          "1 GB); nothing was changed; use a smaller map or update: ") +
                  e.what());
+      case StoreFailure::kOutOfMemory:
+        FailOutOfMemory();
       case StoreFailure::kOther:
         break;
     }
     Fail(StatusCode::UNAVAILABLE, std::string("the store could not record this: ") + e.what());
   } catch (const std::bad_alloc&) {
     // The store allocates only before it writes.
-    Fail(StatusCode::RESOURCE_EXHAUSTED,
-         "the server ran out of memory recording this; nothing was changed; retry later");
+    FailOutOfMemory();
   } catch (const std::exception& e) {
     Fail(StatusCode::UNAVAILABLE, std::string("the store could not record this: ") + e.what());
   }
@@ -143,11 +149,16 @@ std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapCo
     total_cells_ += cells;
   }
   // The ID and its cells are reserved, so the store write runs without the registry's lock:
-  // writing a large map must not hold up the calls on every other map. The entry is made
-  // first, so that nothing can fail between a stored map and its being served.
+  // writing a large map must not hold up the calls on every other map. The entry and its node
+  // in the list of maps are made first, so that nothing can fail between a stored map and its
+  // being served.
   std::shared_ptr<MapEntry> entry;
+  decltype(maps_)::node_type served;
   try {
     entry = std::make_shared<MapEntry>(id, config, std::move(grid));
+    decltype(maps_) one;
+    one.emplace(id, entry);
+    served = one.extract(one.begin());
     // Not yet published: no other thread can see the entry's grid.
     if (store_ != nullptr) Stored([&] { store_->PutMap(id, config, entry->latest_, 0); });
   } catch (...) {
@@ -159,9 +170,9 @@ std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapCo
   {
     const std::scoped_lock lock(mutex_);
     creating_.erase(id);
-    maps_.emplace(id, entry);
+    maps_.insert(std::move(served));  // a node handle: no allocation
   }
-  ScheduleRefresh(entry);
+  ScheduleRefreshOrRetry(entry);
   return entry;
 }
 
@@ -196,7 +207,7 @@ void MapRegistry::Restore(const std::string& id, const MapConfig& config, Occupa
         "answer is refused with the reason",
         id, g.width, g.height, past);
   }
-  ScheduleRefresh(entry);
+  ScheduleRefreshOrRetry(entry);
 }
 
 std::shared_ptr<MapEntry> MapRegistry::Find(const std::string& id) const {
@@ -304,12 +315,7 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
       }
     }
   }
-  try {
-    ScheduleRefresh(entry_ptr);
-  } catch (const std::exception& e) {
-    spdlog::warn("map {}: refresh not scheduled ({}); the next update schedules it", entry.id(),
-                 e.what());
-  }
+  ScheduleRefreshOrRetry(entry_ptr);
   // Written without the map's lock: its readers, its listing and the compute thread's checks
   // do not wait for a whole grid to reach the disk.
   if (compaction) CompactStored(entry, compaction->first, compaction->second);
@@ -378,6 +384,44 @@ void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {
     throw;
   }
 }
+
+void MapRegistry::ScheduleRefreshOrRetry(const std::shared_ptr<MapEntry>& entry) {
+  try {
+    ScheduleRefresh(entry);
+  } catch (const std::exception& e) {
+    spdlog::warn(
+        "map {}: refresh not scheduled ({}); it is tried again in {} s, or at the map's "
+        "next update",
+        entry->id(), e.what(),
+        NumberText(static_cast<double>(limits_.first_surface_retry.count()) / 1000.0));
+    SetRetry(entry, limits_.first_surface_retry);
+  }
+}
+
+void MapRegistry::SetRetry(const std::shared_ptr<MapEntry>& entry, std::chrono::milliseconds wait) {
+  try {
+    timer_.Post(DeadlineTimer::Clock::now() + wait, [this, weak = std::weak_ptr<MapEntry>(entry)] {
+      if (const std::shared_ptr<MapEntry> entry = weak.lock()) Retry(entry);
+    });
+  } catch (const std::exception& e) {
+    spdlog::warn("map {}: no retry of its surface set ({}); the next update tries again",
+                 entry->id(), e.what());
+  }
+}
+
+void MapRegistry::Retry(const std::shared_ptr<MapEntry>& entry) {
+  {
+    const std::scoped_lock lock(entry->mutex_);
+    // Gone, queued already, or current: an update since may have done it.
+    if (entry->deleted_ || entry->refresh_queued_ ||
+        (entry->snapshot_ && entry->snapshot_->version == entry->version_)) {
+      return;
+    }
+  }
+  ScheduleRefreshOrRetry(entry);
+}
+
+void MapRegistry::StopTimer() { timer_.Stop(); }
 
 void MapRegistry::Refresh(const std::shared_ptr<MapEntry>& entry_ptr) {
   MapEntry& entry = *entry_ptr;
@@ -454,45 +498,21 @@ void MapRegistry::RecordFailure(const std::shared_ptr<MapEntry>& entry_ptr, std:
     entry.failure_ = "the surface of map " + entry.id() + " at version " + std::to_string(version) +
                      " could not be computed: " + reason;
     if (out_of_memory) {
-      wait = entry.retry_wait_.count() == 0
-                 ? limits_.first_surface_retry
-                 : std::min(2 * entry.retry_wait_, ServerLimits::kLongestSurfaceRetry);
+      const auto longest =
+          std::max(limits_.first_surface_retry, ServerLimits::kLongestSurfaceRetry);
+      wait = entry.retry_wait_.count() == 0 ? limits_.first_surface_retry
+                                            : std::min(2 * entry.retry_wait_, longest);
       entry.retry_wait_ = wait;
-      entry.failure_ += "; it is tried again in " +
+      entry.failure_ += "; it is tried again " +
                         NumberText(static_cast<double>(wait.count()) / 1000.0) +
-                        " s, or at the map's next update";
+                        " s after this failure, or at the map's next update";
     }
     entry.failed_version_ = version;
     failure = entry.failure_;
   }
   spdlog::error("{}", failure);
   entry.changed_.notify_all();
-  if (!out_of_memory) return;
-  try {
-    timer_.Post(DeadlineTimer::Clock::now() + wait,
-                [this, weak = std::weak_ptr<MapEntry>(entry_ptr), version] {
-                  if (const std::shared_ptr<MapEntry> entry = weak.lock()) Retry(entry, version);
-                });
-  } catch (const std::exception& e) {
-    spdlog::warn("map {}: no retry of its surface set ({}); the next update tries again",
-                 entry.id(), e.what());
-  }
-}
-
-void MapRegistry::Retry(const std::shared_ptr<MapEntry>& entry, std::uint64_t version) {
-  {
-    const std::scoped_lock lock(entry->mutex_);
-    if (entry->deleted_ || entry->version_ != version || entry->failed_version_ != version ||
-        entry->failure_.empty()) {
-      return;
-    }
-  }
-  try {
-    ScheduleRefresh(entry);
-  } catch (const std::exception& e) {
-    spdlog::warn("map {}: retry of its surface not scheduled ({}); the next update schedules it",
-                 entry->id(), e.what());
-  }
+  if (out_of_memory) SetRetry(entry_ptr, wait);
 }
 
 }  // namespace fcmi::server

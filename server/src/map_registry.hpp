@@ -157,6 +157,10 @@ class MapRegistry {
   void Restore(const std::string& id, const MapConfig& config, OccupancyGrid grid,
                std::uint64_t version, std::uint64_t snapshot_version);
 
+  // Stops the retries and the cancels of deleted maps' streams, for a shutdown: before the
+  // scheduler they use is gone.
+  void StopTimer();
+
  private:
   void RequireRoomLocked(const std::string& id, std::uint64_t cells) const;  // mutex_ held
   void ScheduleRefresh(const std::shared_ptr<MapEntry>& entry);
@@ -166,9 +170,12 @@ class MapRegistry {
   // must not keep such a failure for good.
   void RecordFailure(const std::shared_ptr<MapEntry>& entry_ptr, std::uint64_t version,
                      const std::string& reason, bool out_of_memory);
-  // A failed surface's retry: queued unless the map is gone or has changed since (an update
-  // queues its own refresh).
-  void Retry(const std::shared_ptr<MapEntry>& entry, std::uint64_t version);
+  // ScheduleRefresh, or where that fails (memory ran short), a retry later.
+  void ScheduleRefreshOrRetry(const std::shared_ptr<MapEntry>& entry);
+  // Calls Retry after `wait`.
+  void SetRetry(const std::shared_ptr<MapEntry>& entry, std::chrono::milliseconds wait);
+  // Queues a refresh unless the map is gone, has one queued, or has the surface of its version.
+  void Retry(const std::shared_ptr<MapEntry>& entry);
   // Keeps an accepted update for the next refresh; entry.mutex_ held.
   static void QueueForRefresh(MapEntry& entry, MapUpdate update);
   // Replaces the map's stored snapshot with `grid` at `version`; entry.mutex_ not held.

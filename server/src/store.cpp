@@ -189,7 +189,11 @@ StoreFailure ClassifyFailure(int rc, int system_errno) {
       return StoreFailure::kReadOnly;
     case SQLITE_TOOBIG:
       return StoreFailure::kTooLarge;
+    case SQLITE_NOMEM:
+      return StoreFailure::kOutOfMemory;
     case SQLITE_IOERR:
+      if (rc == SQLITE_IOERR_NOMEM) return StoreFailure::kOutOfMemory;
+      [[fallthrough]];
     case SQLITE_CANTOPEN:
       if (system_errno == ENOSPC || system_errno == EDQUOT || system_errno == EFBIG) {
         return StoreFailure::kFull;

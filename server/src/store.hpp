@@ -14,7 +14,7 @@ namespace fcmi::server {
 
 // Why a store operation failed: a full or read-only data directory is the operator's to fix,
 // and the client is told which; a record past SQLite's size limit will never fit.
-enum class StoreFailure { kFull, kReadOnly, kTooLarge, kOther };
+enum class StoreFailure { kFull, kReadOnly, kTooLarge, kOutOfMemory, kOther };
 
 class StoreError : public std::runtime_error {
  public:

@@ -151,5 +151,27 @@ TEST(DeadlineTimer, ActionsStillPendingAtTheEndNeverRun) {
   EXPECT_FALSE(ran);
 }
 
+// For a shutdown: Stop waits for the action running, and nothing runs after it, pending or
+// posted later.
+TEST(DeadlineTimer, StopWaitsForTheRunningActionAndDropsTheRest) {
+  DeadlineTimer timer;
+  std::atomic<bool> started{false};
+  std::atomic<bool> finished{false};
+  std::atomic<int> later{0};
+  timer.Post(Clock::now(), [&] {
+    started = true;
+    std::this_thread::sleep_for(milliseconds(200));
+    finished = true;
+  });
+  timer.Post(Clock::now(), [&] { ++later; });
+  ASSERT_TRUE(Await([&] { return started.load(); }));
+  timer.Stop();
+  EXPECT_TRUE(finished);
+  timer.Post(Clock::now(), [&] { ++later; });
+  const DeadlineTimer::Pending withdrawn = timer.At(Clock::now(), [&] { ++later; });
+  std::this_thread::sleep_for(milliseconds(50));
+  EXPECT_EQ(later, 0);
+}
+
 }  // namespace
 }  // namespace fcmi::server

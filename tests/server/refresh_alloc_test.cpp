@@ -4,6 +4,7 @@
 // next update brings the surface of the whole grid. A separate binary, as it replaces operator
 // new.
 #include <gtest/gtest.h>
+#include <sqlite3.h>
 
 #include <atomic>
 #include <chrono>
@@ -182,28 +183,31 @@ INSTANTIATE_TEST_SUITE_P(Passes, RefreshAllocation,
 // A map that gets no updates tries again by itself, each time later, until memory is back.
 TEST(SurfaceRetry, AFailedSurfaceIsTriedAgainByItselfEachTimeLater) {
   ServerLimits limits;
-  limits.first_surface_retry = std::chrono::milliseconds(200);
+  limits.first_surface_retry = std::chrono::milliseconds(500);
   CountedCompute compute(limits);
   const OccupancyGrid grid = testing::RandomGrid(SmallConfig().geometry, 3);
-  g_allocations_before_failure = 0;
+  const auto start = std::chrono::steady_clock::now();
+  g_allocations_before_failure = 0;  // the first surface fails
   const auto entry = compute.registry.Create("m", SmallConfig(), grid);
+  // Queued behind that first try, on the compute thread: the retry fails too.
+  compute.scheduler.Post([] { g_allocations_before_failure = 0; });
   auto failed_saying = [&](const std::string& words) {
-    for (int tries = 0; tries < 6000; ++tries) {
+    for (int tries = 0; tries < 10000; ++tries) {
       if (entry->failure().find(words) != std::string::npos) return true;
       std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
     return false;
   };
-  ASSERT_TRUE(failed_saying("ran out of memory; it is tried again in 0.2 s")) << entry->failure();
-  g_allocations_before_failure = 0;  // the retry fails too
-  ASSERT_TRUE(failed_saying("ran out of memory; it is tried again in 0.4 s")) << entry->failure();
-  ASSERT_LT(g_allocations_before_failure.load(), 0);
-  // The failure stands until the retry has a surface.
+  // The second message stands for a second, until the third try.
+  ASSERT_TRUE(failed_saying("ran out of memory; it is tried again 1 s after this failure"))
+      << entry->failure();
   std::shared_ptr<const MapSnapshot> snapshot;
   for (int tries = 0; tries < 600 && snapshot == nullptr; ++tries) {
     snapshot = entry->WaitNewer(std::nullopt, std::chrono::milliseconds(100));
   }
   ASSERT_NE(snapshot, nullptr) << entry->failure();
+  // Each try waited its turn: 0.5 s, then 1 s.
+  EXPECT_GE(std::chrono::steady_clock::now() - start, std::chrono::milliseconds(1500));
   EXPECT_EQ(snapshot->version, 0U);
   ASSERT_NO_FATAL_FAILURE(ExpectWholeSurface(*snapshot, grid));
   EXPECT_EQ(entry->failure(), "");
@@ -291,6 +295,97 @@ TEST(UpdateAllocation, EachFailedAllocationRefusesTheUpdateWhollyOrMakesIt) {
                   std::vector<float>(grid.cells().begin(), grid.cells().end()));
       });
   EXPECT_EQ(maps, 1);
+}
+
+// SQLite's own allocations (malloc, not operator new) failing: the update is refused the same
+// way, and is neither in memory nor in the store.
+TEST(UpdateAllocation, AStoreOutOfMemoryRefusesTheUpdateWholly) {
+  const testing::TempDir dir;
+  std::mt19937 rng(13);
+  OccupancyGrid grid = testing::RandomGrid(SmallConfig().geometry, 13);
+  std::uint64_t version = 0;
+  {
+    auto store = Store::Open(dir.path.string());
+    ComputeScheduler scheduler(1);
+    MapRegistry registry(ServerLimits{}, scheduler, store.get());
+    const auto entry = registry.Create("m", SmallConfig(), grid);
+    OccupancyGrid changed = grid;
+    MapUpdate update = CompactingUpdate(rng, changed);
+    // Less room than the update's record takes.
+    sqlite3_hard_heap_limit64(sqlite3_memory_used() + 1024);
+    try {
+      (void)registry.Update(entry, std::move(update), std::nullopt);
+      ADD_FAILURE() << "an update made with no memory for its record";
+    } catch (const RpcError& e) {
+      EXPECT_EQ(e.status().error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << e.what();
+      EXPECT_NE(std::string(e.what()).find("ran out of memory"), std::string::npos) << e.what();
+    }
+    sqlite3_hard_heap_limit64(0);
+    EXPECT_EQ(entry->version(), 0U);
+    EXPECT_EQ(entry->LatestCells({0, 0, kWidth, kHeight}).first,
+              std::vector<float>(grid.cells().begin(), grid.cells().end()));
+    version = registry.Update(entry, SentPatch(rng, grid), std::nullopt);
+    EXPECT_EQ(version, 1U);
+  }
+  Store::Open(dir.path.string())
+      ->LoadAll([&](const std::string& /*id*/, const MapConfig& /*config*/,
+                    const OccupancyGrid& stored, std::uint64_t stored_version,
+                    std::uint64_t /*snapshot_version*/) {
+        EXPECT_EQ(stored_version, version);
+        EXPECT_EQ(std::vector<float>(stored.cells().begin(), stored.cells().end()),
+                  std::vector<float>(grid.cells().begin(), grid.cells().end()));
+      });
+}
+
+// And for a new map: it is refused wholly (neither served nor stored) or made, and then gets its
+// surface, from a retry where its first refresh could not be queued.
+TEST(CreateAllocation, EachFailedAllocationRefusesTheMapWhollyOrMakesIt) {
+  const testing::TempDir dir;
+  auto store = Store::Open(dir.path.string());
+  ServerLimits limits;
+  limits.first_surface_retry = std::chrono::milliseconds(20);
+  ComputeScheduler scheduler(1);
+  MapRegistry registry(limits, scheduler, store.get());
+  const OccupancyGrid grid = testing::RandomGrid(SmallConfig().geometry, 5);
+  int refused = 0;
+  long allocations = 0;
+  for (long allowed = 0;; ++allowed) {
+    SCOPED_TRACE("allocations allowed: " + std::to_string(allowed));
+    t_counted = true;
+    g_allocations_before_failure = allowed;
+    std::shared_ptr<MapEntry> entry;
+    try {
+      entry = registry.Create("m", SmallConfig(), grid);
+    } catch (const std::bad_alloc&) {
+    } catch (const RpcError& e) {
+      EXPECT_EQ(e.status().error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED) << e.what();
+    }
+    const bool failed_somewhere = g_allocations_before_failure.load() < 0;
+    g_allocations_before_failure = -1;
+    t_counted = false;
+    int stored = 0;
+    store->LoadAll([&](const std::string& /*id*/, const MapConfig& /*config*/,
+                       const OccupancyGrid& /*grid*/, std::uint64_t /*version*/,
+                       std::uint64_t /*snapshot_version*/) { ++stored; });
+    if (entry == nullptr) {
+      ++refused;
+      EXPECT_EQ(registry.size(), 0U);
+      EXPECT_EQ(stored, 0);
+    } else {
+      EXPECT_EQ(stored, 1);
+      const auto snapshot = FirstSurface(*entry);
+      ASSERT_NE(snapshot, nullptr) << entry->failure();
+      ASSERT_NO_FATAL_FAILURE(ExpectWholeSurface(*snapshot, grid));
+      registry.Delete("m");
+    }
+    if (!failed_somewhere) {
+      allocations = allowed;
+      break;
+    }
+    ASSERT_LT(allowed, 100000) << "a creation that never ends its allocations";
+  }
+  EXPECT_GT(refused, 0);
+  std::printf("a creation made %ld allocations on its thread; %d refused\n", allocations, refused);
 }
 
 }  // namespace

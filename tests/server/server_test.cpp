@@ -11,6 +11,7 @@
 #include <fstream>
 #include <functional>
 #include <numbers>
+#include <regex>
 #include <thread>
 
 #include "../core/test_maps.hpp"
@@ -572,6 +573,18 @@ TEST_F(Server, ReportsItsReleaseAndLimits) {
   v1::ServerInfo info;
   ASSERT_TRUE(stub_->GetServerInfo(&context, {}, &info).ok());
   EXPECT_EQ(info.version(), FCMI_VERSION);
+  EXPECT_TRUE(std::regex_match(info.version(), std::regex(R"(\d+\.\d+\.\d+)"))) << info.version();
+  // Every limit is told: none is left at the protocol's default of 0.
+  const auto* descriptor = v1::ServerLimits::GetDescriptor();
+  const auto* reflection = v1::ServerLimits::GetReflection();
+  for (int i = 0; i < descriptor->field_count(); ++i) {
+    const auto* field = descriptor->field(i);
+    const bool wide = field->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_UINT64;
+    EXPECT_NE(wide ? reflection->GetUInt64(info.limits(), field)
+                   : reflection->GetUInt32(info.limits(), field),
+              0U)
+        << field->name();
+  }
   EXPECT_EQ(info.compute_threads(), static_cast<std::uint32_t>(options_.worker_threads));
   const v1::ServerLimits& told = info.limits();
   EXPECT_EQ(told.max_message_bytes(), limits.max_message_bytes);

@@ -36,7 +36,8 @@ void ThrowIfEnded(grpc::ServerContext& context);
 // Throws RpcError NOT_FOUND once the entry's map has been deleted.
 void ThrowIfDeleted(const MapEntry& entry);
 // Also RESOURCE_EXHAUSTED with its reason when the current version's surface could not be
-// computed: no newer surface comes until an update retries it.
+// computed: no newer surface comes until an update or a retry (after memory ran short) tries
+// again.
 void ThrowIfNoSurfaceIsComing(const MapEntry& entry);
 
 // The entry's first snapshot, waiting while the first surface is computed. Throws RpcError
