@@ -100,6 +100,9 @@ void ExpectRefused(const grpc::Status& status, StatusCode code, const std::strin
 // unread: their handlers block in a write.
 struct UnreadStreams {
   static constexpr int kSide = 2048;  // a 16 MiB surface: more than the transport takes unread
+  // Their own connection, whose flow-control window stays at its first size: gRPC's bandwidth
+  // probing could else grow it until a whole surface fits, and a handler would not block.
+  std::unique_ptr<v1::Fcmi::Stub> stub;
   grpc::ClientContext surface_context;
   grpc::ClientContext watch_context;
   std::unique_ptr<grpc::ClientReader<v1::SurfaceChunk>> surface;
@@ -209,11 +212,16 @@ class Server : public ServerTest {
     for (grpc::ClientContext* context : {&streams.surface_context, &streams.watch_context}) {
       context->set_deadline(std::chrono::system_clock::now() + std::chrono::minutes(2));
     }
-    streams.surface = stub_->GetSurface(&streams.surface_context, SurfaceOf("m"));
+    grpc::ChannelArguments fixed_window;
+    fixed_window.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
+    streams.stub = v1::Fcmi::NewStub(
+        grpc::CreateCustomChannel("127.0.0.1:" + std::to_string(server_->port()),
+                                  grpc::InsecureChannelCredentials(), fixed_window));
+    streams.surface = streams.stub->GetSurface(&streams.surface_context, SurfaceOf("m"));
     ASSERT_TRUE(streams.surface->Read(&streams.chunk));
     v1::WatchRequest watch_request;
     watch_request.mutable_surface()->set_map_id("m");
-    streams.watch = stub_->Watch(&streams.watch_context, watch_request);
+    streams.watch = streams.stub->Watch(&streams.watch_context, watch_request);
     v1::WatchEvent event;
     ASSERT_TRUE(streams.watch->Read(&event));
     std::this_thread::sleep_for(std::chrono::milliseconds(300));  // both calls fill the transport
