@@ -399,21 +399,29 @@ void MapRegistry::ScheduleRefreshOrRetry(const std::shared_ptr<MapEntry>& entry)
 }
 
 void MapRegistry::SetRetry(const std::shared_ptr<MapEntry>& entry, std::chrono::milliseconds wait) {
+  std::uint64_t generation = 0;
+  {
+    const std::scoped_lock lock(entry->mutex_);
+    generation = ++entry->retry_generation_;
+  }
   try {
-    timer_.Post(DeadlineTimer::Clock::now() + wait, [this, weak = std::weak_ptr<MapEntry>(entry)] {
-      if (const std::shared_ptr<MapEntry> entry = weak.lock()) Retry(entry);
-    });
+    timer_.Post(DeadlineTimer::Clock::now() + wait,
+                [this, weak = std::weak_ptr<MapEntry>(entry), generation] {
+                  if (const std::shared_ptr<MapEntry> entry = weak.lock()) {
+                    Retry(entry, generation);
+                  }
+                });
   } catch (const std::exception& e) {
     spdlog::warn("map {}: no retry of its surface set ({}); the next update tries again",
                  entry->id(), e.what());
   }
 }
 
-void MapRegistry::Retry(const std::shared_ptr<MapEntry>& entry) {
+void MapRegistry::Retry(const std::shared_ptr<MapEntry>& entry, std::uint64_t generation) {
   {
     const std::scoped_lock lock(entry->mutex_);
-    // Gone, queued already, or current: an update since may have done it.
-    if (entry->deleted_ || entry->refresh_queued_ ||
+    // Superseded, gone, queued already, or current: an update since may have done it.
+    if (generation != entry->retry_generation_ || entry->deleted_ || entry->refresh_queued_ ||
         (entry->snapshot_ && entry->snapshot_->version == entry->version_)) {
       return;
     }

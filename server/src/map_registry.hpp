@@ -119,6 +119,8 @@ class MapEntry {
   std::uint64_t failed_version_ = 0;  // the version failure_ is about
   // How long the last failure waits before its retry: 0 after a surface was computed.
   std::chrono::milliseconds retry_wait_{0};
+  // Counts the retries set: only the latest may run, so one map has one retry at a time.
+  std::uint64_t retry_generation_ = 0;
   std::unique_ptr<MapState> state_;  // the compute thread's alone
 
   std::mutex streams_mutex_;  // not mutex_: a cancel must not wait for a store write
@@ -174,8 +176,9 @@ class MapRegistry {
   void ScheduleRefreshOrRetry(const std::shared_ptr<MapEntry>& entry);
   // Calls Retry after `wait`.
   void SetRetry(const std::shared_ptr<MapEntry>& entry, std::chrono::milliseconds wait);
-  // Queues a refresh unless the map is gone, has one queued, or has the surface of its version.
-  void Retry(const std::shared_ptr<MapEntry>& entry);
+  // Queues a refresh unless a later retry has been set, or the map is gone, has one queued, or
+  // has the surface of its version.
+  void Retry(const std::shared_ptr<MapEntry>& entry, std::uint64_t generation);
   // Keeps an accepted update for the next refresh; entry.mutex_ held.
   static void QueueForRefresh(MapEntry& entry, MapUpdate update);
   // Replaces the map's stored snapshot with `grid` at `version`; entry.mutex_ not held.

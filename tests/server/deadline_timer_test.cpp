@@ -151,26 +151,29 @@ TEST(DeadlineTimer, ActionsStillPendingAtTheEndNeverRun) {
   EXPECT_FALSE(ran);
 }
 
-// For a shutdown: Stop waits for the action running, and nothing runs after it, pending or
-// posted later.
+// For a shutdown: Stop waits for the action running, and drops the pending ones and every one
+// posted later (their captures are freed, so none is kept to run).
 TEST(DeadlineTimer, StopWaitsForTheRunningActionAndDropsTheRest) {
   DeadlineTimer timer;
   std::atomic<bool> started{false};
   std::atomic<bool> finished{false};
-  std::atomic<int> later{0};
   timer.Post(Clock::now(), [&] {
     started = true;
     std::this_thread::sleep_for(milliseconds(200));
     finished = true;
   });
-  timer.Post(Clock::now(), [&] { ++later; });
+  auto pending = std::make_shared<int>(0);
+  const std::weak_ptr<int> pending_alive = pending;
+  timer.Post(Clock::now() + std::chrono::hours(1), [kept = std::move(pending)] { (void)kept; });
   ASSERT_TRUE(Await([&] { return started.load(); }));
+  EXPECT_FALSE(pending_alive.expired());
   timer.Stop();
   EXPECT_TRUE(finished);
-  timer.Post(Clock::now(), [&] { ++later; });
-  const DeadlineTimer::Pending withdrawn = timer.At(Clock::now(), [&] { ++later; });
-  std::this_thread::sleep_for(milliseconds(50));
-  EXPECT_EQ(later, 0);
+  EXPECT_TRUE(pending_alive.expired());
+  auto later = std::make_shared<int>(0);
+  const std::weak_ptr<int> later_alive = later;
+  timer.Post(Clock::now(), [kept = std::move(later)] { (void)kept; });
+  EXPECT_TRUE(later_alive.expired());
 }
 
 }  // namespace

@@ -19,6 +19,7 @@
 
 #include "../core/error_figures.hpp"
 #include "compute_scheduler.hpp"
+#include "compute_thread_hold.hpp"
 #include "fcmi/surface.hpp"
 #include "map_registry.hpp"
 #include "small_maps.hpp"
@@ -187,10 +188,15 @@ TEST(SurfaceRetry, AFailedSurfaceIsTriedAgainByItselfEachTimeLater) {
   CountedCompute compute(limits);
   const OccupancyGrid grid = testing::RandomGrid(SmallConfig().geometry, 3);
   const auto start = std::chrono::steady_clock::now();
-  g_allocations_before_failure = 0;  // the first surface fails
-  const auto entry = compute.registry.Create("m", SmallConfig(), grid);
-  // Queued behind that first try, on the compute thread: the retry fails too.
-  compute.scheduler.Post([] { g_allocations_before_failure = 0; });
+  // On the compute thread, in this order: the first try fails, and so does the retry.
+  const auto fail_next = [] { g_allocations_before_failure = 0; };
+  std::shared_ptr<MapEntry> entry;
+  {
+    testing::ComputeThreadHold hold(compute.scheduler);
+    compute.scheduler.Post(fail_next);
+    entry = compute.registry.Create("m", SmallConfig(), grid);
+    compute.scheduler.Post(fail_next);
+  }
   auto failed_saying = [&](const std::string& words) {
     for (int tries = 0; tries < 10000; ++tries) {
       if (entry->failure().find(words) != std::string::npos) return true;

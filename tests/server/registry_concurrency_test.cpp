@@ -22,6 +22,7 @@
 
 #include "../core/error_figures.hpp"
 #include "compute_scheduler.hpp"
+#include "compute_thread_hold.hpp"
 #include "fcmi/surface.hpp"
 #include "map_registry.hpp"
 #include "small_maps.hpp"
@@ -32,6 +33,7 @@ namespace fcmi::server {
 namespace {
 
 namespace fs = std::filesystem;
+using testing::ComputeThreadHold;
 using testing::TempDir;
 
 constexpr int kWidth = 40;
@@ -60,37 +62,6 @@ std::shared_ptr<const MapSnapshot> AwaitVersion(MapEntry& entry, std::uint64_t v
 std::vector<float> CellsOf(const OccupancyGrid& grid) {
   return {grid.cells().begin(), grid.cells().end()};
 }
-
-// Holds the scheduler's compute thread with a job of its own until released, so that the
-// work queued meanwhile waits behind it.
-class ComputeThreadHold {
- public:
-  explicit ComputeThreadHold(ComputeScheduler& scheduler)
-      : thread_([this, &scheduler] {
-          (void)scheduler.Run<int>(
-              [this](const std::atomic<bool>&) {
-                holding_ = true;
-                while (!release_.load()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
-                return 0;
-              },
-              {});
-        }) {
-    while (!holding_.load()) std::this_thread::yield();
-  }
-  ComputeThreadHold(const ComputeThreadHold&) = delete;
-  ComputeThreadHold& operator=(const ComputeThreadHold&) = delete;
-  ~ComputeThreadHold() { Release(); }
-
-  void Release() {
-    release_ = true;
-    if (thread_.joinable()) thread_.join();
-  }
-
- private:
-  std::atomic<bool> release_{false};
-  std::atomic<bool> holding_{false};
-  std::thread thread_;
-};
 
 // What the writers did: each accepted update with the version the registry gave it.
 class UpdateLog {

@@ -587,11 +587,14 @@ TEST_F(Server, ReportsItsReleaseAndLimits) {
   const auto* reflection = v1::ServerLimits::GetReflection();
   for (int i = 0; i < descriptor->field_count(); ++i) {
     const auto* field = descriptor->field(i);
-    const bool wide = field->cpp_type() == google::protobuf::FieldDescriptor::CPPTYPE_UINT64;
-    EXPECT_NE(wide ? reflection->GetUInt64(info.limits(), field)
-                   : reflection->GetUInt32(info.limits(), field),
-              0U)
-        << field->name();
+    using google::protobuf::FieldDescriptor;
+    if (field->cpp_type() == FieldDescriptor::CPPTYPE_UINT64) {
+      EXPECT_NE(reflection->GetUInt64(info.limits(), field), 0U) << field->name();
+    } else if (field->cpp_type() == FieldDescriptor::CPPTYPE_UINT32) {
+      EXPECT_NE(reflection->GetUInt32(info.limits(), field), 0U) << field->name();
+    } else {
+      ADD_FAILURE() << field->name() << " is not an unsigned integer";
+    }
   }
   EXPECT_EQ(info.compute_threads(), static_cast<std::uint32_t>(options_.worker_threads));
   const v1::ServerLimits& told = info.limits();
