@@ -13,6 +13,10 @@ namespace fcmi::server {
 namespace {
 using grpc::StatusCode;
 
+std::string SecondsText(std::chrono::milliseconds wait) {
+  return NumberText(static_cast<double>(wait.count()) / 1000.0);
+}
+
 [[noreturn]] void FailOutOfMemory() {
   Fail(StatusCode::RESOURCE_EXHAUSTED,
        "the server ran out of memory recording this; nothing was changed; retry later");
@@ -172,7 +176,7 @@ std::shared_ptr<MapEntry> MapRegistry::Create(const std::string& id, const MapCo
     creating_.erase(id);
     maps_.insert(std::move(served));  // a node handle: no allocation
   }
-  ScheduleRefreshOrRetry(entry);
+  ScheduleRefresh(entry);
   return entry;
 }
 
@@ -207,7 +211,7 @@ void MapRegistry::Restore(const std::string& id, const MapConfig& config, Occupa
         "answer is refused with the reason",
         id, g.width, g.height, past);
   }
-  ScheduleRefreshOrRetry(entry);
+  ScheduleRefresh(entry);
 }
 
 std::shared_ptr<MapEntry> MapRegistry::Find(const std::string& id) const {
@@ -315,7 +319,7 @@ std::uint64_t MapRegistry::Update(const std::shared_ptr<MapEntry>& entry_ptr, Ma
       }
     }
   }
-  ScheduleRefreshOrRetry(entry_ptr);
+  ScheduleRefresh(entry_ptr);
   // Written without the map's lock: its readers, its listing and the compute thread's checks
   // do not wait for a whole grid to reach the disk.
   if (compaction) CompactStored(entry, compaction->first, compaction->second);
@@ -377,23 +381,16 @@ void MapRegistry::ScheduleRefresh(const std::shared_ptr<MapEntry>& entry) {
   }
   try {
     scheduler_.Post([this, entry] { Refresh(entry); });
-  } catch (...) {
-    // Not queued after all: the next update must be able to schedule it.
-    const std::scoped_lock lock(entry->mutex_);
-    entry->refresh_queued_ = false;
-    throw;
-  }
-}
-
-void MapRegistry::ScheduleRefreshOrRetry(const std::shared_ptr<MapEntry>& entry) {
-  try {
-    ScheduleRefresh(entry);
   } catch (const std::exception& e) {
+    // Not queued after all (memory ran short): a retry or the next update queues it.
+    {
+      const std::scoped_lock lock(entry->mutex_);
+      entry->refresh_queued_ = false;
+    }
     spdlog::warn(
         "map {}: refresh not scheduled ({}); it is tried again in {} s, or at the map's "
         "next update",
-        entry->id(), e.what(),
-        NumberText(static_cast<double>(limits_.first_surface_retry.count()) / 1000.0));
+        entry->id(), e.what(), SecondsText(limits_.first_surface_retry));
     SetRetry(entry, limits_.first_surface_retry);
   }
 }
@@ -426,7 +423,7 @@ void MapRegistry::Retry(const std::shared_ptr<MapEntry>& entry, std::uint64_t ge
       return;
     }
   }
-  ScheduleRefreshOrRetry(entry);
+  ScheduleRefresh(entry);
 }
 
 void MapRegistry::StopTimer() { timer_.Stop(); }
@@ -511,8 +508,7 @@ void MapRegistry::RecordFailure(const std::shared_ptr<MapEntry>& entry_ptr, std:
       wait = entry.retry_wait_.count() == 0 ? limits_.first_surface_retry
                                             : std::min(2 * entry.retry_wait_, longest);
       entry.retry_wait_ = wait;
-      entry.failure_ += "; it is tried again " +
-                        NumberText(static_cast<double>(wait.count()) / 1000.0) +
+      entry.failure_ += "; it is tried again " + SecondsText(wait) +
                         " s after this failure, or at the map's next update";
     }
     entry.failed_version_ = version;

@@ -165,6 +165,8 @@ class MapRegistry {
 
  private:
   void RequireRoomLocked(const std::string& id, std::uint64_t cells) const;  // mutex_ held
+  // Queues the map's refresh unless one is queued; where that fails (memory ran short), sets a
+  // retry. Never throws: the update or map it follows is made already.
   void ScheduleRefresh(const std::shared_ptr<MapEntry>& entry);
   void Refresh(const std::shared_ptr<MapEntry>& entry_ptr);
   // Drops the entry's map state and tells the callers waiting for its surface why. Memory that
@@ -172,8 +174,6 @@ class MapRegistry {
   // must not keep such a failure for good.
   void RecordFailure(const std::shared_ptr<MapEntry>& entry_ptr, std::uint64_t version,
                      const std::string& reason, bool out_of_memory);
-  // ScheduleRefresh, or where that fails (memory ran short), a retry later.
-  void ScheduleRefreshOrRetry(const std::shared_ptr<MapEntry>& entry);
   // Calls Retry after `wait`.
   void SetRetry(const std::shared_ptr<MapEntry>& entry, std::chrono::milliseconds wait);
   // Queues a refresh unless a later retry has been set, or the map is gone, has one queued, or

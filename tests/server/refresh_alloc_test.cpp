@@ -88,27 +88,24 @@ struct CountedCompute {
   MapRegistry registry;
 };
 
-// The snapshot of `version`, or null once the map says its surface failed (or after a minute).
-std::shared_ptr<const MapSnapshot> SurfaceOrFailure(MapEntry& entry, std::uint64_t version) {
+// The snapshot of `version` (the first snapshot, whatever its version, without one), or null
+// once the map says its surface failed (or after a minute).
+std::shared_ptr<const MapSnapshot> SurfaceOrFailure(MapEntry& entry,
+                                                    std::optional<std::uint64_t> version) {
+  const std::optional<std::uint64_t> after =
+      version ? std::optional<std::uint64_t>(*version - 1) : std::nullopt;
   for (int tries = 0; tries < 12000; ++tries) {
-    auto snapshot = entry.WaitNewer(version - 1, std::chrono::milliseconds(5));
-    if (snapshot && snapshot->version >= version) return snapshot;
+    auto snapshot = entry.WaitNewer(after, std::chrono::milliseconds(5));
+    if (snapshot && (!version || snapshot->version >= *version)) return snapshot;
     if (!entry.failure().empty()) return nullptr;
   }
-  ADD_FAILURE() << "neither a surface nor a failure at version " << version;
+  ADD_FAILURE() << "neither a surface nor a failure";
   return nullptr;
 }
 
-// The map's first snapshot, or null once the map says its surface failed (or after a minute).
+// The map's first snapshot, or null once the map says its surface failed.
 std::shared_ptr<const MapSnapshot> FirstSurface(MapEntry& entry) {
-  for (int tries = 0; tries < 12000; ++tries) {
-    if (auto snapshot = entry.WaitNewer(std::nullopt, std::chrono::milliseconds(5))) {
-      return snapshot;
-    }
-    if (!entry.failure().empty()) return nullptr;
-  }
-  ADD_FAILURE() << "neither a first surface nor a failure";
-  return nullptr;
+  return SurfaceOrFailure(entry, std::nullopt);
 }
 
 // The snapshot holds every update sent, and the surface of that grid.
