@@ -30,27 +30,26 @@ struct Lanes3 {
   hn::Vec<D> b1, d0, d1;
 };
 
-// gamma(3, s) series as in beam_recursion.hpp, times 1 / (q s^3): sum_n 2 s^n / (n + 3)!, used
-// for s < 0.5. In float, a degree-4 polynomial fitted to it on [0, 0.5] takes 3 FMAs less
-// (relative error below 8e-8, as the 8-term series rounded in float; fitted by
-// scripts/fit-kernel-polynomials.py).
+// gamma(2, s) series, divided by q s^2: sum_n s^n / (n + 2)!, used for s < 0.5. In float, a
+// degree-4 polynomial fitted to it on [0, 0.5] (relative error about 1e-7, as the series rounded
+// in float; fitted by scripts/fit-kernel-polynomials.py).
 template <class D>
-HWY_INLINE hn::Vec<D> Gamma3SeriesSum(D d, hn::Vec<D> s) {
+HWY_INLINE hn::Vec<D> Gamma2SeriesSum(D d, hn::Vec<D> s) {
   using T = hn::TFromD<D>;
   if constexpr (sizeof(T) == 4) {
-    auto sum = hn::Set(d, 2.0F * 2.3227733618114144e-4F);
-    sum = hn::MulAdd(sum, s, hn::Set(d, 2.0F * 1.373716746456921e-3F));
-    sum = hn::MulAdd(sum, s, hn::Set(d, 2.0F * 8.336060680449009e-3F));
-    sum = hn::MulAdd(sum, s, hn::Set(d, 2.0F * 4.166649654507637e-2F));
-    return hn::MulAdd(sum, s, hn::Set(d, 2.0F / 6.0F));
+    auto sum = hn::Set(d, 1.6624368727207184e-3F);
+    sum = hn::MulAdd(sum, s, hn::Set(d, 8.210648782551289e-3F));
+    sum = hn::MulAdd(sum, s, hn::Set(d, 4.168868064880371e-2F));
+    sum = hn::MulAdd(sum, s, hn::Set(d, 0.16666530072689056F));
+    return hn::MulAdd(sum, s, hn::Set(d, 0.5F));
   } else {
-    // c_n = 2 / (n + 3)!
+    // c_n = 1 / (n + 2)!
     constexpr int kTerms = 15;
     double coefficients[kTerms];
-    double c = 2.0 / 6.0;
+    double c = 0.5;
     for (int n = 0; n < kTerms; ++n) {
       coefficients[n] = c;
-      c /= (n + 4);
+      c /= (n + 3);
     }
     auto sum = hn::Set(d, coefficients[kTerms - 1]);
     for (int n = kTerms - 2; n >= 0; --n) {
@@ -129,45 +128,46 @@ HWY_INLINE hn::Vec<D> Reciprocal(D d, hn::Vec<D> lambda) {
   }
 }
 
-// What crossing one piece of width w does to a state (formulas of fcmi::Advance), split
-// from the application so that two equal pieces share one exp.
+// What crossing one piece of width w does to a state (fcmi::Advance), split from the
+// application so that two equal pieces share one exp. Written as a map whose state-free
+// parts are gathered into the constants k_*: each new state component is then one FMA on its
+// old value, which keeps the chain through a column's pieces short.
+//   b1' = q b1 + k_b1,  d0' = q d0 + k_d0,  d1' = q d1 + q s b1 + q w d0 + k_d1
+// with k_b1 = gamma(1) / lambda, k_d0 = gamma(1) (1 + G), k_d1 = gamma(2) (2 + G) / lambda
+// (the terms of fcmi::Advance regrouped, using gamma(3) + q s^2 = 2 gamma(2) and
+// gamma(2) + q s = gamma(1)).
 template <class D>
 struct PieceCoefficients {
-  hn::Vec<D> w, s, q, c_d0, c_b1, c_d1;
+  hn::Vec<D> q, qs, qw, k_b1, k_d0, k_d1;
 };
 
 template <class D>
 HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> g,
                                              hn::Vec<D> inv_lambda, hn::Vec<D> w) {
   using T = hn::TFromD<D>;
-  const auto two = hn::Set(d, T(2));
+  const auto one = hn::Set(d, T(1));
   const auto s = hn::Mul(lambda, w);
   const auto q = ExpNonPositive(d, hn::Neg(s));
   const auto qs = hn::Mul(q, s);
-  const auto qss = hn::Mul(qs, s);
-  // gamma(3): closed form 2 - e^-s (2 + 2 s + s^2) for large s, the positive series for small
-  // s. gamma(2) and gamma(1) follow upward, adding positive terms, so they stay accurate.
-  // Written with q s and q s^2 so that s near 1e30 (opaque cells) gives 0, not 0 * inf.
-  const auto g3_closed = hn::Sub(two, hn::MulAdd(two, hn::Add(q, qs), qss));
-  const auto g3_series = hn::Mul(qss, hn::Mul(s, Gamma3SeriesSum(d, s)));
-  const auto g3 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), g3_series, g3_closed);
-  const auto g2 = hn::Mul(hn::Set(d, T(0.5)), hn::Add(g3, qss));
+  // gamma(2): closed form 1 - e^-s (1 + s) for large s, the positive series for small s;
+  // gamma(1) follows upward, adding a positive term, so it stays accurate. Written with q s
+  // so that s near 1e30 (opaque cells) gives 0, not 0 * inf.
+  const auto g2_closed = hn::Sub(hn::Sub(one, q), qs);
+  const auto g2_series = hn::Mul(hn::Mul(qs, s), Gamma2SeriesSum(d, s));
+  const auto g2 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), g2_series, g2_closed);
   const auto g1 = hn::Add(g2, qs);
-  return {w,
-          s,
-          q,
-          hn::MulAdd(g1, g, g2),
-          hn::Mul(g2, inv_lambda),
-          hn::Mul(hn::MulAdd(g2, g, g3), inv_lambda)};
+  return {q,
+          qs,
+          hn::Mul(q, w),
+          hn::Mul(g1, inv_lambda),
+          hn::MulAdd(g1, g, g1),
+          hn::Mul(hn::Mul(g2, hn::Add(g, hn::Set(d, T(2)))), inv_lambda)};
 }
 
 template <class D>
 HWY_INLINE void Apply(const PieceCoefficients<D>& c, Lanes3<D>& st) {
-  const auto t = hn::Add(c.s, st.d0);
-  const auto b1 = hn::MulAdd(c.q, hn::Add(c.w, st.b1), c.c_b1);
-  const auto d0 = hn::MulAdd(c.q, t, c.c_d0);
-  const auto d1 = hn::MulAdd(c.q, hn::MulAdd(c.s, st.b1, hn::MulAdd(c.w, t, st.d1)), c.c_d1);
-  st = {b1, d0, d1};
+  const auto d1 = hn::MulAdd(c.q, st.d1, hn::MulAdd(c.qs, st.b1, hn::MulAdd(c.qw, st.d0, c.k_d1)));
+  st = {hn::MulAdd(c.q, st.b1, c.k_b1), hn::MulAdd(c.q, st.d0, c.k_d0), d1};
 }
 
 template <typename T>
@@ -229,29 +229,28 @@ HWY_INLINE Lanes3<D> OpaqueState(D d, hn::Vec<D> g, hn::Vec<D> inv_lambda) {
           hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
 }
 
-// Coefficients for lanes that are each opaque (q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2)
-// or clear (q = 1, nothing added).
+// Coefficients for lanes that are each opaque (q = 0: gamma(1) = gamma(2) = 1) or clear
+// (q = 1, nothing added but the width to b1 and its transport of d0 into d1).
 template <class D>
-HWY_INLINE PieceCoefficients<D> KnownCoefficients(D d, const PieceClass<D>& kind, hn::Vec<D> lambda,
-                                                  hn::Vec<D> g, hn::Vec<D> inv_lambda,
-                                                  hn::Vec<D> w) {
+HWY_INLINE PieceCoefficients<D> KnownCoefficients(D d, const PieceClass<D>& kind, hn::Vec<D> g,
+                                                  hn::Vec<D> inv_lambda, hn::Vec<D> w) {
   using T = hn::TFromD<D>;
   const Lanes3<D> opaque = OpaqueState(d, g, inv_lambda);
-  return {w,
-          hn::Mul(lambda, w),
-          hn::IfThenZeroElse(kind.opaque, hn::Set(d, T(1))),
+  return {hn::IfThenZeroElse(kind.opaque, hn::Set(d, T(1))),
+          hn::Zero(d),
+          hn::IfThenZeroElse(kind.opaque, w),
+          hn::IfThenElse(kind.opaque, opaque.b1, w),
           hn::IfThenElseZero(kind.opaque, opaque.d0),
-          hn::IfThenElseZero(kind.opaque, opaque.b1),
           hn::IfThenElseZero(kind.opaque, opaque.d1)};
 }
 
-// The information weight rho scales what a cell tells (its s in the transport of d0 and d1,
+// The information weight rho scales what a cell tells (its s in the transport of d0 into d1,
 // and its own terms), not what it hides (q and b1).
 template <class D>
 HWY_INLINE void WeighInformation(hn::Vec<D> rho, PieceCoefficients<D>& c) {
-  c.s = hn::Mul(c.s, rho);
-  c.c_d0 = hn::Mul(c.c_d0, rho);
-  c.c_d1 = hn::Mul(c.c_d1, rho);
+  c.qs = hn::Mul(c.qs, rho);
+  c.k_d0 = hn::Mul(c.k_d0, rho);
+  c.k_d1 = hn::Mul(c.k_d1, rho);
 }
 
 // Crosses `times` equal pieces of one cell per lane, calling after_first between them.
@@ -280,7 +279,7 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
     }
     return;
   }
-  auto c = vector == VectorKind::kKnown ? KnownCoefficients(d, kind, lambda, g, inv_lambda, w)
+  auto c = vector == VectorKind::kKnown ? KnownCoefficients(d, kind, g, inv_lambda, w)
                                         : Coefficients(d, lambda, g, inv_lambda, w);
   if (rho != nullptr) WeighInformation(hn::LoadU(d, rho), c);
   for (int i = 0; i < times; ++i) {
@@ -307,7 +306,7 @@ HWY_INLINE SharedPiece<D> HalfPieceUpdate(D d, const RateLines<hn::TFromD<D>>& r
   const PieceClass<D> kind = Classify(d, lambda, w);
   const VectorKind vector = KindOf(d, kind);
   auto c = vector == VectorKind::kGeneral ? Coefficients(d, lambda, g, inv_lambda, w)
-                                          : KnownCoefficients(d, kind, lambda, g, inv_lambda, w);
+                                          : KnownCoefficients(d, kind, g, inv_lambda, w);
   if (r.weight != nullptr) WeighInformation(hn::LoadU(d, r.weight + at), c);
   return {c, vector == VectorKind::kOpaque, vector == VectorKind::kClear};
 }
@@ -318,14 +317,14 @@ template <class D, class AfterFirst>
 HWY_INLINE void CrossShared(const SharedPiece<D>& u, int times, Lanes3<D>& st,
                             AfterFirst after_first) {
   if (u.opaque) {
-    st = {u.c.c_b1, u.c.c_d0, u.c.c_d1};
+    st = {u.c.k_b1, u.c.k_d0, u.c.k_d1};
     after_first();
     return;
   }
   for (int i = 0; i < times; ++i) {
     if (u.clear) {
-      st.b1 = hn::Add(u.c.w, st.b1);
-      st.d1 = hn::MulAdd(u.c.w, st.d0, st.d1);
+      st.b1 = hn::Add(u.c.qw, st.b1);
+      st.d1 = hn::MulAdd(u.c.qw, st.d0, st.d1);
     } else {
       Apply(u.c, st);
     }
