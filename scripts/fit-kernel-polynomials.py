@@ -3,8 +3,8 @@
 
 - exp(r) on [-ln 2 / 2, ln 2 / 2] as 1 + r P(r), P of degree 4, for the least maximum relative
   error (ExpNonPositive);
-- h(s) = sum_n s^n / (n + 3)! on [0, 0.5] with degree 4, for the least maximum relative error
-  (Gamma3SeriesSum, which uses twice these coefficients).
+- h(s) = sum_n s^n / (n + 2)! on [0, 0.5] with degree 4, for the least maximum relative error
+  (Gamma2SeriesSum: gamma(2, s) = e^-s s^2 h(s)).
 
 Near-minimax fits by Lawson's iteratively reweighted least squares. The errors printed are those
 of the polynomials evaluated in float32 as the kernel does (Estrin's scheme for exp, Horner's for
@@ -30,7 +30,7 @@ def lawson_fit(x, basis, target, scale, iterations=200):
 
 
 def series_h(s, terms=30):
-    return sum(s**n / float(math.factorial(n + 3)) for n in range(terms))
+    return sum(s**n / float(math.factorial(n + 2)) for n in range(terms))
 
 
 def main():
