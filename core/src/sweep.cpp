@@ -244,9 +244,11 @@ RaySpan LayoutRays(const AngleLayout& layout) {
 
 namespace {
 // Rays per work item, from the geometry alone (never the thread count, so that results do not
-// depend on it). Long column runs amortise the per-column work, which measured faster than
-// small cache-sized chunks; eight chunks per angle still share out over a few threads.
-int ChunkRays(int rays) { return std::clamp(rays / 8 / 16 * 16, 32, kRayChunk); }
+// depend on it). Long column runs amortise the per-column work (about 30 cycles per column of
+// an item), which measured faster than small cache-sized chunks; eight chunks per angle still
+// share out over a few threads. Below 64 rays the per-column work costs more on small maps
+// than the finer share gives two threads.
+int ChunkRays(int rays) { return std::clamp(rays / 8 / 16 * 16, 64, kRayChunk); }
 }  // namespace
 
 std::vector<SweepWindow> FullWindows(const AngleLayout& layout) {
