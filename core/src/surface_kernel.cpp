@@ -128,14 +128,22 @@ HWY_INLINE hn::Vec<D> Reciprocal(D d, hn::Vec<D> lambda) {
   }
 }
 
+// The state behind an opaque piece (q = 0: gamma(1) = gamma(2) = 1), whatever came before it.
+template <class D>
+HWY_INLINE Lanes3<D> OpaqueState(D d, hn::Vec<D> g, hn::Vec<D> inv_lambda) {
+  using T = hn::TFromD<D>;
+  return {inv_lambda, hn::Add(g, hn::Set(d, T(1))),
+          hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
+}
+
 // What crossing one piece of width w does to a state (fcmi::Advance), split from the
 // application so that two equal pieces share one exp. Written as a map whose state-free
 // parts are gathered into the constants k_*: each new state component is then one FMA on its
 // old value, which keeps the chain through a column's pieces short.
 //   b1' = q b1 + k_b1,  d0' = q d0 + k_d0,  d1' = q d1 + q s b1 + q w d0 + k_d1
-// with k_b1 = gamma(1) / lambda, k_d0 = gamma(1) (1 + G), k_d1 = gamma(2) (2 + G) / lambda
-// (the terms of fcmi::Advance regrouped, using gamma(3) + q s^2 = 2 gamma(2) and
-// gamma(2) + q s = gamma(1)).
+// with k_b1 = gamma(1) / lambda, k_d0 = gamma(1) (1 + G), k_d1 = gamma(2) (2 + G) / lambda:
+// the opaque state weighted by gamma(1), gamma(1) and gamma(2) (the terms of fcmi::Advance
+// regrouped, using gamma(3) + q s^2 = 2 gamma(2) and gamma(2) + q s = gamma(1)).
 template <class D>
 struct PieceCoefficients {
   hn::Vec<D> q, qs, qw, k_b1, k_d0, k_d1;
@@ -156,12 +164,10 @@ HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> 
   const auto g2_series = hn::Mul(hn::Mul(qs, s), Gamma2SeriesSum(d, s));
   const auto g2 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), g2_series, g2_closed);
   const auto g1 = hn::Add(g2, qs);
-  return {q,
-          qs,
-          hn::Mul(q, w),
-          hn::Mul(g1, inv_lambda),
-          hn::MulAdd(g1, g, g1),
-          hn::Mul(hn::Mul(g2, hn::Add(g, hn::Set(d, T(2)))), inv_lambda)};
+  const Lanes3<D> opaque = OpaqueState(d, g, inv_lambda);
+  // k_d0 = g1 opaque.d0, fused.
+  return {
+      q, qs, hn::Mul(q, w), hn::Mul(g1, opaque.b1), hn::MulAdd(g1, g, g1), hn::Mul(g2, opaque.d1)};
 }
 
 template <class D>
@@ -218,15 +224,6 @@ HWY_INLINE VectorKind KindOf(D d, const PieceClass<D>& lanes) {
   if (hn::AllTrue(d, lanes.opaque)) return VectorKind::kOpaque;
   if (hn::AllTrue(d, lanes.clear)) return VectorKind::kClear;
   return hn::AllTrue(d, known) ? VectorKind::kKnown : VectorKind::kGeneral;
-}
-
-// The state behind an opaque piece (q = 0: gamma(1) = gamma(2) = 1, gamma(3) = 2), whatever
-// came before it.
-template <class D>
-HWY_INLINE Lanes3<D> OpaqueState(D d, hn::Vec<D> g, hn::Vec<D> inv_lambda) {
-  using T = hn::TFromD<D>;
-  return {inv_lambda, hn::Add(g, hn::Set(d, T(1))),
-          hn::Mul(hn::Add(g, hn::Set(d, T(2))), inv_lambda)};
 }
 
 // Coefficients for lanes that are each opaque (q = 0: gamma(1) = gamma(2) = 1) or clear
