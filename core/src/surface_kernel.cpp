@@ -15,6 +15,7 @@
 #undef HWY_TARGET_INCLUDE
 #define HWY_TARGET_INCLUDE "surface_kernel.cpp"
 #include "hwy/foreach_target.h"  // IWYU pragma: keep
+#include "hwy/cache_control.h"
 #include "hwy/highway.h"
 #include "hwy/contrib/math/math-inl.h"
 // clang-format on
@@ -417,7 +418,7 @@ HWY_INLINE void SweepSharedColumn(D d, const SweepTask<hn::TFromD<D>>& task,
                                   std::vector<StateScratch<hn::TFromD<D>>>& scratch, int s) {
   using T = hn::TFromD<D>;
   const int lanes = static_cast<int>(hn::Lanes(d));
-  const RateLines<T>& r = task.rates;
+  const RateLines<T> r = task.rates;
   const int first = task.ray_first;
   const LayoutStep* steps[2] = {&task.phases[0].steps[s], &task.phases[1].steps[s]};
   const VectorSpan spans[2] = {StepVectors(task, *steps[0], lanes),
@@ -445,12 +446,32 @@ HWY_INLINE void SweepSharedColumn(D d, const SweepTask<hn::TFromD<D>>& task,
   }
 }
 
+// Asks for the rates and sums of a step's column ahead of its sweep. On large maps a
+// chunk's band of the grid outgrows the core's cache, and the hardware prefetchers, which
+// follow runs within a page, start each column's run cold.
 template <typename T>
-void SweepImpl(const SweepTask<T>& task) {
+HWY_INLINE void PrefetchColumn(const SweepTask<T>& task, const LayoutStep& step) {
+  constexpr int kLineElements = 64 / sizeof(T);
+  // The cells of every phase's pieces: other phases lie at most one row from the first's.
+  const int lo = std::max(task.ray_first + step.min_row - 1, -kLinePad);
+  const int hi = std::min(task.ray_last + step.max_row + 1, task.minor_size + kLinePad);
+  const std::ptrdiff_t line = static_cast<std::ptrdiff_t>(step.major) * task.rates.stride;
+  for (int minor = lo; minor < hi; minor += kLineElements) {
+    hwy::Prefetch(task.rates.lambda + line + minor);
+    hwy::Prefetch(task.rates.g + line + minor);
+    hwy::Prefetch(task.out + line + minor);
+  }
+}
+
+template <typename T>
+void SweepImpl(const SweepTask<T>& given) {
   using D = hn::ScalableTag<T>;
   const D d;
   const int lanes = static_cast<int>(hn::Lanes(d));
-  const RateLines<T>& r = task.rates;
+  // Local copies: the output stores could alias the caller's task, whose fields would then be
+  // read again after each store.
+  const SweepTask<T> task = given;
+  const RateLines<T> r = task.rates;
   const int phases = task.phase_count;
   // One state per ray and phase; kept per thread, as it is too large for the stack.
   thread_local std::vector<StateScratch<T>> scratch;
@@ -466,6 +487,7 @@ void SweepImpl(const SweepTask<T>& task) {
   // Sweep front: every ray of the chunk, in every phase, crosses one column before any
   // crosses the next, so each column's rates are read once, as one contiguous run.
   for (int s = task.step_begin; s < task.step_end; ++s) {
+    if (s + 1 < task.step_end) PrefetchColumn(task, task.phases[0].steps[s + 1]);
     if (phases == 2 && SharesHalfPieces(task.phases[0].steps[s], task.phases[1].steps[s])) {
       SweepSharedColumn(d, task, scratch, s);
       continue;
