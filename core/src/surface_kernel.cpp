@@ -31,33 +31,22 @@ struct Lanes3 {
   hn::Vec<D> b1, d0, d1;
 };
 
-// gamma(2, s) series, divided by q s^2: sum_n s^n / (n + 2)!, used for s < 0.5. In float, a
-// degree-4 polynomial fitted to it on [0, 0.5] (relative error about 1e-7, as the series rounded
-// in float; fitted by scripts/fit-kernel-polynomials.py).
+// gamma(2, s) for s < 0.5 in double: q s^2 sum_n s^n / (n + 2)!, 15 terms.
 template <class D>
-HWY_INLINE hn::Vec<D> Gamma2SeriesSum(D d, hn::Vec<D> s) {
-  using T = hn::TFromD<D>;
-  if constexpr (sizeof(T) == 4) {
-    auto sum = hn::Set(d, 1.6624368727207184e-3F);
-    sum = hn::MulAdd(sum, s, hn::Set(d, 8.210648782551289e-3F));
-    sum = hn::MulAdd(sum, s, hn::Set(d, 4.168868064880371e-2F));
-    sum = hn::MulAdd(sum, s, hn::Set(d, 0.16666530072689056F));
-    return hn::MulAdd(sum, s, hn::Set(d, 0.5F));
-  } else {
-    // c_n = 1 / (n + 2)!
-    constexpr int kTerms = 15;
-    double coefficients[kTerms];
-    double c = 0.5;
-    for (int n = 0; n < kTerms; ++n) {
-      coefficients[n] = c;
-      c /= (n + 3);
-    }
-    auto sum = hn::Set(d, coefficients[kTerms - 1]);
-    for (int n = kTerms - 2; n >= 0; --n) {
-      sum = hn::MulAdd(sum, s, hn::Set(d, coefficients[n]));
-    }
-    return sum;
+HWY_INLINE hn::Vec<D> Gamma2Series(D d, hn::Vec<D> qs, hn::Vec<D> s) {
+  // c_n = 1 / (n + 2)!
+  constexpr int kTerms = 15;
+  double coefficients[kTerms];
+  double c = 0.5;
+  for (int n = 0; n < kTerms; ++n) {
+    coefficients[n] = c;
+    c /= (n + 3);
   }
+  auto sum = hn::Set(d, coefficients[kTerms - 1]);
+  for (int n = kTerms - 2; n >= 0; --n) {
+    sum = hn::MulAdd(sum, s, hn::Set(d, coefficients[n]));
+  }
+  return hn::Mul(hn::Mul(qs, s), sum);
 }
 
 // 2^n p for float vectors, n integer-valued: one instruction with AVX-512, else the exponent
@@ -77,42 +66,58 @@ HWY_INLINE hn::Vec<D> TimesPowerOfTwo(D d, hn::Vec<D> p, hn::Vec<D> n, hn::Vec<D
   return hn::Mul(p, hn::BitCast(d, exponent));
 }
 
-// e^x for x <= 0 in float: e^x = 2^n e^r with |r| <= ln 2 / 2 and a degree-5 polynomial
-// fitted for relative error on that interval (by scripts/fit-kernel-polynomials.py; about 2e-7
-// evaluated in float, the same as a degree-7 Taylor polynomial), 0 below e^-87. Lighter than the
-// general hn::Exp, which handles the whole range. With a fused multiply-add one constant for ln 2
+// e^x for x <= 0 in float, reduced: e^x = 2^n (1 + r + r^2 tail) with |r| <= ln 2 / 2 and tail
+// a degree-4 polynomial in r fitted to (e^r - 1 - r) / r^2 for relative error (by
+// scripts/fit-kernel-polynomials.py; e^r to about 1.2e-7 evaluated in float). The tail is kept
+// apart for gamma(2) (see FloatExpAndGamma2). With a fused multiply-add one constant for ln 2
 // suffices: its rounding error times n (at most 126) stays below 2.4e-7 in r, that much only where
-// e^x is about 2e-38, and below 6e-8 where e^x matters (n above -30).
+// e^x is about 2e-38, and below 6e-8 where e^x matters (n above -30). Where n = 0, r = x exactly.
+template <class D>
+struct ReducedExp {
+  hn::Vec<D> shifted;  // 1.5 * 2^23 + n: n in the low mantissa bits
+  hn::Vec<D> n, r, r2, tail;
+};
+
+template <class D>
+HWY_INLINE ReducedExp<D> ReduceExp(D d, hn::Vec<D> x) {
+  // Adding 1.5 * 2^23 rounds to an integer held in the low mantissa bits.
+  const auto shift = hn::Set(d, 12582912.0F);
+  const auto shifted = hn::MulAdd(x, hn::Set(d, 1.44269504088896341F), shift);
+  const auto n = hn::Sub(shifted, shift);
+#if HWY_NATIVE_FMA
+  const auto r = hn::NegMulAdd(n, hn::Set(d, 0.693147180559945F), x);
+#else
+  // Without a fused multiply-add, n ln 2 is rounded before the subtraction (up to 4e-6 in r):
+  // ln 2 in two parts, the first exact in n times it.
+  auto r = hn::NegMulAdd(n, hn::Set(d, 0.693145751953125F), x);
+  r = hn::NegMulAdd(n, hn::Set(d, 1.428606765330187e-6F), r);
+#endif
+  // Pairs of terms, then Horner's scheme in r^2: a shorter chain than Horner's in r.
+  const auto r2 = hn::Mul(r, r);
+  const auto p23 = hn::MulAdd(hn::Set(d, 0.16666577756404877F), r, hn::Set(d, 0.5F));
+  const auto p45 =
+      hn::MulAdd(hn::Set(d, 8.36313795298338e-3F), r, hn::Set(d, 4.166685417294502e-2F));
+  const auto tail = hn::MulAdd(hn::MulAdd(hn::Set(d, 1.3901276979595423e-3F), r2, p45), r2, p23);
+  return {shifted, n, r, r2, tail};
+}
+
+// e^x from its reduction, 0 below e^-87. Lanes below -87 are not clamped: whatever the
+// reduction makes of them (even inf or NaN), this sets them to exactly 0, which opaque lanes
+// need (q s^2 with s near 1e30).
+template <class D>
+HWY_INLINE hn::Vec<D> ExpFromReduced(D d, const ReducedExp<D>& e, hn::Vec<D> x) {
+  const auto p = hn::MulAdd(e.r2, e.tail, hn::Add(e.r, hn::Set(d, 1.0F)));
+  const auto result = TimesPowerOfTwo(d, p, e.n, e.shifted);
+  return hn::IfThenZeroElse(hn::Lt(x, hn::Set(d, -87.0F)), result);
+}
+
+// e^x for x <= 0; in float lighter than the general hn::Exp, which handles the whole range.
 template <class D>
 HWY_INLINE hn::Vec<D> ExpNonPositive(D d, hn::Vec<D> x) {
   if constexpr (sizeof(hn::TFromD<D>) == 8) {
     return hn::Exp(d, x);
   } else {
-    // Lanes below -87 are not clamped: whatever the steps make of them (even inf or NaN), the
-    // last one sets them to exactly 0, which opaque lanes need (q s^2 with s near 1e30).
-    // Adding 1.5 * 2^23 rounds to an integer held in the low mantissa bits.
-    const auto shift = hn::Set(d, 12582912.0F);
-    const auto shifted = hn::MulAdd(x, hn::Set(d, 1.44269504088896341F), shift);
-    const auto n = hn::Sub(shifted, shift);
-#if HWY_NATIVE_FMA
-    const auto r = hn::NegMulAdd(n, hn::Set(d, 0.693147180559945F), x);
-#else
-    // Without a fused multiply-add, n ln 2 is rounded before the subtraction (up to 4e-6 in r):
-    // ln 2 in two parts, the first exact in n times it.
-    auto r = hn::NegMulAdd(n, hn::Set(d, 0.693145751953125F), x);
-    r = hn::NegMulAdd(n, hn::Set(d, 1.428606765330187e-6F), r);
-#endif
-    // Estrin's scheme: one operation more than Horner's, measured 5% faster for the shorter
-    // chain.
-    const auto r2 = hn::Mul(r, r);
-    const auto p45 =
-        hn::MulAdd(hn::Set(d, 8.290297351777554e-3F), r, hn::Set(d, 4.1897911578416824e-2F));
-    const auto p23 =
-        hn::MulAdd(hn::Set(d, 0.1666763573884964F), r, hn::Set(d, 0.4999915063381195F));
-    const auto p01 = hn::MulAdd(hn::Set(d, 0.9999997019767761F), r, hn::Set(d, 1.0F));
-    const auto p = hn::MulAdd(hn::MulAdd(p45, r2, p23), r2, p01);
-    const auto result = TimesPowerOfTwo(d, p, n, shifted);
-    return hn::IfThenZeroElse(hn::Lt(x, hn::Set(d, -87.0F)), result);
+    return ExpFromReduced(d, ReduceExp(d, x), x);
   }
 }
 
@@ -150,20 +155,40 @@ struct PieceCoefficients {
   hn::Vec<D> q, qs, qw, k_b1, k_d0, k_d1;
 };
 
+// q = e^-s and gamma(2, s) = 1 - e^-s (1 + s) in float. Where the exp needs no scaling
+// (s below about ln 2 / 2), r = -s and q = 1 - s + s^2 tail exactly as computed, so
+// gamma(2) = s^2 (1 - tail (1 + s)): no cancellation, and four operations fewer than a series
+// of its own. Elsewhere the closed form, written with q s so that s near 1e30 (opaque cells)
+// gives 0, not 0 * inf.
+template <class D>
+HWY_INLINE void FloatExpAndGamma2(D d, hn::Vec<D> s, hn::Vec<D>& q, hn::Vec<D>& qs,
+                                  hn::Vec<D>& g2) {
+  const auto one = hn::Set(d, 1.0F);
+  const auto x = hn::Neg(s);
+  const ReducedExp<D> e = ReduceExp(d, x);
+  q = ExpFromReduced(d, e, x);
+  qs = hn::Mul(q, s);
+  const auto g2_unscaled = hn::Mul(e.r2, hn::NegMulAdd(e.tail, hn::Add(s, one), one));
+  const auto g2_closed = hn::Sub(hn::Sub(one, q), qs);
+  g2 = hn::IfThenElse(hn::Eq(e.n, hn::Zero(d)), g2_unscaled, g2_closed);
+}
+
 template <class D>
 HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> g,
                                              hn::Vec<D> inv_lambda, hn::Vec<D> w) {
   using T = hn::TFromD<D>;
-  const auto one = hn::Set(d, T(1));
   const auto s = hn::Mul(lambda, w);
-  const auto q = ExpNonPositive(d, hn::Neg(s));
-  const auto qs = hn::Mul(q, s);
-  // gamma(2): closed form 1 - e^-s (1 + s) for large s, the positive series for small s;
-  // gamma(1) follows upward, adding a positive term, so it stays accurate. Written with q s
-  // so that s near 1e30 (opaque cells) gives 0, not 0 * inf.
-  const auto g2_closed = hn::Sub(hn::Sub(one, q), qs);
-  const auto g2_series = hn::Mul(hn::Mul(qs, s), Gamma2SeriesSum(d, s));
-  const auto g2 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), g2_series, g2_closed);
+  hn::Vec<D> q, qs, g2;
+  if constexpr (sizeof(T) == 4) {
+    FloatExpAndGamma2(d, s, q, qs, g2);
+  } else {
+    // The closed form for large s, the positive series for small s.
+    q = ExpNonPositive(d, hn::Neg(s));
+    qs = hn::Mul(q, s);
+    const auto g2_closed = hn::Sub(hn::Sub(hn::Set(d, T(1)), q), qs);
+    g2 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), Gamma2Series(d, qs, s), g2_closed);
+  }
+  // gamma(1) follows upward, adding a positive term, so it stays accurate.
   const auto g1 = hn::Add(g2, qs);
   const Lanes3<D> opaque = OpaqueState(d, g, inv_lambda);
   // k_d0 = g1 opaque.d0, fused.
@@ -539,17 +564,31 @@ void SweepF32(const SweepTask<float>& task) { SweepImpl(task); }
 void SweepF64(const SweepTask<double>& task) { SweepImpl(task); }
 const char* TargetName() { return hwy::TargetName(HWY_TARGET); }
 
-void ExpNonPositiveF32(const float* x, float* out, std::size_t count) {
+// out[i] = f(in[i]) for a vector function f, a vector at a time (for tests).
+template <class VectorFunction>
+void MapFloats(const float* in, float* out, std::size_t count, const VectorFunction& f) {
   const hn::ScalableTag<float> d;
   const std::size_t lanes = hn::Lanes(d);
   HWY_ALIGN float buffer[hn::MaxLanes(d)];
   for (std::size_t i = 0; i < count; i += lanes) {
     const std::size_t n = std::min(lanes, count - i);
     std::fill_n(buffer, lanes, 0.0F);
-    std::copy_n(x + i, n, buffer);
-    hn::Store(ExpNonPositive(d, hn::Load(d, buffer)), d, buffer);
+    std::copy_n(in + i, n, buffer);
+    hn::Store(f(d, hn::Load(d, buffer)), d, buffer);
     std::copy_n(buffer, n, out + i);
   }
+}
+
+void ExpNonPositiveF32(const float* x, float* out, std::size_t count) {
+  MapFloats(x, out, count, [](auto d, auto v) HWY_ATTR { return ExpNonPositive(d, v); });
+}
+
+void Gamma2F32(const float* s, float* out, std::size_t count) {
+  MapFloats(s, out, count, [](auto d, auto v) HWY_ATTR {
+    decltype(v) q, qs, g2;
+    FloatExpAndGamma2(d, v, q, qs, g2);
+    return g2;
+  });
 }
 
 }  // namespace fcmi::detail::HWY_NAMESPACE
@@ -594,6 +633,7 @@ HWY_EXPORT(TargetName);
 HWY_EXPORT(StraightF32);
 HWY_EXPORT(StraightF64);
 HWY_EXPORT(ExpNonPositiveF32);
+HWY_EXPORT(Gamma2F32);
 
 namespace {
 // Runs one of the dispatched kernels with subnormals flushed.
@@ -617,6 +657,10 @@ const char* SweepTargetName() { return HWY_DYNAMIC_DISPATCH(TargetName)(); }
 void KernelExpNonPositive(std::span<const float> x, std::span<float> out) {
   RunFlushed(HWY_DYNAMIC_DISPATCH(ExpNonPositiveF32), x.data(), out.data(),
              std::min(x.size(), out.size()));
+}
+
+void KernelGamma2(std::span<const float> s, std::span<float> out) {
+  RunFlushed(HWY_DYNAMIC_DISPATCH(Gamma2F32), s.data(), out.data(), std::min(s.size(), out.size()));
 }
 
 bool LimitSweepTarget(std::string_view name) {

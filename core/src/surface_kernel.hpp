@@ -67,6 +67,8 @@ void SweepStraightRays(const StraightSweepTask<double>& task);
 const char* SweepTargetName();
 // The kernel's float e^x for x <= 0 (exactly 0 below -87), as the sweeps run it, for tests.
 void KernelExpNonPositive(std::span<const float> x, std::span<float> out);
+// The kernel's float gamma(2, s) = 1 - e^-s (1 + s) for s >= 0, as the sweeps run it, for tests.
+void KernelGamma2(std::span<const float> s, std::span<float> out);
 bool LimitSweepTarget(std::string_view name);
 
 }  // namespace fcmi::detail

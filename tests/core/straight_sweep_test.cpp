@@ -113,5 +113,39 @@ TEST(StraightSweep, KernelExpIsAccurateOnEveryInstructionSet) {
   });
 }
 
+// The float gamma(2, s) of every instruction set against the double one, from s = 0 through
+// the switch from the unscaled form to the closed one (near ln 2 / 2) to the opaque range.
+// gamma(2) is about s^2 / 2 for small s, so an absolute error of a float ulp of 1 would be a
+// relative error of 1 near s = 3e-4: the bound holds only without cancellation.
+TEST(StraightSweep, KernelGamma2IsAccurateOnEveryInstructionSet) {
+  std::vector<float> s = {0.0F, 1e-30F, 1e-20F, 1e-7F};
+  for (int i = 1; i <= 100000; ++i) s.push_back(2.0F * static_cast<float>(i) / 100000.0F);
+  for (int i = 0; i <= 2000; ++i) s.push_back(2.0F + 0.05F * static_cast<float>(i));
+  const std::vector<float> opaque = {200.0F, 1e10F, 1.3e30F};
+  s.insert(s.end(), opaque.begin(), opaque.end());
+  std::vector<float> result(s.size());
+  testing::ForEachSimdTarget([&](const char* /*target*/) {
+    detail::KernelGamma2(s, result);
+    double worst = 0;
+    float worst_at = 0;
+    for (std::size_t i = 0; i < s.size(); ++i) {
+      const double x = s[i];
+      const double exact = -std::expm1(-x) - std::exp(-x) * x;
+      ASSERT_TRUE(std::isfinite(result[i])) << "s = " << x;
+      // Below about 1e-19, s^2 is flushed to 0 in float.
+      if (exact < 1e-36) {
+        EXPECT_LE(result[i], 1e-36F) << "s = " << x;
+        continue;
+      }
+      const double error = std::abs(result[i] - exact) / exact;
+      if (error > worst) {
+        worst = error;
+        worst_at = s[i];
+      }
+    }
+    EXPECT_LT(worst, 5e-6) << "at s = " << worst_at;
+  });
+}
+
 }  // namespace
 }  // namespace fcmi
