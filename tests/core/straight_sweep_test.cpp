@@ -86,6 +86,19 @@ TEST(StraightSweep, KernelPiecesMatchTheScalarRecursion) {
   });
 }
 
+// The largest relative error of a kernel function against a double reference, and where.
+struct WorstRelativeError {
+  double error = 0;
+  float at = 0;
+  void Add(float x, double value, double exact) {
+    const double e = std::abs(value - exact) / exact;
+    if (e > error) {
+      error = e;
+      at = x;
+    }
+  }
+};
+
 // The float e^x of every instruction set against the double one: the coefficients' accuracy
 // rests on it, and the recursion test above would not see an error of 1e-6 in it.
 TEST(StraightSweep, KernelExpIsAccurateOnEveryInstructionSet) {
@@ -96,17 +109,11 @@ TEST(StraightSweep, KernelExpIsAccurateOnEveryInstructionSet) {
   std::vector<float> result(x.size());
   testing::ForEachSimdTarget([&](const char* /*target*/) {
     detail::KernelExpNonPositive(x, result);
-    double worst = 0;
-    float worst_at = 0;
+    WorstRelativeError worst;
     for (std::size_t i = 0; i + below.size() < x.size(); ++i) {
-      const double exact = std::exp(static_cast<double>(x[i]));
-      const double error = std::abs(result[i] - exact) / exact;
-      if (error > worst) {
-        worst = error;
-        worst_at = x[i];
-      }
+      worst.Add(x[i], result[i], std::exp(static_cast<double>(x[i])));
     }
-    EXPECT_LT(worst, 5e-7) << "at x = " << worst_at;
+    EXPECT_LT(worst.error, 5e-7) << "at x = " << worst.at;
     for (std::size_t i = x.size() - below.size(); i < x.size(); ++i) {
       EXPECT_EQ(result[i], 0.0F) << "x = " << x[i];
     }
@@ -126,8 +133,7 @@ TEST(StraightSweep, KernelGamma2IsAccurateOnEveryInstructionSet) {
   std::vector<float> result(s.size());
   testing::ForEachSimdTarget([&](const char* /*target*/) {
     detail::KernelGamma2(s, result);
-    double worst = 0;
-    float worst_at = 0;
+    WorstRelativeError worst;
     for (std::size_t i = 0; i < s.size(); ++i) {
       const double x = s[i];
       const double exact = -std::expm1(-x) - std::exp(-x) * x;
@@ -137,13 +143,9 @@ TEST(StraightSweep, KernelGamma2IsAccurateOnEveryInstructionSet) {
         EXPECT_LE(result[i], 1e-36F) << "s = " << x;
         continue;
       }
-      const double error = std::abs(result[i] - exact) / exact;
-      if (error > worst) {
-        worst = error;
-        worst_at = s[i];
-      }
+      worst.Add(s[i], result[i], exact);
     }
-    EXPECT_LT(worst, 5e-6) << "at s = " << worst_at;
+    EXPECT_LT(worst.error, 5e-6) << "at s = " << worst.at;
   });
 }
 
