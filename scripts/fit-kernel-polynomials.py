@@ -47,7 +47,10 @@ def main():
           [float(v) for v in c])
 
     rf = np.linspace(-half_ln2, half_ln2, 400001).astype(F32)
-    full = lambda v: np.full(rf.shape, v, dtype=F32)
+
+    def full(value):
+        return np.full(rf.shape, value, dtype=F32)
+
     r2 = F32(rf * rf)
     p23 = fma(full(c[1]), rf, full(c[0]))
     p45 = fma(full(c[3]), rf, full(c[2]))
