@@ -69,7 +69,7 @@ HWY_INLINE hn::Vec<D> TimesPowerOfTwo(D d, hn::Vec<D> p, hn::Vec<D> n, hn::Vec<D
 // e^x for x <= 0 in float, reduced: e^x = 2^n (1 + r + r^2 tail) with |r| <= ln 2 / 2 and tail
 // a degree-4 polynomial in r fitted to (e^r - 1 - r) / r^2 for relative error (by
 // scripts/fit-kernel-polynomials.py; e^r to about 1.2e-7 evaluated in float). The tail is kept
-// apart for gamma(2) (see FloatExpAndGamma2). With a fused multiply-add one constant for ln 2
+// apart for gamma(2) (see PieceExpAndGamma2). With a fused multiply-add one constant for ln 2
 // suffices: its rounding error times n (at most 126) stays below 2.4e-7 in r, that much only where
 // e^x is about 2e-38, and below 6e-8 where e^x matters (n above -30). Where n = 0, r = x exactly.
 template <class D>
@@ -155,39 +155,43 @@ struct PieceCoefficients {
   hn::Vec<D> q, qs, qw, k_b1, k_d0, k_d1;
 };
 
-// q = e^-s and gamma(2, s) = 1 - e^-s (1 + s) in float. Where the exp needs no scaling
-// (s below about ln 2 / 2), r = -s and q = 1 - s + s^2 tail exactly as computed, so
-// gamma(2) = s^2 (1 - tail (1 + s)): no cancellation, and four operations fewer than a series
-// of its own. Elsewhere the closed form, written with q s so that s near 1e30 (opaque cells)
-// gives 0, not 0 * inf.
 template <class D>
-HWY_INLINE void FloatExpAndGamma2(D d, hn::Vec<D> s, hn::Vec<D>& q, hn::Vec<D>& qs,
+HWY_INLINE hn::Vec<D> ClosedGamma2(D d, hn::Vec<D> q, hn::Vec<D> qs) {
+  return hn::Sub(hn::Sub(hn::Set(d, hn::TFromD<D>(1)), q), qs);
+}
+
+// q = e^-s, q s and gamma(2, s) = 1 - e^-s (1 + s) of a piece: gamma(2) in a form without
+// cancellation where s is small, the closed form elsewhere, written with q s so that s near
+// 1e30 (opaque cells) gives 0, not 0 * inf. In float, where the exp needs no scaling (s below
+// about ln 2 / 2), r = -s and q = 1 - s + s^2 tail exactly as computed, so
+// gamma(2) = s^2 (1 - tail (1 + s)): four operations fewer than a series of its own. In double,
+// the positive series for s < 0.5. (Results through references: returned in a struct, the
+// values were also stored to the stack.)
+template <class D>
+HWY_INLINE void PieceExpAndGamma2(D d, hn::Vec<D> s, hn::Vec<D>& q, hn::Vec<D>& qs,
                                   hn::Vec<D>& g2) {
-  const auto one = hn::Set(d, 1.0F);
+  using T = hn::TFromD<D>;
   const auto x = hn::Neg(s);
-  const ReducedExp<D> e = ReduceExp(d, x);
-  q = ExpFromReduced(d, e, x);
-  qs = hn::Mul(q, s);
-  const auto g2_unscaled = hn::Mul(e.r2, hn::NegMulAdd(e.tail, hn::Add(s, one), one));
-  const auto g2_closed = hn::Sub(hn::Sub(one, q), qs);
-  g2 = hn::IfThenElse(hn::Eq(e.n, hn::Zero(d)), g2_unscaled, g2_closed);
+  if constexpr (sizeof(T) == 4) {
+    const ReducedExp<D> e = ReduceExp(d, x);
+    q = ExpFromReduced(d, e, x);
+    qs = hn::Mul(q, s);
+    const auto one = hn::Set(d, T(1));
+    const auto unscaled = hn::Mul(e.r2, hn::NegMulAdd(e.tail, hn::Add(s, one), one));
+    g2 = hn::IfThenElse(hn::Eq(e.n, hn::Zero(d)), unscaled, ClosedGamma2(d, q, qs));
+  } else {
+    q = ExpNonPositive(d, x);
+    qs = hn::Mul(q, s);
+    g2 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), Gamma2Series(d, qs, s),
+                        ClosedGamma2(d, q, qs));
+  }
 }
 
 template <class D>
 HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> g,
                                              hn::Vec<D> inv_lambda, hn::Vec<D> w) {
-  using T = hn::TFromD<D>;
-  const auto s = hn::Mul(lambda, w);
   hn::Vec<D> q, qs, g2;
-  if constexpr (sizeof(T) == 4) {
-    FloatExpAndGamma2(d, s, q, qs, g2);
-  } else {
-    // The closed form for large s, the positive series for small s.
-    q = ExpNonPositive(d, hn::Neg(s));
-    qs = hn::Mul(q, s);
-    const auto g2_closed = hn::Sub(hn::Sub(hn::Set(d, T(1)), q), qs);
-    g2 = hn::IfThenElse(hn::Lt(s, hn::Set(d, T(0.5))), Gamma2Series(d, qs, s), g2_closed);
-  }
+  PieceExpAndGamma2(d, hn::Mul(lambda, w), q, qs, g2);
   // gamma(1) follows upward, adding a positive term, so it stays accurate.
   const auto g1 = hn::Add(g2, qs);
   const Lanes3<D> opaque = OpaqueState(d, g, inv_lambda);
@@ -586,7 +590,7 @@ void ExpNonPositiveF32(const float* x, float* out, std::size_t count) {
 void Gamma2F32(const float* s, float* out, std::size_t count) {
   MapFloats(s, out, count, [](auto d, auto v) HWY_ATTR {
     decltype(v) q, qs, g2;
-    FloatExpAndGamma2(d, v, q, qs, g2);
+    PieceExpAndGamma2(d, v, q, qs, g2);
     return g2;
   });
 }
