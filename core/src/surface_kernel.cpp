@@ -144,15 +144,15 @@ HWY_INLINE Lanes3<D> OpaqueState(D d, hn::Vec<D> g, hn::Vec<D> inv_lambda) {
 
 // What crossing one piece of width w does to a state (fcmi::Advance), split from the
 // application so that two equal pieces share one exp. Written as a map whose state-free
-// parts are gathered into the constants k_*: each new state component is then one FMA on its
-// old value, which keeps the chain through a column's pieces short.
-//   b1' = q b1 + k_b1,  d0' = q d0 + k_d0,  d1' = q d1 + q s b1 + q w d0 + k_d1
+// parts are gathered into the constants k_*: each new state component is then at most two
+// FMAs from the old ones, which keeps the chain through a column's pieces short.
+//   b1' = q b1 + k_b1,  d0' = q d0 + k_d0,  d1' = q (d1 + w d0) + q s b1 + k_d1
 // with k_b1 = gamma(1) / lambda, k_d0 = gamma(1) (1 + G), k_d1 = gamma(2) (2 + G) / lambda:
 // the opaque state weighted by gamma(1), gamma(1) and gamma(2) (the terms of fcmi::Advance
 // regrouped, using gamma(3) + q s^2 = 2 gamma(2) and gamma(2) + q s = gamma(1)).
 template <class D>
 struct PieceCoefficients {
-  hn::Vec<D> q, qs, qw, k_b1, k_d0, k_d1;
+  hn::Vec<D> q, qs, w, k_b1, k_d0, k_d1;
 };
 
 template <class D>
@@ -196,13 +196,12 @@ HWY_INLINE PieceCoefficients<D> Coefficients(D d, hn::Vec<D> lambda, hn::Vec<D> 
   const auto g1 = hn::Add(g2, qs);
   const Lanes3<D> opaque = OpaqueState(d, g, inv_lambda);
   // k_d0 = g1 opaque.d0, fused.
-  return {
-      q, qs, hn::Mul(q, w), hn::Mul(g1, opaque.b1), hn::MulAdd(g1, g, g1), hn::Mul(g2, opaque.d1)};
+  return {q, qs, w, hn::Mul(g1, opaque.b1), hn::MulAdd(g1, g, g1), hn::Mul(g2, opaque.d1)};
 }
 
 template <class D>
 HWY_INLINE void Apply(const PieceCoefficients<D>& c, Lanes3<D>& st) {
-  const auto d1 = hn::MulAdd(c.q, st.d1, hn::MulAdd(c.qs, st.b1, hn::MulAdd(c.qw, st.d0, c.k_d1)));
+  const auto d1 = hn::MulAdd(c.q, hn::MulAdd(c.w, st.d0, st.d1), hn::MulAdd(c.qs, st.b1, c.k_d1));
   st = {hn::MulAdd(c.q, st.b1, c.k_b1), hn::MulAdd(c.q, st.d0, c.k_d0), d1};
 }
 
@@ -265,7 +264,7 @@ HWY_INLINE PieceCoefficients<D> KnownCoefficients(D d, const PieceClass<D>& kind
   const Lanes3<D> opaque = OpaqueState(d, g, inv_lambda);
   return {hn::IfThenZeroElse(kind.opaque, hn::Set(d, T(1))),
           hn::Zero(d),
-          hn::IfThenZeroElse(kind.opaque, w),
+          w,
           hn::IfThenElse(kind.opaque, opaque.b1, w),
           hn::IfThenElseZero(kind.opaque, opaque.d0),
           hn::IfThenElseZero(kind.opaque, opaque.d1)};
@@ -280,6 +279,18 @@ HWY_INLINE void WeighInformation(hn::Vec<D> rho, PieceCoefficients<D>& c) {
   c.k_d1 = hn::Mul(c.k_d1, rho);
 }
 
+// Crosses `times` equal pieces with the coefficients c, weighed by `rho` where it is set,
+// calling after_first after the first.
+template <class D, class AfterFirst>
+HWY_INLINE void ApplyPieces(D d, PieceCoefficients<D> c, const hn::TFromD<D>* rho, int times,
+                            Lanes3<D>& st, AfterFirst after_first) {
+  if (rho != nullptr) WeighInformation(hn::LoadU(d, rho), c);
+  for (int i = 0; i < times; ++i) {
+    Apply(c, st);
+    if (i == 0) after_first();
+  }
+}
+
 // Crosses `times` equal pieces of one cell per lane, calling after_first between them.
 // `rho` points at the lanes' information weights, or is null.
 template <class D, class AfterFirst>
@@ -288,6 +299,12 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
                             AfterFirst after_first) {
   const PieceClass<D> kind = Classify(d, lambda, w);
   const VectorKind vector = KindOf(d, kind);
+  // The general path first, as the branch not taken: laid out after the opaque and clear
+  // paths, it cost a taken branch per piece on uncertain maps (3% of the sweep).
+  if (HWY_LIKELY(vector == VectorKind::kGeneral)) {
+    ApplyPieces(d, Coefficients(d, lambda, g, inv_lambda, w), rho, times, st, after_first);
+    return;
+  }
   if (vector == VectorKind::kOpaque) {
     st = OpaqueState(d, g, inv_lambda);
     if (rho != nullptr) {
@@ -306,13 +323,7 @@ HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv
     }
     return;
   }
-  auto c = vector == VectorKind::kKnown ? KnownCoefficients(d, kind, g, inv_lambda, w)
-                                        : Coefficients(d, lambda, g, inv_lambda, w);
-  if (rho != nullptr) WeighInformation(hn::LoadU(d, rho), c);
-  for (int i = 0; i < times; ++i) {
-    Apply(c, st);
-    if (i == 0) after_first();
-  }
+  ApplyPieces(d, KnownCoefficients(d, kind, g, inv_lambda, w), rho, times, st, after_first);
 }
 
 // The update of the half piece (see LayoutStep::half_piece) for the cells of a vector of rows,
@@ -350,8 +361,8 @@ HWY_INLINE void CrossShared(const SharedPiece<D>& u, int times, Lanes3<D>& st,
   }
   for (int i = 0; i < times; ++i) {
     if (u.clear) {
-      st.b1 = hn::Add(u.c.qw, st.b1);
-      st.d1 = hn::MulAdd(u.c.qw, st.d0, st.d1);
+      st.b1 = hn::Add(u.c.w, st.b1);
+      st.d1 = hn::MulAdd(u.c.w, st.d0, st.d1);
     } else {
       Apply(u.c, st);
     }
