@@ -95,10 +95,8 @@ namespace {
 // Beam j's ray layout; the same for every pass over a map.
 AngleLayout BeamLayout(const OccupancyGrid& grid, const MiParams& params,
                        const MapStateOptions& options, std::size_t j) {
-  const int beam = static_cast<int>(j);
-  return BuildAngleLayout(grid.width(), grid.height(), kFullCircle / params.beams * beam,
-                          options.rays_per_cell, options.sample_rule,
-                          BeamIsXMajor(beam, params.beams));
+  return BuildBeamLayout(grid.width(), grid.height(), static_cast<int>(j), params.beams,
+                         options.rays_per_cell, options.sample_rule);
 }
 
 // About what every beam's layout takes.

@@ -197,4 +197,56 @@ AngleLayout BuildAngleLayout(int width, int height, double theta, int rays_per_c
   return layout;
 }
 
+namespace {
+// A step walked the other way: the sample is between the same two pieces, and of two half
+// pieces (a cell halved by its centre line) the first in the new order is still piece 0.
+LayoutStep MirroredStep(const LayoutStep& step) {
+  LayoutStep mirrored = step;
+  const int n = step.piece_count;
+  for (int i = 0; i < n; ++i) mirrored.pieces[i] = step.pieces[n - 1 - i];
+  mirrored.sample_after = static_cast<std::uint8_t>(n - 2 - step.sample_after);
+  if (step.half_piece >= 0) {
+    const LayoutPiece& half = step.pieces[step.half_piece];
+    const LayoutPiece& other = step.pieces[step.half_piece == 0 ? n - 1 : 0];
+    const bool both = other.row == half.row && other.width == half.width;
+    mirrored.half_piece = static_cast<std::int8_t>(both ? 0 : n - 1 - step.half_piece);
+  }
+  return mirrored;
+}
+}  // namespace
+
+AngleLayout MirroredLayout(const AngleLayout& layout, double theta) {
+  AngleLayout mirrored;
+  mirrored.theta = theta;
+  mirrored.x_major = layout.x_major;
+  mirrored.major_size = layout.major_size;
+  mirrored.minor_size = layout.minor_size;
+  mirrored.phases.reserve(layout.phases.size());
+  for (const PhaseLayout& phase : layout.phases) {
+    PhaseLayout& out = mirrored.phases.emplace_back();
+    out.ray_begin = phase.ray_begin;
+    out.ray_end = phase.ray_end;
+    out.steps.reserve(phase.steps.size());
+    for (auto it = phase.steps.rbegin(); it != phase.steps.rend(); ++it) {
+      out.steps.push_back(MirroredStep(*it));
+    }
+  }
+  return mirrored;
+}
+
+AngleLayout BuildBeamLayout(int width, int height, int beam, int beams, int rays_per_cell,
+                            SampleRule rule, const AngleLayout* opposite) {
+  const double theta = 2.0 * std::numbers::pi / beams * beam;
+  const bool x_major = BeamIsXMajor(beam, beams);
+  // Only the centre-line rule keeps every sample strictly between two pieces.
+  if (beams % 2 != 0 || beam < beams / 2 || rule != SampleRule::kCentreLine) {
+    return BuildAngleLayout(width, height, theta, rays_per_cell, rule, x_major);
+  }
+  if (opposite != nullptr) return MirroredLayout(*opposite, theta);
+  const int lead = beam - beams / 2;
+  return MirroredLayout(BuildAngleLayout(width, height, 2.0 * std::numbers::pi / beams * lead,
+                                         rays_per_cell, rule, x_major),
+                        theta);
+}
+
 }  // namespace fcmi

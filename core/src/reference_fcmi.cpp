@@ -49,8 +49,7 @@ Surface<double> ComputeSurfaceReference(const OccupancyGrid& grid, const MiParam
   const double dtheta = kFullCircle / params.beams;
   for (int j = 0; j < params.beams; ++j) {
     const AngleLayout layout =
-        BuildAngleLayout(grid.width(), grid.height(), dtheta * j, rays_per_cell,
-                         SampleRule::kCentreLine, BeamIsXMajor(j, params.beams));
+        BuildBeamLayout(grid.width(), grid.height(), j, params.beams, rays_per_cell);
     for (const PhaseLayout& phase : layout.phases) {
       for (int k = phase.ray_begin; k < phase.ray_end; ++k) {
         WalkRay(phase, layout, k, lambda, geometry, params.ln_lambda, dtheta, surface.mi);

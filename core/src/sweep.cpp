@@ -465,14 +465,16 @@ void SweepJobs(std::span<const SweepJob<T>> jobs, T weight, T blocked_b1, Thread
 
 namespace {
 std::vector<AngleLayout> GroupLayouts(std::span<const int> group, int width, int height,
-                                      const MiParams& params, const LayoutOptions& layout,
-                                      bool x_major) {
-  const double dtheta = kFullCircle / params.beams;
+                                      const MiParams& params, const LayoutOptions& layout) {
   std::vector<AngleLayout> layouts;
   layouts.reserve(group.size());
   for (const int j : group) {
-    layouts.push_back(BuildAngleLayout(width, height, dtheta * j, layout.rays_per_cell,
-                                       layout.sample_rule, x_major));
+    // A group is a beam and the one opposite it, in that order.
+    const bool follows_opposite =
+        !layouts.empty() && params.beams % 2 == 0 && j - group.front() == params.beams / 2;
+    layouts.push_back(BuildBeamLayout(width, height, j, params.beams, layout.rays_per_cell,
+                                      layout.sample_rule,
+                                      follows_opposite ? &layouts.front() : nullptr));
   }
   return layouts;
 }
@@ -509,7 +511,7 @@ class ClassSweep {
 
  private:
   [[nodiscard]] std::vector<AngleLayout> LayoutsOf(std::size_t g) const {
-    return GroupLayouts(groups_[g], width_, height_, params_, layout_, buffers_.x_major());
+    return GroupLayouts(groups_[g], width_, height_, params_, layout_);
   }
 
   AxisClassBuffers<T>& buffers_;

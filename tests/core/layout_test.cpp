@@ -18,8 +18,7 @@ struct Case {
 
 // Every cell is sampled exactly once per phase at every angle, and the pieces of each column
 // add up to the ray's length across it.
-void CheckLayout(const Case& c, double theta, SampleRule rule) {
-  const AngleLayout layout = BuildAngleLayout(c.width, c.height, theta, c.rays_per_cell, rule);
+void CheckLayoutOf(const AngleLayout& layout, const Case& c, double theta, SampleRule rule) {
   ASSERT_EQ(static_cast<int>(layout.phases.size()), c.rays_per_cell);
   const double along = layout.x_major ? std::cos(theta) : std::sin(theta);
   const double chord = 1.0 / std::abs(along);
@@ -73,6 +72,10 @@ void CheckLayout(const Case& c, double theta, SampleRule rule) {
   }
 }
 
+void CheckLayout(const Case& c, double theta, SampleRule rule) {
+  CheckLayoutOf(BuildAngleLayout(c.width, c.height, theta, c.rays_per_cell, rule), c, theta, rule);
+}
+
 TEST(RayLayout, EveryCellSampledExactlyOncePerPhase) {
   const Case cases[] = {{1, 1, 1}, {7, 3, 2}, {3, 11, 2}, {40, 25, 1}, {33, 47, 3}, {64, 64, 4}};
   for (const Case& c : cases) {
@@ -80,6 +83,9 @@ TEST(RayLayout, EveryCellSampledExactlyOncePerPhase) {
       const double theta = 2.0 * std::numbers::pi * j / 64;
       CheckLayout(c, theta, SampleRule::kCentreLine);
       CheckLayout(c, theta, SampleRule::kNearestToCentre);
+      // The second half of the beams mirrors the first.
+      CheckLayoutOf(BuildBeamLayout(c.width, c.height, j, 64, c.rays_per_cell), c, theta,
+                    SampleRule::kCentreLine);
     }
     CheckLayout(c, 0.3217, SampleRule::kCentreLine);
   }
@@ -143,6 +149,87 @@ TEST(RayLayout, AcceptsTheAxisOfEveryBeam) {
           (void)BuildAngleLayout(9, 5, theta, 2, SampleRule::kCentreLine, BeamIsXMajor(j, beams)))
           << j << " of " << beams;
     }
+  }
+}
+
+// The second half of the beams is the first half mirrored: it must be what building the
+// opposite angle directly gives, up to the rounding of the widths. (On the diagonals a
+// centre-line sample can fall on a row boundary, where either row is right and the rounding
+// of the slope decides; those angles are left to the test above.)
+void ExpectSameStep(const LayoutStep& mirrored, const LayoutStep& direct) {
+  EXPECT_EQ(mirrored.major, direct.major);
+  EXPECT_EQ(mirrored.sample_row, direct.sample_row);
+  EXPECT_EQ(mirrored.min_row, direct.min_row);
+  EXPECT_EQ(mirrored.max_row, direct.max_row);
+  ASSERT_EQ(mirrored.piece_count, direct.piece_count);
+  EXPECT_EQ(mirrored.sample_after, direct.sample_after);
+  EXPECT_EQ(mirrored.repeats_first, direct.repeats_first);
+  EXPECT_EQ(mirrored.half_piece, direct.half_piece);
+  EXPECT_NEAR(mirrored.sample_weight, direct.sample_weight, 1e-6);
+  for (int p = 0; p < direct.piece_count; ++p) {
+    EXPECT_EQ(mirrored.pieces[p].row, direct.pieces[p].row) << "piece " << p;
+    EXPECT_NEAR(mirrored.pieces[p].width, direct.pieces[p].width, 1e-5) << "piece " << p;
+  }
+}
+
+TEST(RayLayout, MirroredBeamsMatchTheirDirectLayouts) {
+  for (const Case c : {Case{9, 5, 2}, Case{31, 47, 2}, Case{20, 20, 3}, Case{64, 17, 1}}) {
+    for (const int beams : {8, 200, 360}) {
+      for (int j = beams / 2; j < beams; ++j) {
+        const double theta = 2.0 * std::numbers::pi / beams * j;
+        if (std::abs(std::abs(std::tan(theta)) - 1.0) < 1e-9) continue;
+        const AngleLayout mirrored = BuildBeamLayout(c.width, c.height, j, beams, c.rays_per_cell);
+        const AngleLayout direct =
+            BuildAngleLayout(c.width, c.height, theta, c.rays_per_cell, SampleRule::kCentreLine,
+                             BeamIsXMajor(j, beams));
+        EXPECT_EQ(mirrored.theta, theta);
+        ASSERT_EQ(mirrored.x_major, direct.x_major);
+        ASSERT_EQ(mirrored.phases.size(), direct.phases.size());
+        for (std::size_t p = 0; p < direct.phases.size(); ++p) {
+          const PhaseLayout& a = mirrored.phases[p];
+          const PhaseLayout& b = direct.phases[p];
+          EXPECT_EQ(a.ray_begin, b.ray_begin);
+          EXPECT_EQ(a.ray_end, b.ray_end);
+          ASSERT_EQ(a.steps.size(), b.steps.size());
+          for (std::size_t s = 0; s < b.steps.size(); ++s) {
+            SCOPED_TRACE(::testing::Message()
+                         << c.width << " x " << c.height << ", beam " << j << " of " << beams
+                         << ", phase " << p << ", step " << s);
+            ExpectSameStep(a.steps[s], b.steps[s]);
+          }
+        }
+        // Given the opposite layout, the mirror is the same.
+        const AngleLayout lead =
+            BuildBeamLayout(c.width, c.height, j - beams / 2, beams, c.rays_per_cell);
+        const AngleLayout from_lead = BuildBeamLayout(c.width, c.height, j, beams, c.rays_per_cell,
+                                                      SampleRule::kCentreLine, &lead);
+        EXPECT_EQ(from_lead.phases[0].steps.front().pieces[0].width,
+                  mirrored.phases[0].steps.front().pieces[0].width);
+      }
+    }
+  }
+}
+
+TEST(RayLayout, OddBeamCountsAndOtherRulesAreBuiltDirectly) {
+  const int beams = 7;
+  for (int j = 0; j < beams; ++j) {
+    const double theta = 2.0 * std::numbers::pi / beams * j;
+    const AngleLayout layout = BuildBeamLayout(12, 9, j, beams, 2);
+    const AngleLayout direct =
+        BuildAngleLayout(12, 9, theta, 2, SampleRule::kCentreLine, BeamIsXMajor(j, beams));
+    ASSERT_EQ(layout.phases[1].steps.size(), direct.phases[1].steps.size());
+    for (std::size_t s = 0; s < direct.phases[1].steps.size(); ++s) {
+      EXPECT_EQ(layout.phases[1].steps[s].pieces[0].width,
+                direct.phases[1].steps[s].pieces[0].width);
+    }
+  }
+  const AngleLayout nearest = BuildBeamLayout(12, 9, 5, 8, 2, SampleRule::kNearestToCentre);
+  const AngleLayout direct = BuildAngleLayout(12, 9, 2.0 * std::numbers::pi / 8 * 5, 2,
+                                              SampleRule::kNearestToCentre, BeamIsXMajor(5, 8));
+  for (std::size_t s = 0; s < direct.phases[0].steps.size(); ++s) {
+    EXPECT_EQ(nearest.phases[0].steps[s].sample_after, direct.phases[0].steps[s].sample_after);
+    EXPECT_EQ(nearest.phases[0].steps[s].pieces[0].width,
+              direct.phases[0].steps[s].pieces[0].width);
   }
 }
 

@@ -89,4 +89,19 @@ void ValidateRaysPerCell(int rays_per_cell);
                                            SampleRule rule = SampleRule::kCentreLine,
                                            std::optional<bool> x_major = std::nullopt);
 
+// The layout of theta + pi from that of theta (`layout`, built with the centre-line rule):
+// the same lines walked the other way, so the same cells, pieces and samples with the steps
+// and each step's pieces in reverse. `theta` is the new layout's angle.
+[[nodiscard]] AngleLayout MirroredLayout(const AngleLayout& layout, double theta);
+
+// The layout of beam `beam` of `beams` (at 2 pi beam / beams, on the BeamIsXMajor axis), the
+// same for every pass. With an even number of beams and the centre-line rule, beam j and
+// beam j + beams / 2 share their lines: the second half's layouts are the first half's
+// mirrored, from `opposite` (beam j's layout) when given, which halves the building of a
+// pair. Throws as BuildAngleLayout does.
+[[nodiscard]] AngleLayout BuildBeamLayout(int width, int height, int beam, int beams,
+                                          int rays_per_cell,
+                                          SampleRule rule = SampleRule::kCentreLine,
+                                          const AngleLayout* opposite = nullptr);
+
 }  // namespace fcmi
