@@ -254,6 +254,20 @@ HWY_INLINE VectorKind KindOf(D d, const PieceClass<D>& lanes) {
   return hn::AllTrue(d, known) ? VectorKind::kKnown : VectorKind::kGeneral;
 }
 
+// KindOf, except in lines with no clear or opaque cells (`plain`, see RateLines), where every
+// vector is general without the test: the general path is right for any lane, and the test
+// is a tenth of an evaluation. Deciding by the line, not the lanes, keeps the choice the same
+// in every pass over a map.
+template <bool kPlain, class D>
+HWY_INLINE VectorKind KindUnlessPlain(D d, hn::Vec<D> lambda, hn::Vec<D> w, PieceClass<D>& kind) {
+  if constexpr (kPlain) {
+    return VectorKind::kGeneral;
+  } else {
+    kind = Classify(d, lambda, w);
+    return KindOf(d, kind);
+  }
+}
+
 // Coefficients for lanes that are each opaque (q = 0: gamma(1) = gamma(2) = 1) or clear
 // (q = 1, nothing added but the width to b1 and its transport of d0 into d1).
 template <class D>
@@ -291,13 +305,13 @@ HWY_INLINE void ApplyPieces(D d, PieceCoefficients<D> c, const hn::TFromD<D>* rh
 }
 
 // Crosses `times` equal pieces of one cell per lane, calling after_first between them.
-// `rho` points at the lanes' information weights, or is null.
-template <class D, class AfterFirst>
+// `rho` points at the lanes' information weights, or is null; `plain` as in KindUnlessPlain.
+template <bool kPlain, class D, class AfterFirst>
 HWY_INLINE void CrossPieces(D d, hn::Vec<D> lambda, hn::Vec<D> g, hn::Vec<D> inv_lambda,
                             hn::Vec<D> w, const hn::TFromD<D>* rho, int times, Lanes3<D>& st,
                             AfterFirst after_first) {
-  const PieceClass<D> kind = Classify(d, lambda, w);
-  const VectorKind vector = KindOf(d, kind);
+  PieceClass<D> kind;
+  const VectorKind vector = KindUnlessPlain<kPlain>(d, lambda, w, kind);
   // The general path first, as the branch not taken: laid out after the opaque and clear
   // paths, it cost a taken branch per piece on uncertain maps (3% of the sweep).
   if (HWY_LIKELY(vector == VectorKind::kGeneral)) {
@@ -334,14 +348,14 @@ struct SharedPiece {
   bool clear;
 };
 
-template <class D>
+template <bool kPlain, class D>
 HWY_INLINE SharedPiece<D> HalfPieceUpdate(D d, const RateLines<hn::TFromD<D>>& r, std::ptrdiff_t at,
                                           hn::Vec<D> w) {
   const auto lambda = hn::LoadU(d, r.lambda + at);
   const auto g = hn::LoadU(d, r.g + at);
   const auto inv_lambda = Reciprocal(d, lambda);
-  const PieceClass<D> kind = Classify(d, lambda, w);
-  const VectorKind vector = KindOf(d, kind);
+  PieceClass<D> kind;
+  const VectorKind vector = KindUnlessPlain<kPlain>(d, lambda, w, kind);
   auto c = vector == VectorKind::kGeneral ? Coefficients(d, lambda, g, inv_lambda, w)
                                           : KnownCoefficients(d, kind, g, inv_lambda, w);
   if (r.weight != nullptr) WeighInformation(hn::LoadU(d, r.weight + at), c);
@@ -371,8 +385,8 @@ HWY_INLINE void CrossShared(const SharedPiece<D>& u, int times, Lanes3<D>& st,
 
 // One major column for one vector of rays. With `spill` set, the last lane's sample is added
 // there instead of to the output; with `sample_value` set, the sample is put there instead.
-// `half`, when set, is the update of the step's half piece.
-template <class D>
+// `half`, when set, is the update of the step's half piece; `plain` as in KindUnlessPlain.
+template <bool kPlain, class D>
 HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFromD<D>>& r,
                             std::ptrdiff_t line, hn::Vec<D> weight, hn::TFromD<D>* out_line,
                             hn::TFromD<D>* spill, Lanes3<D>& st,
@@ -406,9 +420,9 @@ HWY_INLINE void CrossColumn(D d, const LayoutStep& step, const RateLines<hn::TFr
     }
     const std::ptrdiff_t at = line + step.pieces[p].row;
     const auto lambda = hn::LoadU(d, r.lambda + at);
-    CrossPieces(d, lambda, hn::LoadU(d, r.g + at), Reciprocal(d, lambda),
-                hn::Set(d, static_cast<T>(step.pieces[p].width)),
-                r.weight != nullptr ? r.weight + at : nullptr, times, st, after_first);
+    CrossPieces<kPlain>(d, lambda, hn::LoadU(d, r.g + at), Reciprocal(d, lambda),
+                        hn::Set(d, static_cast<T>(step.pieces[p].width)),
+                        r.weight != nullptr ? r.weight + at : nullptr, times, st, after_first);
   };
   if (step.repeats_first) {
     // Two equal halves of one cell: one set of coefficients, the sample between them.
@@ -452,7 +466,7 @@ VectorSpan StepVectors(const SweepTask<T>& task, const LayoutStep& step, int lan
 // Both phases of a column, vector by vector, sharing the half pieces' updates. Their samples
 // land on the same cells and are added in one read-modify-write: phase 1 reading the vector
 // phase 0 has just stored would stall.
-template <class D>
+template <bool kPlain, class D>
 HWY_INLINE void SweepSharedColumn(D d, const SweepTask<hn::TFromD<D>>& task,
                                   std::vector<StateScratch<hn::TFromD<D>>>& scratch, int s) {
   using T = hn::TFromD<D>;
@@ -470,19 +484,26 @@ HWY_INLINE void SweepSharedColumn(D d, const SweepTask<hn::TFromD<D>>& task,
   const VectorSpan both = spans[0].Union(spans[1]);
   for (int i = both.begin; i < both.end; i += lanes) {
     const std::ptrdiff_t line = major_offset + first + i;
-    const SharedPiece<D> half = HalfPieceUpdate(d, r, line + lead.sample_row, width);
+    const SharedPiece<D> half = HalfPieceUpdate<kPlain>(d, r, line + lead.sample_row, width);
     auto samples = hn::Zero(d);
     for (int p = 0; p < 2; ++p) {
       if (!spans[p].Holds(i)) continue;
       Lanes3<D> st = LoadState(d, scratch[static_cast<std::size_t>(p)], i);
       hn::Vec<D> value = hn::Zero(d);
-      CrossColumn(d, *steps[p], r, line, weight[p], task.out + line, nullptr, st, &half, &value);
+      CrossColumn<kPlain>(d, *steps[p], r, line, weight[p], task.out + line, nullptr, st, &half,
+                          &value);
       StoreState(d, st, scratch[static_cast<std::size_t>(p)], i);
       samples = hn::Add(samples, value);
     }
     T* out = task.out + line + lead.sample_row;
     hn::StoreU(hn::Add(hn::LoadU(d, out), samples), d, out);
   }
+}
+
+// Whether a major line has no cells for the kernel's clear and opaque shortcuts.
+template <typename T>
+HWY_INLINE bool PlainLine(const RateLines<T>& r, int major) {
+  return r.shortcut_cells != nullptr && r.shortcut_cells[major] == 0;
 }
 
 // A prefetch with the non-temporal hint: a column's lines are used while the column is swept
@@ -510,15 +531,44 @@ HWY_INLINE void PrefetchColumn(const SweepTask<T>& task, const LayoutStep& step)
   }
 }
 
+// Every phase's step s for the chunk's rays; kPlain as in KindUnlessPlain.
+template <bool kPlain, class D>
+HWY_INLINE void SweepColumn(D d, const SweepTask<hn::TFromD<D>>& task,
+                            std::vector<StateScratch<hn::TFromD<D>>>& scratch, int s) {
+  using T = hn::TFromD<D>;
+  const int lanes = static_cast<int>(hn::Lanes(d));
+  const RateLines<T> r = task.rates;
+  const int first = task.ray_first;
+  if (task.phase_count == 2 && SharesHalfPieces(task.phases[0].steps[s], task.phases[1].steps[s])) {
+    SweepSharedColumn<kPlain>(d, task, scratch, s);
+    return;
+  }
+  for (int p = 0; p < task.phase_count; ++p) {
+    const LayoutStep& step = task.phases[p].steps[s];
+    const VectorSpan span = StepVectors(task, step, lanes);
+    const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
+    const auto weight = hn::Set(d, task.weight * static_cast<T>(step.sample_weight));
+    // Phases above the first can put the chunk's last ray one row into the next chunk.
+    const bool reaches_next = step.sample_row > task.phases[0].steps[s].sample_row;
+    for (int i = span.begin; i < span.end; i += lanes) {
+      const std::ptrdiff_t line = major_offset + first + i;
+      const bool last_vector = first + i + lanes == task.ray_last;
+      Lanes3<D> st = LoadState(d, scratch[p], i);
+      CrossColumn<kPlain>(
+          d, step, r, line, weight, task.out + line,
+          reaches_next && last_vector ? task.spill + (s - task.step_begin) : nullptr, st);
+      StoreState(d, st, scratch[p], i);
+    }
+  }
+}
+
 template <typename T>
 void SweepImpl(const SweepTask<T>& given) {
   using D = hn::ScalableTag<T>;
   const D d;
-  const int lanes = static_cast<int>(hn::Lanes(d));
   // Local copies: the output stores could alias the caller's task, whose fields would then be
   // read again after each store.
   const SweepTask<T> task = given;
-  const RateLines<T> r = task.rates;
   const int phases = task.phase_count;
   // One state per ray and phase; kept per thread, as it is too large for the stack.
   thread_local std::vector<StateScratch<T>> scratch;
@@ -530,30 +580,14 @@ void SweepImpl(const SweepTask<T>& given) {
       state.d0[i] = 0;
     }
   }
-  const int first = task.ray_first;
   // Sweep front: every ray of the chunk, in every phase, crosses one column before any
   // crosses the next, so each column's rates are read once, as one contiguous run.
   for (int s = task.step_begin; s < task.step_end; ++s) {
     if (s + 1 < task.step_end) PrefetchColumn(task, task.phases[0].steps[s + 1]);
-    if (phases == 2 && SharesHalfPieces(task.phases[0].steps[s], task.phases[1].steps[s])) {
-      SweepSharedColumn(d, task, scratch, s);
-      continue;
-    }
-    for (int p = 0; p < phases; ++p) {
-      const LayoutStep& step = task.phases[p].steps[s];
-      const VectorSpan span = StepVectors(task, step, lanes);
-      const std::ptrdiff_t major_offset = static_cast<std::ptrdiff_t>(step.major) * r.stride;
-      const auto weight = hn::Set(d, task.weight * static_cast<T>(step.sample_weight));
-      // Phases above the first can put the chunk's last ray one row into the next chunk.
-      const bool reaches_next = step.sample_row > task.phases[0].steps[s].sample_row;
-      for (int i = span.begin; i < span.end; i += lanes) {
-        const std::ptrdiff_t line = major_offset + first + i;
-        const bool last_vector = first + i + lanes == task.ray_last;
-        Lanes3<D> st = LoadState(d, scratch[p], i);
-        CrossColumn(d, step, r, line, weight, task.out + line,
-                    reaches_next && last_vector ? task.spill + (s - task.step_begin) : nullptr, st);
-        StoreState(d, st, scratch[p], i);
-      }
+    if (PlainLine(task.rates, task.phases[0].steps[s].major)) {
+      SweepColumn<true>(d, task, scratch, s);
+    } else {
+      SweepColumn<false>(d, task, scratch, s);
     }
   }
 }
@@ -573,9 +607,14 @@ void StraightImpl(const StraightSweepTask<T>& task) {
       const std::ptrdiff_t at = static_cast<std::ptrdiff_t>(line) * r.stride + first;
       T* out = task.out + at;
       const auto lambda = hn::LoadU(d, r.lambda + at);
-      CrossPieces(d, lambda, hn::LoadU(d, r.g + at), Reciprocal(d, lambda), width,
-                  r.weight != nullptr ? r.weight + at : nullptr, 1, st,
-                  [&] { hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out); });
+      const auto g = hn::LoadU(d, r.g + at);
+      const T* rho = r.weight != nullptr ? r.weight + at : nullptr;
+      auto sample = [&] { hn::StoreU(hn::MulAdd(st.d1, weight, hn::LoadU(d, out)), d, out); };
+      if (PlainLine(r, line)) {
+        CrossPieces<true>(d, lambda, g, Reciprocal(d, lambda), width, rho, 1, st, sample);
+      } else {
+        CrossPieces<false>(d, lambda, g, Reciprocal(d, lambda), width, rho, 1, st, sample);
+      }
     }
   }
 }

@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstddef>
+#include <cstdint>
 #include <span>
 #include <string_view>
 
@@ -18,7 +19,21 @@ struct RateLines {
   // Optional information weights rho in [0, 1] (conditioning): a cell's information terms are
   // scaled by rho, its attenuation is not. nullptr means 1 everywhere.
   const T* weight = nullptr;
+  // Optional, per major line: how many of its cells (padding not counted) could take one of
+  // the kernel's shortcuts for clear or opaque cells (IsShortcutRate). In lines with none, the
+  // kernel skips the test for them. nullptr: every line is tested.
+  const std::int32_t* shortcut_cells = nullptr;
 };
+
+// Whether a cell of this rate could be swept as clear or opaque without an exp (for some
+// piece width up to the longest chord, sqrt 2): such cells make the kernel test for them.
+template <typename T>
+[[nodiscard]] constexpr bool IsShortcutRate(T lambda) {
+  constexpr T kClearRate = T(1e-20);
+  constexpr T kLongestChord = T(1.4142136);
+  constexpr T kOpaqueS = sizeof(T) == 4 ? T(104) : T(746);
+  return lambda <= kClearRate || lambda * kLongestChord > kOpaqueS;
+}
 
 template <typename T>
 struct SweepTask {

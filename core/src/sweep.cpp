@@ -162,7 +162,8 @@ AxisClassBuffers<T>::AxisClassBuffers(const OccupancyGrid& grid, const MiParams&
       blocked_(BlockedRate<T>(params)),
       lambda_(LargeBuffer<T>::Unfilled(Size(), Capacity())),
       g_(LargeBuffer<T>::Unfilled(Size(), Capacity())),
-      out_(LargeBuffer<T>::Unfilled(Size(), Capacity())) {
+      out_(LargeBuffer<T>::Unfilled(Size(), Capacity())),
+      shortcut_cells_(static_cast<std::size_t>(major_size_), 0) {
   // Every line is written whole here, so fresh memory is first touched on all threads.
   pool.ParallelFor(static_cast<std::size_t>(major_size_),
                    [&](std::size_t major) { FillLine(grid, static_cast<int>(major)); });
@@ -201,13 +202,20 @@ void AxisClassBuffers<T>::FillLine(const OccupancyGrid& grid, int major) {
   std::fill_n(out_.data() + line - kLinePad, stride_, T(0));
   ComputeRates(rate_constants_, values.data(), values.size(), lambda_.data() + line,
                g_.data() + line);
+  const T* lambda = lambda_.data() + line;
+  shortcut_cells_[static_cast<std::size_t>(major)] = static_cast<std::int32_t>(
+      std::count_if(lambda, lambda + minor_size_, [](T l) { return IsShortcutRate(l); }));
 }
 
 template <typename T>
 void AxisClassBuffers<T>::SetRate(int x, int y, float occupancy) {
   // The same SIMD path as FillLine, so that an updated cell's rates match a full rebuild's.
   const std::size_t at = CellOffset(x, y);
+  const bool was_shortcut = IsShortcutRate(lambda_[at]);
   ComputeRates(rate_constants_, &occupancy, 1, lambda_.data() + at, g_.data() + at);
+  const int major = x_major_ ? x : y;
+  shortcut_cells_[static_cast<std::size_t>(major)] +=
+      static_cast<int>(IsShortcutRate(lambda_[at])) - static_cast<int>(was_shortcut);
 }
 
 template <typename T>

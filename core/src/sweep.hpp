@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstddef>
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <optional>
@@ -68,7 +69,7 @@ class AxisClassBuffers {
   [[nodiscard]] bool x_major() const { return x_major_; }
   [[nodiscard]] RateLines<T> Rates() const {
     return {lambda_.data() + kLinePad, g_.data() + kLinePad, stride_,
-            weight_ ? weight_->data() + kLinePad : nullptr};
+            weight_ ? weight_->data() + kLinePad : nullptr, shortcut_cells_.data()};
   }
   [[nodiscard]] T* Out() { return out_.data() + kLinePad; }
   // Adds to the output at (major, minor); minor may lie in the padding.
@@ -117,6 +118,7 @@ class AxisClassBuffers {
   LargeBuffer<T> g_;
   LargeBuffer<T> out_;
   std::optional<LargeBuffer<T>> weight_;
+  std::vector<std::int32_t> shortcut_cells_;  // per major line, see RateLines
 };
 
 // One work item: rays [ray_first, ray_last) of an angle group over steps [step_begin,

@@ -16,6 +16,7 @@
 #include "simd_targets.hpp"
 #include "surface_kernel.hpp"
 #include "sweep.hpp"
+#include "test_maps.hpp"
 
 namespace fcmi {
 namespace {
@@ -83,6 +84,9 @@ TEST(StraightSweep, KernelPiecesMatchTheScalarRecursion) {
       CheckStraightSweep<double>(grid, MiParams{}, width);
     }
     CheckStraightSweep<float>(grid, MiParams{.ln_lambda = 10.0, .p_unknown = 0.8}, 0.7);
+    // Lines of uncertain cells only, which skip the tests for clear and opaque cells.
+    CheckStraightSweep<float>(testing::RandomMap(45, 37, 3), MiParams{}, 1.0);
+    CheckStraightSweep<double>(testing::RandomMap(45, 37, 3), MiParams{}, 0.37);
   });
 }
 
@@ -147,6 +151,40 @@ TEST(StraightSweep, KernelGamma2IsAccurateOnEveryInstructionSet) {
     }
     EXPECT_LT(worst.error, 5e-6) << "at s = " << worst.at;
   });
+}
+
+// The kernel skips its clear and opaque tests in lines with no such cells: the count per line
+// has to follow every rate update, or a line would be swept without them.
+TEST(AxisClassBuffers, ShortcutCellCountsFollowRateUpdates) {
+  const OccupancyGrid grid = testing::RandomMap(23, 17, 5);
+  ThreadPool pool(1);
+  for (const bool x_major : {true, false}) {
+    detail::AxisClassBuffers<float> buffers(grid, MiParams{}, x_major, pool);
+    const int majors = x_major ? grid.width() : grid.height();
+    const int minors = x_major ? grid.height() : grid.width();
+    const auto expect_counts = [&](const char* when) {
+      for (int major = 0; major < majors; ++major) {
+        int count = 0;
+        for (int minor = 0; minor < minors; ++minor) {
+          const int x = x_major ? major : minor;
+          const int y = x_major ? minor : major;
+          count += detail::IsShortcutRate(buffers.LambdaAt(x, y)) ? 1 : 0;
+        }
+        ASSERT_EQ(buffers.Rates().shortcut_cells[major], count) << when << ", line " << major;
+      }
+    };
+    expect_counts("built");
+    // Random occupancies have none; free, occupied and back to uncertain, some twice over.
+    EXPECT_EQ(buffers.Rates().shortcut_cells[3], 0);
+    std::mt19937 rng(11);
+    const float values[] = {0.0F, 1.0F, 0.4F, OccupancyGrid::kUnknown, 1e-25F, 0.999F};
+    for (int i = 0; i < 300; ++i) {
+      const int x = static_cast<int>(rng() % static_cast<unsigned>(grid.width()));
+      const int y = static_cast<int>(rng() % static_cast<unsigned>(grid.height()));
+      buffers.SetRate(x, y, values[rng() % std::size(values)]);
+    }
+    expect_counts("after updates");
+  }
 }
 
 }  // namespace

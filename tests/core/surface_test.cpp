@@ -49,6 +49,18 @@ TEST(Surface, SimdPassReproducesTheScalarReference) {
   }
 }
 
+// Lines with no free or occupied cells are swept without the kernel's tests for them, the
+// others with: both kinds side by side, in both axis classes, against the reference.
+TEST(Surface, LinesWithAndWithoutCertainCellsAgreeWithTheReference) {
+  OccupancyGrid grid = testing::RandomMap(47, 39, 6);
+  for (int i = 0; i < 39; i += 3) grid.Set((i * 7) % 47, i, i % 2 == 0 ? 0.0F : 1.0F);
+  for (int x = 0; x < 47; x += 4) grid.Set(x, (x * 5) % 39, 1.0F);
+  const MiParams params{.beams = 40};
+  const Surface<double> ref = ComputeSurfaceReference(grid, params, 2);
+  EXPECT_LT(MaxErrorOverMax(ComputeSurfaceF64(grid, params).mi, ref.mi), 1e-9);
+  EXPECT_LT(MaxRelativeError(ComputeSurface(grid, params).mi, ref.mi, 0.01), 1e-4);
+}
+
 // The reference holds up to the largest ln Lambda the parameters allow, where the powers of
 // an opaque cell's s pass the double range.
 TEST(Surface, SimdPassReproducesTheReferenceAtTheLargestLambda) {
