@@ -2,6 +2,7 @@
 // CPU supports is picked at run time.
 #include "rate_kernel.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstddef>
 
@@ -34,40 +35,55 @@ HWY_INLINE void RatesOf(D d, const RateConstants& k, hn::Vec<D> occupancy, hn::V
   lambda = hn::Min(full, hn::Set(d, kMaxStoredRate));
 }
 
+// The same in float lanes, for float rates: twice the lanes and lighter logarithms, a few ulp
+// from the double path's rates rounded to float. Lambda itself may pass the float range (ln
+// Lambda above 88), so it is kept apart from the logarithms.
 template <class D>
-HWY_INLINE void StoreAs(D d, hn::Vec<D> v, double* out) {
-  hn::StoreU(v, d, out);
+HWY_INLINE void RatesOfFloat(D d, const RateConstants& k, hn::Vec<D> occupancy, hn::Vec<D>& lambda,
+                             hn::Vec<D>& g) {
+  const auto p = hn::IfThenElse(hn::Lt(occupancy, hn::Zero(d)),
+                                hn::Set(d, static_cast<float>(k.p_unknown)), occupancy);
+  const auto opaque = hn::Ge(p, hn::Set(d, 1.0F));
+  const auto rate =
+      hn::Mul(hn::Neg(hn::Log1p(d, hn::Neg(p))), hn::Set(d, static_cast<float>(k.scale)));
+  constexpr double kLargestFloat = 3e38;
+  const auto clipped = hn::Min(hn::Max(rate, hn::Set(d, static_cast<float>(kMinRate))),
+                               hn::Set(d, static_cast<float>(std::min(k.max_rate, kLargestFloat))));
+  const auto ln_lambda = hn::Set(d, static_cast<float>(k.ln_lambda));
+  // ln of min(rate, Lambda); opaque lanes (whose rate may be inf or NaN) take ln Lambda.
+  const auto ln_full = hn::IfThenElse(opaque, ln_lambda, hn::Min(hn::Log(d, clipped), ln_lambda));
+  g = hn::Sub(hn::Set(d, static_cast<float>(k.ln_lambda - 1.0)), ln_full);
+  const auto stored_max = hn::Set(d, static_cast<float>(std::min(k.max_rate, kMaxStoredRate)));
+  lambda = hn::IfThenElse(opaque, stored_max, hn::Min(clipped, stored_max));
 }
 
-template <class D>
-HWY_INLINE void StoreAs(D /*d*/, hn::Vec<D> v, float* out) {
-  const hn::Rebind<float, D> df;
-  hn::StoreU(hn::DemoteTo(df, v), df, out);
-}
-
+// The rates of n occupancies into T, a vector at a time (float lanes for float, double lanes
+// for double); the last partial vector through padded copies.
 template <typename T>
 void RatesImpl(const RateConstants& k, const float* occupancy, std::size_t n, T* lambda_out,
                T* g_out) {
-  const hn::ScalableTag<double> d;
+  const hn::ScalableTag<T> d;
   const hn::Rebind<float, decltype(d)> df;
   const std::size_t lanes = hn::Lanes(d);
-  hn::Vec<decltype(d)> lambda;
-  hn::Vec<decltype(d)> g;
+  const auto rates_of = [&](const float* in, T* lambda_at, T* g_at) HWY_ATTR {
+    hn::Vec<decltype(d)> lambda;
+    hn::Vec<decltype(d)> g;
+    if constexpr (sizeof(T) == 4) {
+      RatesOfFloat(d, k, hn::LoadU(d, in), lambda, g);
+    } else {
+      RatesOf(d, k, hn::PromoteTo(d, hn::LoadU(df, in)), lambda, g);
+    }
+    hn::StoreU(lambda, d, lambda_at);
+    hn::StoreU(g, d, g_at);
+  };
   std::size_t i = 0;
-  for (; i + lanes <= n; i += lanes) {
-    RatesOf(d, k, hn::PromoteTo(d, hn::LoadU(df, occupancy + i)), lambda, g);
-    StoreAs(d, lambda, lambda_out + i);
-    StoreAs(d, g, g_out + i);
-  }
+  for (; i + lanes <= n; i += lanes) rates_of(occupancy + i, lambda_out + i, g_out + i);
   if (i == n) return;
-  // The last partial vector, through padded copies.
   HWY_ALIGN float in[hn::MaxLanes(d)] = {};
   HWY_ALIGN T lambda_tail[hn::MaxLanes(d)];
   HWY_ALIGN T g_tail[hn::MaxLanes(d)];
   for (std::size_t j = 0; i + j < n; ++j) in[j] = occupancy[i + j];
-  RatesOf(d, k, hn::PromoteTo(d, hn::Load(df, in)), lambda, g);
-  StoreAs(d, lambda, lambda_tail);
-  StoreAs(d, g, g_tail);
+  rates_of(in, lambda_tail, g_tail);
   for (std::size_t j = 0; i + j < n; ++j) {
     lambda_out[i + j] = lambda_tail[j];
     g_out[i + j] = g_tail[j];

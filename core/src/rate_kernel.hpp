@@ -6,10 +6,11 @@
 
 namespace fcmi::detail {
 
-// The per-cell rates of MakeCellRate(CellLambda(...)) for n occupancy values, in double
-// precision with SIMD logarithms (a few ulp from the scalar functions, far below float), and
-// stored as T. Random maps have a distinct value in every cell, and two scalar logarithms per
-// cell and axis class were most of a full surface's fixed cost.
+// The per-cell rates of MakeCellRate(CellLambda(...)) for n occupancy values with SIMD
+// logarithms, stored as T: in double lanes for double (a few ulp from the scalar functions),
+// in float lanes for float (about an ulp of float from them). Random maps have a distinct value
+// in every cell, and two scalar logarithms per cell and axis class were most of a full
+// surface's fixed cost.
 struct RateConstants {
   double p_unknown;
   double scale;     // resolution for per-metre semantics, else 1

@@ -25,7 +25,7 @@ void ExpectClose(T actual, double expected, double relative, const char* what, f
 
 template <typename T>
 void CheckRates(const MiParams& params, double resolution, const std::vector<float>& values) {
-  // Float results are rounded once from double: within an ulp of the scalar ones.
+  // Float results come from float lanes: within about an ulp of the scalar ones.
   const double tolerance = sizeof(T) == 4 ? 1.5e-7 : 1e-13;
   const auto constants = detail::RateConstants::From(params, resolution);
   for (std::size_t n = 1; n <= values.size(); n += n < 40 ? 1 : 97) {
