@@ -32,7 +32,7 @@ template <typename T>
   constexpr T kClearRate = T(1e-20);
   constexpr T kLongestChord = T(1.4142136);
   constexpr T kOpaqueS = sizeof(T) == 4 ? T(104) : T(746);
-  return lambda <= kClearRate || lambda * kLongestChord > kOpaqueS;
+  return (lambda <= kClearRate) | (lambda * kLongestChord > kOpaqueS);
 }
 
 template <typename T>

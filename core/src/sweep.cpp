@@ -202,9 +202,13 @@ void AxisClassBuffers<T>::FillLine(const OccupancyGrid& grid, int major) {
   std::fill_n(out_.data() + line - kLinePad, stride_, T(0));
   ComputeRates(rate_constants_, values.data(), values.size(), lambda_.data() + line,
                g_.data() + line);
+  // Summed without branches, so that the compiler vectorises the count.
   const T* lambda = lambda_.data() + line;
-  shortcut_cells_[static_cast<std::size_t>(major)] = static_cast<std::int32_t>(
-      std::count_if(lambda, lambda + minor_size_, [](T l) { return IsShortcutRate(l); }));
+  std::int32_t shortcuts = 0;
+  for (int minor = 0; minor < minor_size_; ++minor) {
+    shortcuts += static_cast<std::int32_t>(IsShortcutRate(lambda[minor]));
+  }
+  shortcut_cells_[static_cast<std::size_t>(major)] = shortcuts;
 }
 
 template <typename T>
