@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <numbers>
+#include <ranges>
 #include <stdexcept>
 #include <string>
 
@@ -227,8 +228,8 @@ AngleLayout MirroredLayout(const AngleLayout& layout, double theta) {
     out.ray_begin = phase.ray_begin;
     out.ray_end = phase.ray_end;
     out.steps.reserve(phase.steps.size());
-    for (auto it = phase.steps.rbegin(); it != phase.steps.rend(); ++it) {
-      out.steps.push_back(MirroredStep(*it));
+    for (const LayoutStep& step : std::views::reverse(phase.steps)) {
+      out.steps.push_back(MirroredStep(step));
     }
   }
   return mirrored;
