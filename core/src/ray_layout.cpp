@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 #include <numbers>
-#include <ranges>
 #include <stdexcept>
 #include <string>
 
@@ -228,9 +228,8 @@ AngleLayout MirroredLayout(const AngleLayout& layout, double theta) {
     out.ray_begin = phase.ray_begin;
     out.ray_end = phase.ray_end;
     out.steps.reserve(phase.steps.size());
-    for (const LayoutStep& step : std::views::reverse(phase.steps)) {
-      out.steps.push_back(MirroredStep(step));
-    }
+    std::transform(phase.steps.rbegin(), phase.steps.rend(), std::back_inserter(out.steps),
+                   MirroredStep);
   }
   return mirrored;
 }
