@@ -234,10 +234,8 @@ struct PieceClass {
 template <class D>
 HWY_INLINE PieceClass<D> Classify(D d, hn::Vec<D> lambda, hn::Vec<D> w) {
   using T = hn::TFromD<D>;
-  // e^-s is exactly 0 beyond this s in T.
-  const T opaque_s = sizeof(T) == 4 ? T(104) : T(746);
-  // Below this rate every term but the translation is under 1e-18.
-  return {hn::Gt(hn::Mul(lambda, w), hn::Set(d, opaque_s)), hn::Le(lambda, hn::Set(d, T(1e-20)))};
+  return {hn::Gt(hn::Mul(lambda, w), hn::Set(d, kOpaqueS<T>)),
+          hn::Le(lambda, hn::Set(d, kClearRate<T>))};
 }
 
 // What a whole vector of lanes is: every lane opaque, every lane clear, each lane one or the

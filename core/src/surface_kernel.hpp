@@ -25,14 +25,19 @@ struct RateLines {
   const std::int32_t* shortcut_cells = nullptr;
 };
 
+// The kernel's shortcuts: a piece is opaque beyond this s = lambda w (e^-s is exactly 0 in
+// T), clear at or below this rate (every term but the translation is under 1e-18).
+template <typename T>
+inline constexpr T kOpaqueS = sizeof(T) == 4 ? T(104) : T(746);
+template <typename T>
+inline constexpr T kClearRate = T(1e-20);
+
 // Whether a cell of this rate could be swept as clear or opaque without an exp (for some
 // piece width up to the longest chord, sqrt 2): such cells make the kernel test for them.
 template <typename T>
 [[nodiscard]] constexpr bool IsShortcutRate(T lambda) {
-  constexpr T kClearRate = T(1e-20);
   constexpr T kLongestChord = T(1.4142136);
-  constexpr T kOpaqueS = sizeof(T) == 4 ? T(104) : T(746);
-  return (lambda <= kClearRate) | (lambda * kLongestChord > kOpaqueS);
+  return (lambda <= kClearRate<T>) | (lambda * kLongestChord > kOpaqueS<T>);
 }
 
 template <typename T>
