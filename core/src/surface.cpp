@@ -24,10 +24,11 @@ using detail::AxisClassBuffers;
 
 // Largest grid whose two axis classes are swept side by side on several threads (each class
 // then keeps to its own threads' caches; see SweepBeams). That holds both classes' buffers at
-// once, 12 more bytes per cell in float; larger grids sweep one class after the other and stay
-// under 24 bytes per cell beyond the input, and their angles have windows enough for the
-// threads anyway.
-constexpr std::size_t kSideBySideMaxCells = std::size_t{1} << 21;
+// once, 12 more bytes per cell in float. Larger grids sweep one class after the other: their
+// angles have windows enough for the threads anyway, and both classes' buffers would outgrow
+// the shared cache (two threads at 1000 x 1000 ran 5% faster one class at a time, while
+// 100 x 100 and 250 x 250 ran 4-5% faster side by side and 500 x 500 alike).
+constexpr std::size_t kSideBySideMaxCells = std::size_t{1} << 19;
 
 template <typename T>
 Surface<T> ComputeSurfaceImpl(const OccupancyGrid& grid, const MiParams& params,

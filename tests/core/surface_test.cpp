@@ -115,6 +115,11 @@ TEST(Surface, IdenticalForAnyThreadCountAndRun) {
   const Surface<double> d1 = ComputeSurfaceF64(grid, params, {.threads = 1});
   const Surface<double> d3 = ComputeSurfaceF64(grid, params, {.threads = 3});
   EXPECT_EQ(d1.mi, d3.mi);
+  // Above 2^19 cells several threads sweep the axis classes one after the other.
+  const OccupancyGrid large = testing::RandomRooms(800, 700, 6);
+  const MiParams few_beams{.beams = 8};
+  EXPECT_EQ(ComputeSurface(large, few_beams, {.threads = 1}).mi,
+            ComputeSurface(large, few_beams, {.threads = 2}).mi);
 }
 
 TEST(Surface, FiniteAndNonNegativeForExtremeProbabilities) {
