@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstddef>
+#include <limits>
 
 #include "fcmi/cell_rates.hpp"
 
@@ -21,39 +22,27 @@ HWY_BEFORE_NAMESPACE();
 namespace fcmi::detail::HWY_NAMESPACE {
 namespace hn = hwy::HWY_NAMESPACE;
 
-// CellLambda and MakeCellRate, lane by lane.
+// CellLambda and MakeCellRate, lane by lane, in double or float lanes. Lambda itself may pass
+// the float range (ln Lambda above 88), so opaque cells take ln Lambda and the stored cap
+// directly, and the logarithm of a clipped rate is capped at ln Lambda rather than taken of
+// Lambda.
 template <class D>
 HWY_INLINE void RatesOf(D d, const RateConstants& k, hn::Vec<D> occupancy, hn::Vec<D>& lambda,
                         hn::Vec<D>& g) {
-  const auto max_rate = hn::Set(d, k.max_rate);
-  const auto p = hn::IfThenElse(hn::Lt(occupancy, hn::Zero(d)), hn::Set(d, k.p_unknown), occupancy);
-  // -log1p(-p) keeps precision for nearly free cells; p = 1 is opaque.
-  const auto rate = hn::Mul(hn::Neg(hn::Log1p(d, hn::Neg(p))), hn::Set(d, k.scale));
-  const auto clipped = hn::Min(hn::Max(rate, hn::Set(d, kMinRate)), max_rate);
-  const auto full = hn::IfThenElse(hn::Ge(p, hn::Set(d, 1.0)), max_rate, clipped);
-  g = hn::Sub(hn::Set(d, k.ln_lambda - 1.0), hn::Log(d, full));
-  lambda = hn::Min(full, hn::Set(d, kMaxStoredRate));
-}
-
-// The same in float lanes, for float rates: twice the lanes and lighter logarithms, a few ulp
-// from the double path's rates rounded to float. Lambda itself may pass the float range (ln
-// Lambda above 88), so it is kept apart from the logarithms.
-template <class D>
-HWY_INLINE void RatesOfFloat(D d, const RateConstants& k, hn::Vec<D> occupancy, hn::Vec<D>& lambda,
-                             hn::Vec<D>& g) {
+  using T = hn::TFromD<D>;
   const auto p = hn::IfThenElse(hn::Lt(occupancy, hn::Zero(d)),
-                                hn::Set(d, static_cast<float>(k.p_unknown)), occupancy);
-  const auto opaque = hn::Ge(p, hn::Set(d, 1.0F));
-  const auto rate =
-      hn::Mul(hn::Neg(hn::Log1p(d, hn::Neg(p))), hn::Set(d, static_cast<float>(k.scale)));
-  constexpr double kLargestFloat = 3e38;
-  const auto clipped = hn::Min(hn::Max(rate, hn::Set(d, static_cast<float>(kMinRate))),
-                               hn::Set(d, static_cast<float>(std::min(k.max_rate, kLargestFloat))));
-  const auto ln_lambda = hn::Set(d, static_cast<float>(k.ln_lambda));
+                                hn::Set(d, static_cast<T>(k.p_unknown)), occupancy);
+  const auto opaque = hn::Ge(p, hn::Set(d, T(1)));
+  // -log1p(-p) keeps precision for nearly free cells; p = 1 is opaque.
+  const auto rate = hn::Mul(hn::Neg(hn::Log1p(d, hn::Neg(p))), hn::Set(d, static_cast<T>(k.scale)));
+  const double largest = std::min(k.max_rate, static_cast<double>(std::numeric_limits<T>::max()));
+  const auto clipped = hn::Min(hn::Max(rate, hn::Set(d, static_cast<T>(kMinRate))),
+                               hn::Set(d, static_cast<T>(largest)));
+  const auto ln_lambda = hn::Set(d, static_cast<T>(k.ln_lambda));
   // ln of min(rate, Lambda); opaque lanes (whose rate may be inf or NaN) take ln Lambda.
   const auto ln_full = hn::IfThenElse(opaque, ln_lambda, hn::Min(hn::Log(d, clipped), ln_lambda));
-  g = hn::Sub(hn::Set(d, static_cast<float>(k.ln_lambda - 1.0)), ln_full);
-  const auto stored_max = hn::Set(d, static_cast<float>(std::min(k.max_rate, kMaxStoredRate)));
+  g = hn::Sub(hn::Set(d, static_cast<T>(k.ln_lambda - 1.0)), ln_full);
+  const auto stored_max = hn::Set(d, static_cast<T>(std::min(k.max_rate, kMaxStoredRate)));
   lambda = hn::IfThenElse(opaque, stored_max, hn::Min(clipped, stored_max));
 }
 
@@ -69,7 +58,7 @@ void RatesImpl(const RateConstants& k, const float* occupancy, std::size_t n, T*
     hn::Vec<decltype(d)> lambda;
     hn::Vec<decltype(d)> g;
     if constexpr (sizeof(T) == 4) {
-      RatesOfFloat(d, k, hn::LoadU(d, in), lambda, g);
+      RatesOf(d, k, hn::LoadU(d, in), lambda, g);
     } else {
       RatesOf(d, k, hn::PromoteTo(d, hn::LoadU(df, in)), lambda, g);
     }
